@@ -1,0 +1,259 @@
+//! SPH smoothing kernels (dissertation ch. 4 and App. B).
+//!
+//! A radial kernel is `W(r, h) = σ_d / h^d · w(q)`, `q = r/h`, with compact support `κh`
+//! (κ = [`RadialKernel::SUPPORT`]). Kernels are zero-sized static types: `h` is an argument, never
+//! state, so the step loop is monomorphised for the chosen kernel. Every piecewise-polynomial
+//! kernel also exposes its exact rational pieces ([`RadialKernel::exact_shape`]) so that the
+//! verification suite integrates and differentiates it exactly.
+//!
+//! Gradient convention (4.22): `∇_i W_ij = (x_ij / r_ij) ∂W/∂r`, with `x_ij = x_i − x_j`;
+//! it is antisymmetric in i ↔ j and points from j to i scaled by `∂W/∂r < 0`.
+
+mod cubic;
+mod gaussian;
+mod lucy;
+mod quintic;
+mod tensor;
+mod wendland;
+
+pub use cubic::CubicSpline;
+pub use gaussian::{truncation_deficit, Gaussian, GAUSSIAN_TRUNCATION};
+pub use lucy::Lucy;
+pub use quintic::QuinticSpline;
+pub use tensor::TensorProduct;
+pub use wendland::WendlandC2;
+
+use crate::exact::PiecewisePoly;
+use std::f64::consts::PI;
+use std::fmt;
+use std::str::FromStr;
+
+/// A published normalisation constant `σ_d = num/den · π^(−pi_power)` and where it comes from.
+#[derive(Clone, Debug)]
+pub struct PublishedConstant {
+    pub num: i64,
+    pub den: i64,
+    pub pi_power: i32,
+    pub source: &'static str,
+}
+
+impl PublishedConstant {
+    pub fn to_f64(&self) -> f64 {
+        self.num as f64 / self.den as f64 / PI.powi(self.pi_power)
+    }
+}
+
+/// The shape of a radial kernel and its normalisation, per dimension `dim ∈ {1, 2, 3}`.
+pub trait RadialKernel: Copy + Default + Send + Sync + 'static {
+    /// The name a scene uses (`"cubic-spline"`, ...).
+    const NAME: &'static str;
+    /// Support radius in units of h (κ).
+    const SUPPORT: f64;
+    /// Shape w(q) for 0 ≤ q; zero for q ≥ κ.
+    fn w(&self, dim: usize, q: f64) -> f64;
+    /// dw/dq.
+    fn dw(&self, dim: usize, q: f64) -> f64;
+    /// d²w/dq².
+    fn d2w(&self, dim: usize, q: f64) -> f64;
+    /// σ_d such that ∫ W dV = 1 (for the Gaussian: of the untruncated kernel).
+    fn sigma(&self, dim: usize) -> f64;
+    /// Exact rational pieces of w(q) for this dimension, when the kernel is piecewise polynomial.
+    fn exact_shape(&self, _dim: usize) -> Option<PiecewisePoly> {
+        None
+    }
+    /// Published normalisation constants, for comparison with the exact derivation.
+    fn published(&self, _dim: usize) -> Vec<PublishedConstant> {
+        Vec::new()
+    }
+
+    /// W(r, h).
+    #[inline(always)]
+    fn w_r(&self, dim: usize, r: f64, h: f64) -> f64 {
+        self.sigma(dim) / h.powi(dim as i32) * self.w(dim, r / h)
+    }
+    /// ∂W/∂r.
+    #[inline(always)]
+    fn dw_dr(&self, dim: usize, r: f64, h: f64) -> f64 {
+        self.sigma(dim) / h.powi(dim as i32 + 1) * self.dw(dim, r / h)
+    }
+    /// ∂²W/∂r².
+    #[inline(always)]
+    fn d2w_dr2(&self, dim: usize, r: f64, h: f64) -> f64 {
+        self.sigma(dim) / h.powi(dim as i32 + 2) * self.d2w(dim, r / h)
+    }
+    /// ∂W/∂h = −σ_d / h^(d+1) · (d·w + q·w′).
+    #[inline(always)]
+    fn dw_dh_r(&self, dim: usize, r: f64, h: f64) -> f64 {
+        let q = r / h;
+        -self.sigma(dim) / h.powi(dim as i32 + 1)
+            * (dim as f64 * self.w(dim, q) + q * self.dw(dim, q))
+    }
+}
+
+/// A kernel as the SPH operators see it in `D` dimensions: value and derivatives of
+/// `W(x_ij, h)` for a pair separated by `x_ij` (with `r = |x_ij|` precomputed).
+pub trait Kernel<const D: usize>: Send + Sync {
+    fn name(&self) -> String;
+    /// Radius of the ball that contains the support (the neighbour-search radius).
+    fn support_radius(&self, h: f64) -> f64;
+    fn value(&self, x_ij: &[f64; D], r: f64, h: f64) -> f64;
+    /// ∇_i W_ij.
+    fn grad(&self, x_ij: &[f64; D], r: f64, h: f64) -> [f64; D];
+    /// ∇²W_ij.
+    fn laplacian(&self, x_ij: &[f64; D], r: f64, h: f64) -> f64;
+    /// ∂W_ij/∂h.
+    fn dw_dh(&self, x_ij: &[f64; D], r: f64, h: f64) -> f64;
+}
+
+impl<K: RadialKernel, const D: usize> Kernel<D> for K {
+    fn name(&self) -> String {
+        K::NAME.to_string()
+    }
+    #[inline(always)]
+    fn support_radius(&self, h: f64) -> f64 {
+        K::SUPPORT * h
+    }
+    #[inline(always)]
+    fn value(&self, _x_ij: &[f64; D], r: f64, h: f64) -> f64 {
+        self.w_r(D, r, h)
+    }
+    #[inline(always)]
+    fn grad(&self, x_ij: &[f64; D], r: f64, h: f64) -> [f64; D] {
+        if r <= 0.0 {
+            return [0.0; D];
+        }
+        let f = self.dw_dr(D, r, h) / r;
+        x_ij.map(|x| x * f)
+    }
+    #[inline(always)]
+    fn laplacian(&self, _x_ij: &[f64; D], r: f64, h: f64) -> f64 {
+        // ∇²W = W″ + (d − 1) W′ / r; at r = 0, W′/r → W″(0) for a smooth even kernel.
+        let d2 = self.d2w_dr2(D, r, h);
+        if r <= 0.0 {
+            return D as f64 * d2;
+        }
+        d2 + (D as f64 - 1.0) * self.dw_dr(D, r, h) / r
+    }
+    #[inline(always)]
+    fn dw_dh(&self, _x_ij: &[f64; D], r: f64, h: f64) -> f64 {
+        self.dw_dh_r(D, r, h)
+    }
+}
+
+/// The kernels a scene can name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum KernelName {
+    CubicSpline,
+    QuinticSpline,
+    Lucy,
+    Gaussian,
+    WendlandC2,
+}
+
+impl KernelName {
+    pub const ALL: [KernelName; 5] = [
+        KernelName::CubicSpline,
+        KernelName::QuinticSpline,
+        KernelName::Lucy,
+        KernelName::Gaussian,
+        KernelName::WendlandC2,
+    ];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            KernelName::CubicSpline => CubicSpline::NAME,
+            KernelName::QuinticSpline => QuinticSpline::NAME,
+            KernelName::Lucy => Lucy::NAME,
+            KernelName::Gaussian => Gaussian::NAME,
+            KernelName::WendlandC2 => WendlandC2::NAME,
+        }
+    }
+
+    /// Support radius in units of h.
+    pub fn support(self) -> f64 {
+        crate::with_kernel!(self, k => support_of(k))
+    }
+}
+
+fn support_of<K: RadialKernel>(_k: K) -> f64 {
+    K::SUPPORT
+}
+
+impl fmt::Display for KernelName {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl FromStr for KernelName {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        KernelName::ALL
+            .into_iter()
+            .find(|k| k.as_str() == s)
+            .ok_or_else(|| {
+                let names: Vec<&str> = KernelName::ALL.iter().map(|k| k.as_str()).collect();
+                format!(
+                    "unknown kernel \"{s}\"; valid kernels: {}",
+                    names.join(", ")
+                )
+            })
+    }
+}
+
+/// Run `$body` with `$k` bound to the static kernel type that `$name` (a [`KernelName`]) names.
+/// This is the one place where a runtime choice becomes a static type.
+#[macro_export]
+macro_rules! with_kernel {
+    ($name:expr, $k:ident => $body:expr) => {
+        match $name {
+            $crate::kernel::KernelName::CubicSpline => {
+                let $k = $crate::kernel::CubicSpline;
+                $body
+            }
+            $crate::kernel::KernelName::QuinticSpline => {
+                let $k = $crate::kernel::QuinticSpline;
+                $body
+            }
+            $crate::kernel::KernelName::Lucy => {
+                let $k = $crate::kernel::Lucy;
+                $body
+            }
+            $crate::kernel::KernelName::Gaussian => {
+                let $k = $crate::kernel::Gaussian;
+                $body
+            }
+            $crate::kernel::KernelName::WendlandC2 => {
+                let $k = $crate::kernel::WendlandC2;
+                $body
+            }
+        }
+    };
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unknown_kernel_lists_valid_names() {
+        let e = "cubic".parse::<KernelName>().unwrap_err();
+        assert!(
+            e.contains("cubic-spline") && e.contains("wendland-c2"),
+            "{e}"
+        );
+        assert_eq!("lucy".parse::<KernelName>().unwrap(), KernelName::Lucy);
+    }
+
+    #[test]
+    fn gradient_antisymmetric() {
+        let k = CubicSpline;
+        let x = [0.3, -0.7];
+        let r = (0.09f64 + 0.49).sqrt();
+        let g1 = Kernel::<2>::grad(&k, &x, r, 0.5);
+        let g2 = Kernel::<2>::grad(&k, &[-0.3, 0.7], r, 0.5);
+        assert_eq!(g1[0], -g2[0]);
+        assert_eq!(g1[1], -g2[1]);
+    }
+}

@@ -1,0 +1,17 @@
+//! verisph: a verification-first Smoothed Particle Hydrodynamics toolkit.
+//!
+//! The method follows the dissertation digested in `SPEC.md` (equation numbers are the
+//! dissertation's); where its printed equations are wrong the correct form is the default and the
+//! printed one a named variant, so that the verification suite ([`verify`]) can measure the
+//! difference.
+
+pub mod error;
+pub mod exact;
+pub mod kernel;
+pub mod lattice;
+pub mod neighbours;
+pub mod ops;
+pub mod quadrature;
+pub mod verify;
+
+pub use error::{Error, Result};

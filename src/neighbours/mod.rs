@@ -1,0 +1,376 @@
+//! Neighbour search on a uniform grid of cells no smaller than the search radius (App. D, Fig. 43).
+//!
+//! Particles are binned by a stable counting sort, so each cell lists its particles in ascending
+//! index order; a particle's neighbours are gathered by visiting the 3^D surrounding cells in a
+//! fixed order. The result is therefore identical whatever the number of threads. The list of a
+//! particle includes the particle itself (r = 0), as summation density needs.
+//!
+//! Bounded dimensions reject particles outside `[lo, hi]`; periodic dimensions wrap positions
+//! and use minimum-image separations, and need at least three cells (a period of at least three
+//! search radii) so that no pair is found through two images.
+
+use crate::error::{Error, Result};
+use rayon::prelude::*;
+
+/// An axis-aligned domain; each dimension bounded or periodic.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Domain<const D: usize> {
+    pub lo: [f64; D],
+    pub hi: [f64; D],
+    pub periodic: [bool; D],
+}
+
+impl<const D: usize> Domain<D> {
+    pub fn bounded(lo: [f64; D], hi: [f64; D]) -> Self {
+        Domain {
+            lo,
+            hi,
+            periodic: [false; D],
+        }
+    }
+
+    pub fn periodic(lo: [f64; D], hi: [f64; D]) -> Self {
+        Domain {
+            lo,
+            hi,
+            periodic: [true; D],
+        }
+    }
+
+    pub fn length(&self, a: usize) -> f64 {
+        self.hi[a] - self.lo[a]
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        for a in 0..D {
+            if !(self.lo[a].is_finite() && self.hi[a].is_finite() && self.hi[a] > self.lo[a]) {
+                return Err(Error::InvalidDomain(format!(
+                    "dimension {a}: need finite lo < hi, got lo = {}, hi = {}",
+                    self.lo[a], self.hi[a]
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// x_i − x_j, by minimum image in periodic dimensions.
+    #[inline(always)]
+    pub fn separation(&self, xi: &[f64; D], xj: &[f64; D]) -> [f64; D] {
+        std::array::from_fn(|a| {
+            let mut d = xi[a] - xj[a];
+            if self.periodic[a] {
+                let l = self.hi[a] - self.lo[a];
+                d -= l * (d / l).round();
+            }
+            d
+        })
+    }
+
+    fn describe(&self) -> String {
+        let dims: Vec<String> = (0..D)
+            .map(|a| {
+                format!(
+                    "[{}, {}]{}",
+                    self.lo[a],
+                    self.hi[a],
+                    if self.periodic[a] { " periodic" } else { "" }
+                )
+            })
+            .collect();
+        dims.join(" × ")
+    }
+}
+
+/// Neighbour lists in compressed-row form: the neighbours of particle i are
+/// `indices[offsets[i]..offsets[i + 1]]`.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct NeighbourList {
+    pub offsets: Vec<usize>,
+    pub indices: Vec<u32>,
+}
+
+impl NeighbourList {
+    #[inline(always)]
+    pub fn of(&self, i: usize) -> &[u32] {
+        &self.indices[self.offsets[i]..self.offsets[i + 1]]
+    }
+
+    pub fn len(&self) -> usize {
+        self.offsets.len().saturating_sub(1)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Total number of (ordered) pairs, self pairs included.
+    pub fn pair_count(&self) -> usize {
+        self.indices.len()
+    }
+}
+
+/// A uniform cell grid over a domain.
+#[derive(Clone, Debug)]
+pub struct CellGrid<const D: usize> {
+    domain: Domain<D>,
+    radius: f64,
+    cells: [usize; D],
+    cell_size: [f64; D],
+    /// Particle indices sorted by cell (stable: ascending index within a cell).
+    sorted: Vec<u32>,
+    /// `cell_start[c]..cell_start[c + 1]` indexes `sorted` for cell c.
+    cell_start: Vec<usize>,
+    cell_of: Vec<usize>,
+}
+
+impl<const D: usize> CellGrid<D> {
+    /// Bin `positions` into cells of size ≥ `radius`.
+    pub fn build(domain: &Domain<D>, radius: f64, positions: &[[f64; D]]) -> Result<Self> {
+        domain.validate()?;
+        if !(radius.is_finite() && radius > 0.0) {
+            return Err(Error::Invalid(format!(
+                "neighbour search radius must be finite and positive, got {radius}"
+            )));
+        }
+        if positions.len() > u32::MAX as usize {
+            return Err(Error::Invalid("more than 2^32 − 1 particles".into()));
+        }
+        let mut cells = [1usize; D];
+        let mut cell_size = [0.0; D];
+        for a in 0..D {
+            let l = domain.length(a);
+            let n = ((l / radius).floor() as usize).max(1);
+            if domain.periodic[a] && n < 3 {
+                return Err(Error::InvalidDomain(format!(
+                    "periodic dimension {a} has length {l}, less than three search radii \
+                     (3 × {radius}); enlarge the domain or reduce h"
+                )));
+            }
+            cells[a] = n;
+            cell_size[a] = l / n as f64;
+        }
+        let ncell: usize = cells.iter().product();
+        let mut cell_of = Vec::with_capacity(positions.len());
+        for (i, x) in positions.iter().enumerate() {
+            cell_of.push(cell_index(domain, &cells, &cell_size, i, x)?);
+        }
+        let mut cell_start = vec![0usize; ncell + 1];
+        for &c in &cell_of {
+            cell_start[c + 1] += 1;
+        }
+        for c in 0..ncell {
+            cell_start[c + 1] += cell_start[c];
+        }
+        let mut fill = cell_start.clone();
+        let mut sorted = vec![0u32; positions.len()];
+        for (i, &c) in cell_of.iter().enumerate() {
+            sorted[fill[c]] = i as u32;
+            fill[c] += 1;
+        }
+        Ok(CellGrid {
+            domain: domain.clone(),
+            radius,
+            cells,
+            cell_size,
+            sorted,
+            cell_start,
+            cell_of,
+        })
+    }
+
+    pub fn cells(&self) -> [usize; D] {
+        self.cells
+    }
+
+    pub fn cell_size(&self) -> [f64; D] {
+        self.cell_size
+    }
+
+    /// The particles of cell `c`, ascending.
+    pub fn cell(&self, c: usize) -> &[u32] {
+        &self.sorted[self.cell_start[c]..self.cell_start[c + 1]]
+    }
+
+    /// Visit the cells around cell `c` (itself included) in a fixed order.
+    #[inline]
+    fn for_each_adjacent(&self, c: usize, mut f: impl FnMut(usize)) {
+        let mut coord = [0usize; D];
+        let mut rem = c;
+        for a in 0..D {
+            coord[a] = rem % self.cells[a];
+            rem /= self.cells[a];
+        }
+        let total = 3usize.pow(D as u32);
+        'offsets: for o in 0..total {
+            let mut code = o;
+            let mut idx = 0usize;
+            let mut stride = 1usize;
+            for a in 0..D {
+                let off = (code % 3) as isize - 1;
+                code /= 3;
+                let n = self.cells[a] as isize;
+                let mut k = coord[a] as isize + off;
+                if self.domain.periodic[a] {
+                    k = k.rem_euclid(n);
+                } else if k < 0 || k >= n {
+                    continue 'offsets;
+                }
+                idx += k as usize * stride;
+                stride *= self.cells[a];
+            }
+            f(idx);
+        }
+    }
+
+    /// Append the neighbours of particle i (within `radius`, itself included) to `out`.
+    #[inline]
+    pub fn neighbours_of(&self, i: usize, positions: &[[f64; D]], out: &mut Vec<u32>) {
+        let r2 = self.radius * self.radius;
+        let xi = &positions[i];
+        self.for_each_adjacent(self.cell_of[i], |c| {
+            for &j in self.cell(c) {
+                let d = self.domain.separation(xi, &positions[j as usize]);
+                let dd: f64 = d.iter().map(|v| v * v).sum();
+                if dd < r2 {
+                    out.push(j);
+                }
+            }
+        });
+    }
+}
+
+fn cell_index<const D: usize>(
+    domain: &Domain<D>,
+    cells: &[usize; D],
+    cell_size: &[f64; D],
+    i: usize,
+    x: &[f64; D],
+) -> Result<usize> {
+    if x.iter().any(|v| !v.is_finite()) {
+        return Err(Error::NonFinitePosition {
+            particle: i,
+            position: format!("{x:?}"),
+        });
+    }
+    let mut idx = 0usize;
+    let mut stride = 1usize;
+    for a in 0..D {
+        let n = cells[a];
+        let rel = x[a] - domain.lo[a];
+        let k = if domain.periodic[a] {
+            let l = domain.length(a);
+            let w = rel.rem_euclid(l);
+            ((w / cell_size[a]) as usize).min(n - 1)
+        } else {
+            if x[a] < domain.lo[a] || x[a] > domain.hi[a] {
+                return Err(Error::OutsideDomain {
+                    particle: i,
+                    position: format!("{x:?}"),
+                    domain: domain.describe(),
+                });
+            }
+            ((rel / cell_size[a]) as usize).min(n - 1)
+        };
+        idx += k * stride;
+        stride *= n;
+    }
+    Ok(idx)
+}
+
+/// Find every particle's neighbours within `radius` (self included), in parallel on the current
+/// rayon pool. The order is deterministic and independent of the thread count.
+pub fn find_neighbours<const D: usize>(
+    domain: &Domain<D>,
+    radius: f64,
+    positions: &[[f64; D]],
+) -> Result<NeighbourList> {
+    let grid = CellGrid::build(domain, radius, positions)?;
+    Ok(neighbours_from_grid(&grid, positions))
+}
+
+/// Neighbour lists from an already built grid.
+pub fn neighbours_from_grid<const D: usize>(
+    grid: &CellGrid<D>,
+    positions: &[[f64; D]],
+) -> NeighbourList {
+    const CHUNK: usize = 2048;
+    let n = positions.len();
+    let starts: Vec<usize> = (0..n).step_by(CHUNK).collect();
+    let parts: Vec<(Vec<u32>, Vec<u32>)> = starts
+        .par_iter()
+        .map(|&s| {
+            let e = (s + CHUNK).min(n);
+            let mut counts = Vec::with_capacity(e - s);
+            let mut idx = Vec::with_capacity((e - s) * 32);
+            for i in s..e {
+                let before = idx.len();
+                grid.neighbours_of(i, positions, &mut idx);
+                counts.push((idx.len() - before) as u32);
+            }
+            (counts, idx)
+        })
+        .collect();
+    let total: usize = parts.iter().map(|p| p.1.len()).sum();
+    let mut offsets = Vec::with_capacity(n + 1);
+    let mut indices = Vec::with_capacity(total);
+    offsets.push(0);
+    for (counts, idx) in parts {
+        for c in counts {
+            let last = *offsets.last().unwrap_or(&0);
+            offsets.push(last + c as usize);
+        }
+        indices.extend_from_slice(&idx);
+    }
+    NeighbourList { offsets, indices }
+}
+
+/// O(N²) reference: every j with |x_i − x_j| < radius (minimum image), ascending j.
+pub fn brute_force<const D: usize>(
+    domain: &Domain<D>,
+    radius: f64,
+    positions: &[[f64; D]],
+) -> NeighbourList {
+    let r2 = radius * radius;
+    let mut offsets = vec![0];
+    let mut indices = Vec::new();
+    for xi in positions {
+        for (j, xj) in positions.iter().enumerate() {
+            let d = domain.separation(xi, xj);
+            if d.iter().map(|v| v * v).sum::<f64>() < r2 {
+                indices.push(j as u32);
+            }
+        }
+        offsets.push(indices.len());
+    }
+    NeighbourList { offsets, indices }
+}
+
+/// The same lists with each particle's neighbours sorted ascending (for set comparison).
+pub fn sorted_lists(list: &NeighbourList) -> NeighbourList {
+    let mut out = list.clone();
+    for i in 0..list.len() {
+        out.indices[list.offsets[i]..list.offsets[i + 1]].sort_unstable();
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn outside_and_nan_are_errors() {
+        let d = Domain::bounded([0.0, 0.0], [1.0, 1.0]);
+        let e = find_neighbours(&d, 0.1, &[[0.5, 0.5], [1.5, 0.5]]).unwrap_err();
+        assert!(e.to_string().contains("particle 1"), "{e}");
+        let e = find_neighbours(&d, 0.1, &[[f64::NAN, 0.5]]).unwrap_err();
+        assert!(e.to_string().contains("particle 0") && e.to_string().contains("not finite"));
+    }
+
+    #[test]
+    fn small_periodic_box_is_an_error() {
+        let d = Domain::periodic([0.0], [1.0]);
+        let e = find_neighbours(&d, 0.4, &[[0.5]]).unwrap_err();
+        assert!(e.to_string().contains("three search radii"), "{e}");
+    }
+}
