@@ -5,6 +5,9 @@
 //! printed one a named variant, so that the verification suite ([`verify`]) can measure the
 //! difference.
 
+// Index loops over the D components of a vector read as the formulas do.
+#![allow(clippy::needless_range_loop)]
+
 pub mod error;
 pub mod exact;
 pub mod kernel;

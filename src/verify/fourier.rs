@@ -119,7 +119,7 @@ impl Shells {
             return total + self.s1 + self.s2;
         }
         let rho = self.s2 / self.s1;
-        if !(rho < 1.0) {
+        if rho.is_nan() || rho >= 1.0 {
             return f64::INFINITY;
         }
         // The geometric tail is exact for a pure power law; it is counted twice to cover the

@@ -405,6 +405,7 @@ pub fn nested_quadrature(
     tol: f64,
     f: &dyn Fn(&[f64; 3]) -> f64,
 ) -> f64 {
+    #[allow(clippy::too_many_arguments)]
     fn level(
         dim: usize,
         axis: usize,

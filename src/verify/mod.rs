@@ -318,6 +318,9 @@ pub struct CaseResult {
     pub measured: f64,
     pub bound: f64,
     pub detail: String,
+    /// Wall time of the case (shown in the table, not in the JSON document).
+    #[serde(skip)]
+    pub seconds: f64,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -335,6 +338,7 @@ pub fn run_case(case: &Case, full: bool) -> CaseResult {
         .find(|(n, _)| *n == case.spec.check)
         .map(|(_, c)| *c);
     let ctx = Ctx { case, full };
+    let start = std::time::Instant::now();
     let outcome = match check {
         Some(c) => c(&ctx),
         None => Err(Error::Invalid(format!("unknown check {}", case.spec.check))),
@@ -346,6 +350,7 @@ pub fn run_case(case: &Case, full: bool) -> CaseResult {
             measured: o.measured,
             bound: o.bound,
             detail: o.detail,
+            seconds: start.elapsed().as_secs_f64(),
         },
         Err(e) => CaseResult {
             name: case.name.clone(),
@@ -353,6 +358,7 @@ pub fn run_case(case: &Case, full: bool) -> CaseResult {
             measured: f64::NAN,
             bound: f64::NAN,
             detail: format!("error: {e}"),
+            seconds: start.elapsed().as_secs_f64(),
         },
     }
 }
@@ -395,19 +401,20 @@ pub fn run_cases(cases: &[Case], full: bool, mut each: impl FnMut(&CaseResult)) 
 /// One table row.
 pub fn format_row(r: &CaseResult) -> String {
     format!(
-        "{:<58} {:>11} {:>11}  {}  {}",
+        "{:<58} {:>11} {:>11}  {}  {:>6.2}s  {}",
         r.name,
         fmt_num(r.measured),
         fmt_num(r.bound),
         if r.passed { "pass" } else { "FAIL" },
+        r.seconds,
         r.detail
     )
 }
 
 pub fn table_header() -> String {
     format!(
-        "{:<58} {:>11} {:>11}  {}",
-        "case", "measured", "bound", "verdict"
+        "{:<58} {:>11} {:>11}  {}  {:>7}  {}",
+        "case", "measured", "bound", "verdict", "time", "detail"
     )
 }
 

@@ -309,13 +309,15 @@ fn laplacian_cm_quadratic(ctx: &Ctx) -> Result<Outcome> {
     let variant = match ctx.str("variant")? {
         "correct" => ClearyMonaghan::Correct,
         "printed" => ClearyMonaghan::Printed,
-        other => return Err(Error::Parse {
-            file: ctx.case.file.clone(),
-            message: format!(
+        other => {
+            return Err(Error::Parse {
+                file: ctx.case.file.clone(),
+                message: format!(
                 "case \"{}\", field params.variant: \"{other}\" is not \"correct\" or \"printed\"",
                 ctx.case.spec.name
             ),
-        }),
+            })
+        }
     };
     let fraction = ctx.f64("fraction")?;
     check_cm_quadratic(k, d, h_dx, variant, fraction)
