@@ -23,6 +23,9 @@ pub enum Error {
     #[error("{0}")]
     Invalid(String),
 
+    #[error("the run went unstable: {0}")]
+    Unstable(Box<crate::sim::Instability>),
+
     #[error("{path}: {source}")]
     Io {
         path: String,

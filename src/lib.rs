@@ -8,13 +8,21 @@
 // Index loops over the D components of a vector read as the formulas do.
 #![allow(clippy::needless_range_loop)]
 
+pub mod boundary;
+pub mod diagnostics;
 pub mod error;
 pub mod exact;
 pub mod kernel;
 pub mod lattice;
 pub mod neighbours;
 pub mod ops;
+pub mod output;
+pub mod particles;
+pub mod physics;
+pub mod progress;
 pub mod quadrature;
+pub mod scene;
+pub mod sim;
 pub mod verify;
 
 pub use error::{Error, Result};

@@ -2,6 +2,7 @@
 
 use clap::{Parser, Subcommand};
 use std::io::Write;
+use std::path::PathBuf;
 use std::process::ExitCode;
 use verisph::verify;
 
@@ -34,6 +35,33 @@ enum Command {
     },
     /// List the kernels and their support radii.
     Kernels,
+    /// Run a scene (a built-in name or a TOML file; default: the dam break in a box).
+    Run {
+        /// Built-in scene name or path to a scene file.
+        scene: Option<String>,
+        /// Output folder (default out/<scene>/).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// End time, overriding the scene's time.end.
+        #[arg(long)]
+        until: Option<f64>,
+        /// Override any scene value, e.g. --set fluid.c0=40 (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Write nothing (diagnostics are still printed).
+        #[arg(long)]
+        no_output: bool,
+        /// Exit after this many frames without finishing the recording (tests interrupted runs).
+        #[arg(long, hide = true)]
+        abort_after_frames: Option<usize>,
+    },
+    /// List the built-in scenes.
+    Scenes,
+    /// Print what an MCAP recording holds (frames, diagnostics, whether it is complete).
+    Inspect {
+        /// A run folder or a run.mcap file.
+        path: PathBuf,
+    },
 }
 
 fn main() -> ExitCode {
@@ -45,6 +73,38 @@ fn main() -> ExitCode {
             list,
             names,
         } => run_verify(json, full, list, &names),
+        Command::Run {
+            scene,
+            out,
+            until,
+            sets,
+            no_output,
+            abort_after_frames,
+        } => run_scene(
+            scene.as_deref(),
+            out,
+            until,
+            &sets,
+            no_output,
+            abort_after_frames,
+        ),
+        Command::Scenes => {
+            for (name, text) in verisph::scene::BUILTIN {
+                let desc = text
+                    .lines()
+                    .find_map(|l| l.strip_prefix("description = "))
+                    .unwrap_or("")
+                    .trim_matches('"');
+                let mark = if *name == verisph::scene::DEFAULT_SCENE {
+                    " (default)"
+                } else {
+                    ""
+                };
+                println!("{name:<20} {desc}{mark}");
+            }
+            ExitCode::SUCCESS
+        }
+        Command::Inspect { path } => inspect(&path),
         Command::Kernels => {
             for k in verisph::kernel::KernelName::ALL {
                 println!("{:<16} support {}h", k.as_str(), k.support());
@@ -100,5 +160,116 @@ fn run_verify(json: bool, full: bool, list: bool, names: &[String]) -> ExitCode 
         ExitCode::SUCCESS
     } else {
         ExitCode::FAILURE
+    }
+}
+
+fn run_scene(
+    scene: Option<&str>,
+    out: Option<PathBuf>,
+    until: Option<f64>,
+    sets: &[String],
+    no_output: bool,
+    abort_after_frames: Option<usize>,
+) -> ExitCode {
+    let name = scene.unwrap_or(verisph::scene::DEFAULT_SCENE);
+    let (scene, _src) = match verisph::scene::Scene::load(name, sets) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("verisph run: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if let Some(t) = until {
+        if !(t.is_finite() && t > 0.0) {
+            eprintln!("verisph run: --until {t}: the end time must be a positive number");
+            return ExitCode::from(2);
+        }
+    }
+    let out_dir =
+        (!no_output).then(|| out.unwrap_or_else(|| PathBuf::from("out").join(&scene.name)));
+    let opts = verisph::sim::RunOptions {
+        out_dir: out_dir.clone(),
+        until,
+        progress: true,
+        abort_after_frames,
+    };
+    eprintln!(
+        "verisph run: scene {} ({}), kernel {}, integrator {:?}, boundary {}, end t = {}",
+        scene.name,
+        scene.description,
+        scene.particles.kernel,
+        scene.integrator.scheme,
+        scene.boundary_name(),
+        until.unwrap_or(scene.time.end)
+    );
+    match verisph::sim::run(scene, &opts) {
+        Ok(s) => {
+            let last = s.rows.last();
+            eprintln!(
+                "done: {} fluid + {} wall particles, {} steps in {:.1} s ({:.2} M particle-steps/s){}",
+                s.n_fluid,
+                s.n_wall,
+                s.steps,
+                s.wall_seconds,
+                (s.n_fluid + s.n_wall) as f64 * s.steps as f64 / s.wall_seconds / 1e6,
+                out_dir.map(|d| format!("; output in {}", d.display())).unwrap_or_default()
+            );
+            if let Some(r) = last {
+                eprintln!(
+                    "final: t = {:.5} s, E_total = {:.6e} J (E_kin {:.4e}, dissipated {:.4e}), front_x = {:.4} m, max|v| = {:.4} m/s",
+                    r.t, r.total_energy, r.kinetic_energy, r.dissipated_energy, r.front_x, r.speed_max
+                );
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("verisph run: {e}");
+            if let Some(d) = out_dir {
+                eprintln!(
+                    "everything written up to the stop is kept in {}",
+                    d.display()
+                );
+            }
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn inspect(path: &std::path::Path) -> ExitCode {
+    let file = if path.is_dir() {
+        path.join("run.mcap")
+    } else {
+        path.to_path_buf()
+    };
+    match verisph::output::mcap::read(&file) {
+        Ok(r) => {
+            println!(
+                "{}: {} frames, {} diagnostics rows, {}",
+                file.display(),
+                r.frames.len(),
+                r.rows.len(),
+                if r.complete {
+                    "complete".to_string()
+                } else {
+                    format!(
+                        "unfinished (recovered the complete chunks; {})",
+                        r.error.unwrap_or_default()
+                    )
+                }
+            );
+            if let (Some(f), Some(l)) = (r.frames.first(), r.frames.last()) {
+                println!(
+                    "t from {} to {} s, {} particles per frame",
+                    f.t,
+                    l.t,
+                    l.x.len()
+                );
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("verisph inspect: {e}");
+            ExitCode::from(2)
+        }
     }
 }

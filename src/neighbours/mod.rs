@@ -239,6 +239,25 @@ impl<const D: usize> CellGrid<D> {
     }
 }
 
+impl<const D: usize> CellGrid<D> {
+    /// Append the grid particles within `radius` of an arbitrary point (no self exclusion).
+    /// A point outside a bounded grid has no neighbours.
+    pub fn neighbours_of_point(&self, x: &[f64; D], positions: &[[f64; D]], out: &mut Vec<u32>) {
+        let Ok(c) = cell_index(&self.domain, &self.cells, &self.cell_size, 0, x) else {
+            return;
+        };
+        let r2 = self.radius * self.radius;
+        self.for_each_adjacent(c, |cell| {
+            for &j in self.cell(cell) {
+                let d = self.domain.separation(x, &positions[j as usize]);
+                if d.iter().map(|v| v * v).sum::<f64>() < r2 {
+                    out.push(j);
+                }
+            }
+        });
+    }
+}
+
 fn cell_index<const D: usize>(
     domain: &Domain<D>,
     cells: &[usize; D],

@@ -1,0 +1,169 @@
+//! Diagnostics at every output time (`diagnostics.csv`; columns documented in the README).
+//!
+//! Sums run sequentially in particle order so that the figures are bitwise independent of the
+//! thread count. Energies: kinetic ½Σm|v|², potential −Σm g·x, internal Σm u(ρ) with u the
+//! Tait internal energy (so d(E_int)/dt = Σ m P/ρ² dρ/dt), dissipated = the time integral of the
+//! viscous power; all over fluid particles (walls do not move). `density_error_max` is
+//! max|ρ − ρ0|/ρ0 over interior fluid particles: those whose Shepard sum Σ_j V_j W_ij ≥ 0.97
+//! (a full kernel support, away from the free surface).
+
+use crate::particles::Particles;
+use crate::physics::Tait;
+use serde::{Deserialize, Serialize};
+
+pub const COLUMNS: &[&str] = &[
+    "t",
+    "step",
+    "dt",
+    "mass",
+    "momentum_x",
+    "momentum_y",
+    "angular_momentum",
+    "kinetic_energy",
+    "potential_energy",
+    "internal_energy",
+    "dissipated_energy",
+    "total_energy",
+    "pressure_min",
+    "pressure_max",
+    "speed_max",
+    "density_error_max",
+    "centroid_x",
+    "centroid_y",
+    "front_x",
+    "dt_min",
+    "dt_limiter",
+];
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct Row {
+    pub t: f64,
+    pub step: u64,
+    pub dt: f64,
+    pub mass: f64,
+    pub momentum_x: f64,
+    pub momentum_y: f64,
+    pub angular_momentum: f64,
+    pub kinetic_energy: f64,
+    pub potential_energy: f64,
+    pub internal_energy: f64,
+    pub dissipated_energy: f64,
+    pub total_energy: f64,
+    pub pressure_min: f64,
+    pub pressure_max: f64,
+    pub speed_max: f64,
+    pub density_error_max: f64,
+    pub centroid_x: f64,
+    pub centroid_y: f64,
+    pub front_x: f64,
+    pub dt_min: f64,
+    pub dt_limiter: String,
+    /// Σ m|v| and Σ m|r × v| over fluid: scales for momentum drift (not CSV columns).
+    #[serde(default)]
+    pub momentum_scale: f64,
+    #[serde(default)]
+    pub angular_scale: f64,
+}
+
+impl Row {
+    pub fn csv_header() -> String {
+        COLUMNS.join(",")
+    }
+
+    pub fn csv_line(&self) -> String {
+        let v = [
+            self.t,
+            self.step as f64,
+            self.dt,
+            self.mass,
+            self.momentum_x,
+            self.momentum_y,
+            self.angular_momentum,
+            self.kinetic_energy,
+            self.potential_energy,
+            self.internal_energy,
+            self.dissipated_energy,
+            self.total_energy,
+            self.pressure_min,
+            self.pressure_max,
+            self.speed_max,
+            self.density_error_max,
+            self.centroid_x,
+            self.centroid_y,
+            self.front_x,
+            self.dt_min,
+        ];
+        let mut s: Vec<String> = v.iter().map(|x| format!("{x:.10e}")).collect();
+        s[1] = self.step.to_string();
+        s.push(self.dt_limiter.clone());
+        s.join(",")
+    }
+}
+
+/// Compute a row from the state; `shepard` is Σ_j V_j W_ij per particle (for interior detection).
+#[allow(clippy::too_many_arguments)]
+pub fn compute(
+    t: f64,
+    step: u64,
+    dt: f64,
+    parts: &Particles<2>,
+    eos: &Tait,
+    gravity: [f64; 2],
+    dissipated: f64,
+    shepard: &[f64],
+) -> Row {
+    let n = parts.n_fluid;
+    let mut r = Row {
+        t,
+        step,
+        dt,
+        pressure_min: f64::INFINITY,
+        pressure_max: f64::NEG_INFINITY,
+        front_x: f64::NEG_INFINITY,
+        ..Default::default()
+    };
+    let (mut cx, mut cy) = (0.0, 0.0);
+    for i in 0..n {
+        let m = parts.mass[i];
+        let x = parts.position[i];
+        let v = parts.velocity[i];
+        r.mass += m;
+        r.momentum_x += m * v[0];
+        r.momentum_y += m * v[1];
+        let l = m * (x[0] * v[1] - x[1] * v[0]);
+        r.angular_momentum += l;
+        r.angular_scale += l.abs();
+        let s2 = v[0] * v[0] + v[1] * v[1];
+        r.momentum_scale += m * s2.sqrt();
+        r.kinetic_energy += 0.5 * m * s2;
+        r.potential_energy -= m * (gravity[0] * x[0] + gravity[1] * x[1]);
+        r.internal_energy += m * eos.internal_energy(parts.density[i]);
+        r.pressure_min = r.pressure_min.min(parts.pressure[i]);
+        r.pressure_max = r.pressure_max.max(parts.pressure[i]);
+        r.speed_max = r.speed_max.max(s2.sqrt());
+        if shepard.get(i).is_some_and(|s| *s >= 0.97) {
+            r.density_error_max = r
+                .density_error_max
+                .max((parts.density[i] - eos.rho0).abs() / eos.rho0);
+        }
+        cx += m * x[0];
+        cy += m * x[1];
+        r.front_x = r.front_x.max(x[0]);
+    }
+    r.centroid_x = cx / r.mass;
+    r.centroid_y = cy / r.mass;
+    r.dissipated_energy = dissipated;
+    r.total_energy = r.kinetic_energy + r.potential_energy + r.internal_energy + dissipated;
+    r
+}
+
+/// The diagnostics CSV, rewritten atomically at every row.
+pub fn csv_text(rows: &[Row]) -> String {
+    let mut s = Row::csv_header();
+    s.push('\n');
+    for r in rows {
+        s.push_str(&r.csv_line());
+        s.push('\n');
+    }
+    s
+}

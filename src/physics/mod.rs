@@ -1,0 +1,142 @@
+//! Physics terms of the weakly compressible equations (dissertation 2.42–2.49, 3.26–3.31,
+//! App. D, App. E): the Tait equation of state, the pressure-gradient forms, Monaghan's
+//! artificial viscosity and the Cleary–Monaghan laminar viscosity.
+//!
+//! Each term the pair loop can contain is a static choice: the pressure form is a type, and
+//! artificial viscosity, laminar viscosity and the continuity equation are const-generic
+//! switches, so a term a scene does not enable is compiled out of its loop.
+
+pub mod pairs;
+
+use serde::{Deserialize, Serialize};
+
+/// Tait equation of state P = B((ρ/ρ0)^γ − 1), B = ρ0 c0²/γ (Monaghan 1994; Batchelor 1967).
+#[derive(Clone, Copy, Debug)]
+pub struct Tait {
+    pub rho0: f64,
+    pub c0: f64,
+    pub gamma: f64,
+    pub b: f64,
+    /// Evaluate P at max(ρ, ρ0) (no negative pressure; Hughes & Graham 2010).
+    pub clamp: bool,
+}
+
+impl Tait {
+    pub fn new(rho0: f64, c0: f64, gamma: f64) -> Self {
+        Tait {
+            rho0,
+            c0,
+            gamma,
+            b: rho0 * c0 * c0 / gamma,
+            clamp: false,
+        }
+    }
+
+    #[inline(always)]
+    pub fn pressure(&self, rho: f64) -> f64 {
+        let r = if self.clamp { rho.max(self.rho0) } else { rho };
+        self.b * ((r / self.rho0).powf(self.gamma) - 1.0)
+    }
+
+    /// The wall particles' pressure: never negative, so that walls push and never pull
+    /// (the density floor of DualSPHysics' dynamic boundary).
+    #[inline(always)]
+    pub fn wall_pressure(&self, rho: f64) -> f64 {
+        self.b * ((rho.max(self.rho0) / self.rho0).powf(self.gamma) - 1.0)
+    }
+
+    /// c(ρ) = √(dP/dρ) = c0 (ρ/ρ0)^((γ−1)/2).
+    #[inline(always)]
+    pub fn sound_speed(&self, rho: f64) -> f64 {
+        self.c0 * (rho / self.rho0).powf(0.5 * (self.gamma - 1.0))
+    }
+
+    /// Density of a given pressure (inverse EOS), for hydrostatic initial states.
+    pub fn density(&self, p: f64) -> f64 {
+        self.rho0 * (1.0 + p / self.b).powf(1.0 / self.gamma)
+    }
+
+    /// Specific internal energy u(ρ) = ∫_{ρ0}^{ρ} P/ρ′² dρ′, so that du/dt = (P/ρ²) dρ/dt:
+    /// u = B[ρ^(γ−1)/((γ−1)ρ0^γ) + 1/ρ] − B[1/((γ−1)ρ0) + 1/ρ0].
+    pub fn internal_energy(&self, rho: f64) -> f64 {
+        if self.clamp && rho < self.rho0 {
+            return 0.0;
+        }
+        let g = self.gamma;
+        let f = |r: f64| r.powf(g - 1.0) / ((g - 1.0) * self.rho0.powf(g)) + 1.0 / r;
+        self.b * (f(rho) - f(self.rho0))
+    }
+}
+
+/// Which pressure-gradient form the momentum equation uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PressureFormName {
+    /// −Σ m_j (P_i/ρ_i² + P_j/ρ_j²) ∇_i W_ij, as derived in (E.4–E.9) and used in (2.55).
+    Symmetric,
+    /// (2.41)/(2.42) as printed: −Σ m_j (P_i/ρ_i − P_j/ρ_j) ∇_i W_ij. Not an acceleration
+    /// (missing 1/ρ), pushes fluid towards high pressure, pair terms symmetric so momentum is
+    /// not conserved. Verification only.
+    #[serde(rename = "printed-2.42")]
+    Printed242,
+    /// (D.2)/(D.5) as printed: +Σ m_j (P_i/ρ_i² + P_j/ρ_j²) ∇_i W_ij (missing minus sign).
+    /// Verification only.
+    #[serde(rename = "printed-d2")]
+    PrintedD2,
+}
+
+/// A pressure form as a static type: the coefficient of ∇_i W_ij in dv_i/dt per unit m_j.
+pub trait PressureForm: Copy + Default + Send + Sync + 'static {
+    fn coeff(p_i: f64, rho_i: f64, p_j: f64, rho_j: f64) -> f64;
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Symmetric;
+impl PressureForm for Symmetric {
+    #[inline(always)]
+    fn coeff(p_i: f64, rho_i: f64, p_j: f64, rho_j: f64) -> f64 {
+        -(p_i / (rho_i * rho_i) + p_j / (rho_j * rho_j))
+    }
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Printed242;
+impl PressureForm for Printed242 {
+    #[inline(always)]
+    fn coeff(p_i: f64, rho_i: f64, p_j: f64, rho_j: f64) -> f64 {
+        -(p_i / rho_i - p_j / rho_j)
+    }
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PrintedD2;
+impl PressureForm for PrintedD2 {
+    #[inline(always)]
+    fn coeff(p_i: f64, rho_i: f64, p_j: f64, rho_j: f64) -> f64 {
+        p_i / (rho_i * rho_i) + p_j / (rho_j * rho_j)
+    }
+}
+
+/// Sign convention of the α term of Monaghan's artificial viscosity (2.44).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ViscositySign {
+    /// Π = (−α c̄ φ + β φ²)/ρ̄ with φ < 0 on approach: dissipative (Monaghan 1992).
+    #[default]
+    Dissipative,
+    /// (2.44) as printed, +α c̄ φ: anti-dissipative. Verification only.
+    Printed,
+}
+
+/// Parameters the pair loop reads.
+#[derive(Clone, Copy, Debug)]
+pub struct PairParams {
+    pub h: f64,
+    /// η² = 0.01 h² (2.45, 4.42).
+    pub eta2: f64,
+    /// Signed α of the artificial viscosity (−α for the dissipative form, +α for the printed).
+    pub av_alpha: f64,
+    pub av_beta: f64,
+    /// Kinematic viscosity of the laminar (Cleary–Monaghan) term.
+    pub nu: f64,
+}

@@ -1,0 +1,818 @@
+//! Scenes: TOML files describing one run (schema in `scenes/README.md`).
+//!
+//! A scene is parsed with `deny_unknown_fields` (so a misspelt key is an error with its line),
+//! then validated: out-of-range values and inconsistent choices are refused at load with the
+//! file, line, field and reason. Built-in scenes are embedded in the binary.
+
+pub mod expr;
+
+use crate::error::{Error, Result};
+use crate::kernel::KernelName;
+use crate::physics::{PressureFormName, ViscositySign};
+use serde::{Deserialize, Serialize};
+
+/// The built-in scenes (name, TOML text).
+pub const BUILTIN: &[(&str, &str)] = &[
+    ("dam-break", include_str!("../../scenes/dam-break.toml")),
+    (
+        "dam-break-square",
+        include_str!("../../scenes/dam-break-square.toml"),
+    ),
+    (
+        "dam-break-dynamic",
+        include_str!("../../scenes/dam-break-dynamic.toml"),
+    ),
+    (
+        "hydrostatic-tank",
+        include_str!("../../scenes/hydrostatic-tank.toml"),
+    ),
+    ("still-water", include_str!("../../scenes/still-water.toml")),
+    (
+        "taylor-green",
+        include_str!("../../scenes/taylor-green.toml"),
+    ),
+    (
+        "rotating-patch",
+        include_str!("../../scenes/rotating-patch.toml"),
+    ),
+    (
+        "elliptical-drop",
+        include_str!("../../scenes/elliptical-drop.toml"),
+    ),
+];
+
+/// The scene `verisph run` uses without arguments.
+pub const DEFAULT_SCENE: &str = "dam-break";
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    #[serde(default = "two")]
+    pub dimension: usize,
+    pub domain: DomainSpec,
+    pub fluid: FluidSpec,
+    pub particles: ParticleSpec,
+    #[serde(rename = "block")]
+    pub blocks: Vec<BlockSpec>,
+    #[serde(default)]
+    pub physics: PhysicsSpec,
+    #[serde(default)]
+    pub boundary: BoundarySpec,
+    #[serde(default)]
+    pub integrator: IntegratorSpec,
+    pub time: TimeSpec,
+    #[serde(default)]
+    pub output: OutputSpec,
+    #[serde(default)]
+    pub guard: GuardSpec,
+    /// Dimensions the validation cases read (column width a, n², …); free-form numbers.
+    #[serde(default)]
+    pub reference: toml::Table,
+}
+
+fn two() -> usize {
+    2
+}
+
+/// The tank (for wall models) or the periodic box.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct DomainSpec {
+    pub lo: Vec<f64>,
+    pub hi: Vec<f64>,
+    #[serde(default)]
+    pub periodic: Vec<bool>,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct FluidSpec {
+    /// Reference density ρ0 [kg/m³].
+    #[serde(default = "rho0")]
+    pub rho0: f64,
+    /// Numerical sound speed c0 [m/s]; should be ≥ 10 max|v| (weak compressibility).
+    pub c0: f64,
+    /// Tait exponent γ.
+    #[serde(default = "gamma")]
+    pub gamma: f64,
+}
+
+fn rho0() -> f64 {
+    1000.0
+}
+fn gamma() -> f64 {
+    7.0
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticleSpec {
+    /// Initial particle spacing.
+    pub dx: f64,
+    pub kernel: KernelName,
+    /// h/dx.
+    pub h_dx: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Shape {
+    /// Every lattice node in `[lo, hi]`.
+    Rectangle,
+    /// Every lattice node in `[lo, hi]` where `region` (a condition in x, y) holds.
+    Region,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct BlockSpec {
+    pub shape: Shape,
+    pub lo: Vec<f64>,
+    pub hi: Vec<f64>,
+    /// Condition for `shape = "region"`, e.g. `"x*x + y*y <= 1"`.
+    #[serde(default)]
+    pub region: Option<String>,
+    /// Initial velocity components as expressions in x, y (default at rest).
+    #[serde(default)]
+    pub velocity: Vec<String>,
+    /// Start from the hydrostatic density ρ(P = ρ0 g (y_top − y)) of this block.
+    #[serde(default)]
+    pub hydrostatic: bool,
+    /// Initial pressure as an expression in x, y; the density follows from the EOS.
+    #[serde(default)]
+    pub pressure: Option<String>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum DensityMode {
+    /// ρ_i = Σ_j m_j W_ij every step.
+    Summation,
+    /// dρ_i/dt = Σ_j m_j v_ij·∇_i W_ij, integrated.
+    #[default]
+    Continuity,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhysicsSpec {
+    #[serde(default)]
+    pub density: DensityMode,
+    #[serde(default = "symmetric")]
+    pub pressure: PressureFormName,
+    /// Gravity vector (default none).
+    #[serde(default)]
+    pub gravity: Vec<f64>,
+    #[serde(default)]
+    pub artificial_viscosity: Option<ArtificialViscositySpec>,
+    #[serde(default)]
+    pub laminar_viscosity: Option<LaminarViscositySpec>,
+    /// XSPH ε (Monaghan 1989); off when absent.
+    #[serde(default)]
+    pub xsph: Option<f64>,
+    /// Variable smoothing length with grad-h terms (2.36–2.40); off by default.
+    #[serde(default)]
+    pub variable_h: bool,
+    /// Negative fluid pressure: `allow` (plain Tait) or `clamp` (P evaluated at max(ρ, ρ0),
+    /// Hughes & Graham 2010; PySPH's `hg_correction`), which keeps free surfaces from tensile
+    /// blow-up when the continuity equation's truncated-support error lowers their density.
+    #[serde(default)]
+    pub negative_pressure: NegativePressure,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum NegativePressure {
+    #[default]
+    Allow,
+    Clamp,
+}
+
+fn symmetric() -> PressureFormName {
+    PressureFormName::Symmetric
+}
+
+impl Default for PhysicsSpec {
+    fn default() -> Self {
+        PhysicsSpec {
+            density: DensityMode::Continuity,
+            pressure: PressureFormName::Symmetric,
+            gravity: Vec::new(),
+            artificial_viscosity: None,
+            laminar_viscosity: None,
+            xsph: None,
+            variable_h: false,
+            negative_pressure: NegativePressure::Allow,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArtificialViscositySpec {
+    pub alpha: f64,
+    #[serde(default)]
+    pub beta: f64,
+    #[serde(default)]
+    pub sign: ViscositySign,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct LaminarViscositySpec {
+    /// Kinematic viscosity ν [m²/s].
+    pub nu: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum BoundaryModel {
+    /// No walls (free or periodic flows).
+    #[default]
+    None,
+    /// Lennard-Jones repulsive wall particles (5.4, Monaghan 1994).
+    LennardJones,
+    /// Dynamic boundary particles (5.1.4, Dalrymple & Knio 2000; Crespo et al. 2007).
+    Dynamic,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum LjForm {
+    /// f = D[(r0/r)^p1 − (r0/r)^p2] r⃗/r² (Monaghan 1994).
+    #[default]
+    RSquared,
+    /// The dissertation's (5.4) as printed, with the unit vector r⃗/r.
+    PrintedUnit,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct BoundarySpec {
+    #[serde(default)]
+    pub model: BoundaryModel,
+    #[serde(default, rename = "lennard-jones")]
+    pub lennard_jones: Option<LennardJonesSpec>,
+    #[serde(default)]
+    pub dynamic: Option<DynamicSpec>,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct LennardJonesSpec {
+    #[serde(default = "p1")]
+    pub p1: f64,
+    #[serde(default = "p2")]
+    pub p2: f64,
+    /// Cut-off r0 (default: the wall-particle spacing, dx/2).
+    #[serde(default)]
+    pub r0: Option<f64>,
+    /// Strength D (default 5 g H with H the highest fluid column, Monaghan 1994).
+    #[serde(default)]
+    pub strength: Option<f64>,
+    #[serde(default)]
+    pub form: LjForm,
+}
+
+fn p1() -> f64 {
+    4.0
+}
+fn p2() -> f64 {
+    2.0
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct DynamicSpec {
+    /// Layers of wall particles (default: enough to cover the kernel support).
+    #[serde(default)]
+    pub layers: Option<usize>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Scheme {
+    /// (D.4–D.5): r += Δt v^n, v += Δt a^n.
+    ForwardEuler,
+    /// v += Δt a^n, then r += Δt v^(n+1).
+    #[default]
+    SymplecticEuler,
+    /// Kick–drift–kick (velocity Verlet).
+    Leapfrog,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct IntegratorSpec {
+    #[serde(default)]
+    pub scheme: Scheme,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimeSpec {
+    pub end: f64,
+    /// Fixed time step; adaptive when absent.
+    #[serde(default)]
+    pub dt: Option<f64>,
+    /// Courant coefficient: Δt ≤ C_cfl h/(c_max + |v|_max) (Monaghan 1992; Morris 1997).
+    #[serde(default = "c_cfl")]
+    pub cfl: f64,
+    /// Force coefficient: Δt ≤ C_f √(h/|a|_max).
+    #[serde(default = "c_cfl")]
+    pub force: f64,
+    /// Viscous coefficient: Δt ≤ C_ν h²/ν (Morris, Fox & Zhu 1997).
+    #[serde(default = "c_visc")]
+    pub viscous: f64,
+}
+
+fn c_cfl() -> f64 {
+    0.25
+}
+fn c_visc() -> f64 {
+    0.125
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    /// Output interval (frames and diagnostics rows) in simulated seconds.
+    #[serde(default)]
+    pub every: Option<f64>,
+    #[serde(default = "yes")]
+    pub mcap: bool,
+    #[serde(default = "yes")]
+    pub vtk: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        OutputSpec {
+            every: None,
+            mcap: true,
+            vtk: true,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct GuardSpec {
+    /// Allowed ρ/ρ0 band for fluid particles.
+    #[serde(default = "band")]
+    pub density_band: Vec<f64>,
+    /// Stop when the adaptive Δt falls below this fraction of the first Δt.
+    #[serde(default = "collapse")]
+    pub dt_collapse: f64,
+}
+
+fn band() -> Vec<f64> {
+    vec![0.5, 1.5]
+}
+fn collapse() -> f64 {
+    1e-3
+}
+
+impl Default for GuardSpec {
+    fn default() -> Self {
+        GuardSpec {
+            density_band: band(),
+            dt_collapse: collapse(),
+        }
+    }
+}
+
+/// Where a scene came from, for error messages.
+#[derive(Clone, Debug)]
+pub struct Source {
+    pub file: String,
+    pub text: String,
+}
+
+impl Source {
+    /// The 1-based line of `key` inside `[section]` (or at top level), if present.
+    pub fn line_of(&self, section: &str, key: &str) -> Option<usize> {
+        let mut in_section = section.is_empty();
+        for (n, line) in self.text.lines().enumerate() {
+            let t = line.trim();
+            if t.starts_with('[') {
+                let name = t.trim_matches(|c| c == '[' || c == ']').trim();
+                in_section = name == section;
+                continue;
+            }
+            if in_section {
+                if let Some((k, _)) = t.split_once('=') {
+                    if k.trim() == key {
+                        return Some(n + 1);
+                    }
+                }
+            }
+        }
+        None
+    }
+
+    pub fn error(&self, section: &str, key: &str, reason: impl std::fmt::Display) -> Error {
+        let field = if section.is_empty() {
+            key.to_string()
+        } else {
+            format!("{section}.{key}")
+        };
+        let at = match self.line_of(section, key) {
+            Some(l) => format!("{}:{l}", self.file),
+            None => self.file.clone(),
+        };
+        Error::Parse {
+            file: at,
+            message: format!("field {field}: {reason}"),
+        }
+    }
+}
+
+/// Apply `--set key.path=value` overrides to the TOML text's table.
+fn apply_overrides(table: &mut toml::Table, sets: &[String], file: &str) -> Result<()> {
+    for s in sets {
+        let (path, value) = s.split_once('=').ok_or_else(|| Error::Parse {
+            file: "--set".into(),
+            message: format!("\"{s}\" is not key.path=value"),
+        })?;
+        let v: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {value}")) {
+            Ok(t) => t
+                .get("v")
+                .cloned()
+                .unwrap_or(toml::Value::String(value.to_string())),
+            Err(_) => toml::Value::String(value.to_string()),
+        };
+        let keys: Vec<&str> = path.trim().split('.').collect();
+        let mut cur = &mut *table;
+        for (n, k) in keys.iter().enumerate() {
+            if n + 1 == keys.len() {
+                cur.insert(k.to_string(), v.clone());
+            } else {
+                let e = cur
+                    .entry(k.to_string())
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+                cur = match e {
+                    toml::Value::Table(t) => t,
+                    _ => {
+                        return Err(Error::Parse {
+                            file: format!("{file} (--set {s})"),
+                            message: format!("{} is not a table", keys[..=n].join(".")),
+                        })
+                    }
+                };
+            }
+        }
+    }
+    Ok(())
+}
+
+impl Scene {
+    /// Load a built-in scene by name or a file by path, apply overrides, validate.
+    pub fn load(name_or_path: &str, sets: &[String]) -> Result<(Scene, Source)> {
+        let source = if let Some((n, t)) = BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
+            Source {
+                file: format!("scenes/{n}.toml (built in)"),
+                text: t.to_string(),
+            }
+        } else {
+            let text = std::fs::read_to_string(name_or_path).map_err(|e| Error::Io {
+                path: name_or_path.to_string(),
+                source: std::io::Error::new(
+                    e.kind(),
+                    format!(
+                        "{e} (not a file, nor a built-in scene; built-in: {})",
+                        BUILTIN
+                            .iter()
+                            .map(|(n, _)| *n)
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                ),
+            })?;
+            Source {
+                file: name_or_path.to_string(),
+                text,
+            }
+        };
+        let scene = Scene::parse(&source, sets)?;
+        Ok((scene, source))
+    }
+
+    pub fn parse(source: &Source, sets: &[String]) -> Result<Scene> {
+        let mut table: toml::Table = toml::from_str(&source.text).map_err(|e| Error::Parse {
+            file: source.file.clone(),
+            message: e.to_string(),
+        })?;
+        apply_overrides(&mut table, sets, &source.file)?;
+        let text = if sets.is_empty() {
+            source.text.clone()
+        } else {
+            toml::to_string(&table).unwrap_or_default()
+        };
+        let scene: Scene = toml::from_str(&text).map_err(|e| Error::Parse {
+            file: if sets.is_empty() {
+                source.file.clone()
+            } else {
+                format!("{} (with --set)", source.file)
+            },
+            message: e.to_string(),
+        })?;
+        scene.validate(source)?;
+        Ok(scene)
+    }
+
+    /// Range and consistency checks.
+    pub fn validate(&self, src: &Source) -> Result<()> {
+        let d = self.dimension;
+        if d != 2 {
+            return Err(src.error(
+                "",
+                "dimension",
+                format!("{d} is not supported: the solver is 2D for now"),
+            ));
+        }
+        let vec_len = |sec: &str, key: &str, v: &[f64]| -> Result<()> {
+            if v.len() != d {
+                return Err(src.error(sec, key, format!("needs {d} components, got {}", v.len())));
+            }
+            if v.iter().any(|x| !x.is_finite()) {
+                return Err(src.error(sec, key, "components must be finite"));
+            }
+            Ok(())
+        };
+        vec_len("domain", "lo", &self.domain.lo)?;
+        vec_len("domain", "hi", &self.domain.hi)?;
+        if (0..d).any(|a| self.domain.hi[a] <= self.domain.lo[a]) {
+            return Err(src.error("domain", "hi", "must exceed lo in every dimension"));
+        }
+        if !self.domain.periodic.is_empty() && self.domain.periodic.len() != d {
+            return Err(src.error("domain", "periodic", format!("needs {d} entries")));
+        }
+        let positive = |sec: &str, key: &str, v: f64| -> Result<()> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(src.error(sec, key, format!("must be a positive number, got {v}")))
+            }
+        };
+        positive("fluid", "rho0", self.fluid.rho0)?;
+        positive("fluid", "c0", self.fluid.c0)?;
+        if !(self.fluid.gamma >= 1.0 && self.fluid.gamma <= 15.0) {
+            return Err(src.error(
+                "fluid",
+                "gamma",
+                format!("{} is outside [1, 15]", self.fluid.gamma),
+            ));
+        }
+        positive("particles", "dx", self.particles.dx)?;
+        if !(self.particles.h_dx >= 0.5 && self.particles.h_dx <= 6.0) {
+            return Err(src.error(
+                "particles",
+                "h_dx",
+                format!("{} is outside [0.5, 6]", self.particles.h_dx),
+            ));
+        }
+        let min_len = (0..d)
+            .map(|a| self.domain.hi[a] - self.domain.lo[a])
+            .fold(f64::INFINITY, f64::min);
+        if self.particles.dx > 0.5 * min_len {
+            return Err(src.error(
+                "particles",
+                "dx",
+                format!(
+                    "{} is more than half the domain size {min_len}",
+                    self.particles.dx
+                ),
+            ));
+        }
+        if self.blocks.is_empty() {
+            return Err(src.error("", "block", "a scene needs at least one [[block]] of fluid"));
+        }
+        for (n, b) in self.blocks.iter().enumerate() {
+            let sec = "block";
+            vec_len(sec, "lo", &b.lo).map_err(|e| Error::Parse {
+                file: src.file.clone(),
+                message: format!("block {}: {e}", n + 1),
+            })?;
+            vec_len(sec, "hi", &b.hi).map_err(|e| Error::Parse {
+                file: src.file.clone(),
+                message: format!("block {}: {e}", n + 1),
+            })?;
+            let inside = (0..d).all(|a| {
+                b.lo[a] >= self.domain.lo[a] - 1e-12
+                    && b.hi[a] <= self.domain.hi[a] + 1e-12
+                    && b.hi[a] > b.lo[a]
+            });
+            if !inside {
+                return Err(src.error(
+                    sec,
+                    "hi",
+                    format!(
+                        "block {}: [lo, hi] must be non-empty and inside the domain",
+                        n + 1
+                    ),
+                ));
+            }
+            match (b.shape, &b.region) {
+                (Shape::Region, None) => {
+                    return Err(src.error(
+                        sec,
+                        "region",
+                        format!(
+                            "block {}: shape = \"region\" needs a region condition",
+                            n + 1
+                        ),
+                    ))
+                }
+                (Shape::Rectangle, Some(_)) => {
+                    return Err(src.error(
+                        sec,
+                        "region",
+                        format!(
+                            "block {}: a region condition needs shape = \"region\"",
+                            n + 1
+                        ),
+                    ))
+                }
+                (_, Some(r)) => {
+                    expr::Expr::parse(r)
+                        .map_err(|e| src.error(sec, "region", format!("block {}: {e}", n + 1)))?;
+                }
+                _ => {}
+            }
+            if !b.velocity.is_empty() && b.velocity.len() != d {
+                return Err(src.error(
+                    sec,
+                    "velocity",
+                    format!("block {}: needs {d} expressions", n + 1),
+                ));
+            }
+            for v in &b.velocity {
+                expr::Expr::parse(v)
+                    .map_err(|e| src.error(sec, "velocity", format!("block {}: {e}", n + 1)))?;
+            }
+            if let Some(p) = &b.pressure {
+                expr::Expr::parse(p)
+                    .map_err(|e| src.error(sec, "pressure", format!("block {}: {e}", n + 1)))?;
+                if b.hydrostatic {
+                    return Err(src.error(
+                        sec,
+                        "pressure",
+                        format!(
+                            "block {}: give either pressure or hydrostatic = true, not both",
+                            n + 1
+                        ),
+                    ));
+                }
+            }
+            if b.hydrostatic && self.gravity_magnitude() == 0.0 {
+                return Err(src.error(
+                    sec,
+                    "hydrostatic",
+                    format!("block {}: a hydrostatic start needs physics.gravity", n + 1),
+                ));
+            }
+        }
+        if !self.physics.gravity.is_empty() {
+            vec_len("physics", "gravity", &self.physics.gravity)?;
+        }
+        if let Some(av) = &self.physics.artificial_viscosity {
+            if !(av.alpha >= 0.0 && av.alpha.is_finite())
+                || !(av.beta >= 0.0 && av.beta.is_finite())
+            {
+                return Err(src.error(
+                    "physics.artificial_viscosity",
+                    "alpha",
+                    "α and β must be finite and ≥ 0",
+                ));
+            }
+        }
+        if let Some(lv) = &self.physics.laminar_viscosity {
+            positive("physics.laminar_viscosity", "nu", lv.nu)?;
+        }
+        if let Some(e) = self.physics.xsph {
+            if !(0.0..=1.0).contains(&e) {
+                return Err(src.error("physics", "xsph", format!("ε = {e} is outside [0, 1]")));
+            }
+        }
+        if self.physics.variable_h {
+            if self.physics.density != DensityMode::Summation {
+                return Err(src.error("physics", "variable_h", "variable_h = true needs density = \"summation\" (the grad-h terms come from the summation density); got density = \"continuity\""));
+            }
+            if self.physics.pressure != PressureFormName::Symmetric {
+                return Err(src.error(
+                    "physics",
+                    "variable_h",
+                    "variable_h = true is only derived for pressure = \"symmetric\"",
+                ));
+            }
+            if self.boundary.model != BoundaryModel::None {
+                return Err(src.error(
+                    "physics",
+                    "variable_h",
+                    format!(
+                        "variable_h = true is not combined with boundary.model = \"{}\" yet",
+                        self.boundary_name()
+                    ),
+                ));
+            }
+        }
+        let any_periodic = self.domain.periodic.iter().any(|p| *p);
+        if any_periodic && self.boundary.model != BoundaryModel::None {
+            return Err(src.error("boundary", "model", format!("boundary.model = \"{}\" puts walls on the domain faces, but domain.periodic makes some of them periodic", self.boundary_name())));
+        }
+        if self.boundary.model != BoundaryModel::LennardJones
+            && self.boundary.lennard_jones.is_some()
+        {
+            return Err(src.error(
+                "boundary",
+                "model",
+                format!(
+                    "a [boundary.lennard-jones] table is given but boundary.model = \"{}\"",
+                    self.boundary_name()
+                ),
+            ));
+        }
+        if self.boundary.model != BoundaryModel::Dynamic && self.boundary.dynamic.is_some() {
+            return Err(src.error(
+                "boundary",
+                "model",
+                format!(
+                    "a [boundary.dynamic] table is given but boundary.model = \"{}\"",
+                    self.boundary_name()
+                ),
+            ));
+        }
+        positive("time", "end", self.time.end)?;
+        if let Some(dt) = self.time.dt {
+            positive("time", "dt", dt)?;
+        }
+        for (k, v) in [
+            ("cfl", self.time.cfl),
+            ("force", self.time.force),
+            ("viscous", self.time.viscous),
+        ] {
+            if !(v > 0.0 && v <= 2.0) {
+                return Err(src.error("time", k, format!("{v} is outside (0, 2]")));
+            }
+        }
+        if let Some(e) = self.output.every {
+            positive("output", "every", e)?;
+        }
+        if self.guard.density_band.len() != 2
+            || !(self.guard.density_band[0] < 1.0 && self.guard.density_band[1] > 1.0)
+        {
+            return Err(src.error(
+                "guard",
+                "density_band",
+                "needs [low, high] with low < 1 < high",
+            ));
+        }
+        Ok(())
+    }
+
+    pub fn boundary_name(&self) -> &'static str {
+        match self.boundary.model {
+            BoundaryModel::None => "none",
+            BoundaryModel::LennardJones => "lennard-jones",
+            BoundaryModel::Dynamic => "dynamic",
+        }
+    }
+
+    pub fn gravity_magnitude(&self) -> f64 {
+        self.physics
+            .gravity
+            .iter()
+            .map(|g| g * g)
+            .sum::<f64>()
+            .sqrt()
+    }
+
+    pub fn h(&self) -> f64 {
+        self.particles.h_dx * self.particles.dx
+    }
+
+    pub fn periodic(&self) -> [bool; 2] {
+        let mut p = [false; 2];
+        for (a, v) in self.domain.periodic.iter().enumerate().take(2) {
+            p[a] = *v;
+        }
+        p
+    }
+
+    /// A number from the `[reference]` table.
+    pub fn reference_number(&self, key: &str) -> Option<f64> {
+        match self.reference.get(key) {
+            Some(toml::Value::Float(v)) => Some(*v),
+            Some(toml::Value::Integer(v)) => Some(*v as f64),
+            _ => None,
+        }
+    }
+}

@@ -1,0 +1,800 @@
+//! The explicit weakly compressible driver: set-up from a [`Scene`], the time-step control,
+//! the integrators, the stability guard and the output cadence.
+//!
+//! The rate evaluation (neighbours → density → pressure → pair loop → gravity → walls → XSPH)
+//! is chosen once at set-up as a monomorphised function for the scene's kernel, pressure form
+//! and enabled terms ([`select_rates`]); the step loop calls it through one function pointer.
+
+mod setup;
+
+pub use setup::build_particles;
+
+use crate::boundary::Boundary;
+use crate::diagnostics::{self, Row};
+use crate::error::{Error, Result};
+use crate::kernel::{Kernel, RadialKernel};
+use crate::neighbours::{find_neighbours, Domain, NeighbourList};
+use crate::output::{self, Frame};
+use crate::particles::Particles;
+use crate::physics::pairs::{continuity_rate, pair_rates, summation_density, xsph, Rates};
+use crate::physics::{
+    PairParams, PressureForm, PressureFormName, Printed242, PrintedD2, Symmetric, Tait,
+    ViscositySign,
+};
+use crate::scene::{DensityMode, Scene, Scheme};
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+type RatesFn = fn(&mut Simulation) -> Result<()>;
+/// dρ/dt at the given positions (None: the current ones) and the current velocities.
+type ContinuityFn = fn(&mut Simulation, Option<&[[f64; 2]]>);
+
+/// Which criterion set the time step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Limiter {
+    Fixed,
+    Cfl,
+    Force,
+    Viscous,
+    Output,
+}
+
+impl Limiter {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Limiter::Fixed => "fixed",
+            Limiter::Cfl => "cfl",
+            Limiter::Force => "force",
+            Limiter::Viscous => "viscous",
+            Limiter::Output => "output",
+        }
+    }
+}
+
+/// What the stability guard reports when it stops a run.
+#[derive(Clone, Debug)]
+pub struct Instability {
+    pub step: u64,
+    pub t: f64,
+    pub particles: Vec<usize>,
+    pub quantity: String,
+    pub value: String,
+    pub cause: String,
+}
+
+impl fmt::Display for Instability {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let shown: Vec<String> = self
+            .particles
+            .iter()
+            .take(5)
+            .map(|p| p.to_string())
+            .collect();
+        write!(
+            f,
+            "at step {}, t = {:.6e} s: {} = {} (particle{} {}{}); likely cause: {}",
+            self.step,
+            self.t,
+            self.quantity,
+            self.value,
+            if self.particles.len() == 1 { "" } else { "s" },
+            shown.join(", "),
+            if self.particles.len() > 5 {
+                format!(" and {} more", self.particles.len() - 5)
+            } else {
+                String::new()
+            },
+            self.cause
+        )
+    }
+}
+
+/// A simulation in progress.
+pub struct Simulation {
+    pub scene: Scene,
+    pub parts: Particles<2>,
+    /// The neighbour-search domain (the tank plus room for walls and the guard).
+    pub domain: Domain<2>,
+    /// The region the fluid must stay in (the tank), or the free-flow box.
+    pub tank: ([f64; 2], [f64; 2]),
+    pub eos: Tait,
+    pub prm: PairParams,
+    pub gravity: [f64; 2],
+    pub h: f64,
+    pub t: f64,
+    pub step: u64,
+    pub rates: Rates<2>,
+    pub xsph: Vec<[f64; 2]>,
+    pub dissipated: f64,
+    pub nl: NeighbourList,
+    pub boundary: Box<dyn Boundary>,
+    rates_fn: RatesFn,
+    continuity_fn: ContinuityFn,
+    rates_valid: bool,
+    half: Vec<[f64; 2]>,
+    dt_first: Option<f64>,
+    /// Ratio of the step taken to the adaptive CFL limit, for the instability report.
+    last_cfl_ratio: f64,
+    scratch: Vec<f64>,
+    pub warnings: Vec<String>,
+}
+
+fn rates_impl<K, P, const AV: bool, const LV: bool, const SUM: bool>(
+    sim: &mut Simulation,
+) -> Result<()>
+where
+    K: RadialKernel,
+    P: PressureForm,
+{
+    let k = K::default();
+    let radius = Kernel::<2>::support_radius(&k, sim.h);
+    sim.nl = find_neighbours(&sim.domain, radius, &sim.parts.position)
+        .map_err(|e| unstable_from(sim, e))?;
+    if SUM {
+        summation_density(
+            &k,
+            &sim.parts,
+            &sim.nl,
+            &sim.domain,
+            sim.h,
+            &mut sim.scratch,
+        );
+        std::mem::swap(&mut sim.parts.density, &mut sim.scratch);
+    }
+    update_pressure(&mut sim.parts, &sim.eos);
+    pair_rates::<K, P, AV, LV, 2>(
+        &k,
+        &sim.parts,
+        &sim.nl,
+        &sim.domain,
+        &sim.eos,
+        &sim.prm,
+        &mut sim.rates,
+    );
+    if sim.gravity != [0.0, 0.0] {
+        let g = sim.gravity;
+        for a in sim.rates.accel[..sim.parts.n_fluid].iter_mut() {
+            a[0] += g[0];
+            a[1] += g[1];
+        }
+    }
+    sim.boundary.add_forces(&sim.parts, &mut sim.rates.accel);
+    if let Some(eps) = sim.scene.physics.xsph {
+        xsph(
+            &k,
+            &sim.parts,
+            &sim.nl,
+            &sim.domain,
+            sim.h,
+            eps,
+            &mut sim.xsph,
+        );
+    }
+    Ok(())
+}
+
+/// Fluid pressure from the EOS; wall particles with the non-negative wall pressure.
+fn update_pressure(parts: &mut Particles<2>, eos: &Tait) {
+    let n = parts.n_fluid;
+    for (i, (p, rho)) in parts.pressure.iter_mut().zip(&parts.density).enumerate() {
+        *p = if i < n {
+            eos.pressure(*rho)
+        } else {
+            eos.wall_pressure(*rho)
+        };
+    }
+}
+
+fn continuity_impl<K: RadialKernel>(sim: &mut Simulation, at: Option<&[[f64; 2]]>) {
+    let k = K::default();
+    let pos = at.unwrap_or(&sim.parts.position);
+    continuity_rate(
+        &k,
+        pos,
+        &sim.parts.velocity,
+        &sim.parts.mass,
+        &sim.nl,
+        &sim.domain,
+        sim.h,
+        &mut sim.rates.drho,
+    );
+}
+
+fn pick_continuity<K: RadialKernel>(_k: K) -> ContinuityFn {
+    continuity_impl::<K>
+}
+
+fn unstable_from(sim: &Simulation, e: Error) -> Error {
+    match e {
+        Error::OutsideDomain { particle, position, domain } => Error::Unstable(Box::new(Instability {
+            step: sim.step,
+            t: sim.t,
+            particles: vec![particle],
+            quantity: "position".into(),
+            value: position,
+            cause: format!("the particle left the search domain {domain}: it crossed a wall or the flow blew up"),
+        })),
+        Error::NonFinitePosition { particle, position } => Error::Unstable(Box::new(Instability {
+            step: sim.step,
+            t: sim.t,
+            particles: vec![particle],
+            quantity: "position".into(),
+            value: position,
+            cause: sim.cause(),
+        })),
+        e => e,
+    }
+}
+
+fn pick_terms<K: RadialKernel, P: PressureForm>(s: &Scene) -> RatesFn {
+    let av = s.physics.artificial_viscosity.is_some();
+    let lv = s.physics.laminar_viscosity.is_some();
+    let sum = s.physics.density == DensityMode::Summation;
+    match (av, lv, sum) {
+        (false, false, false) => rates_impl::<K, P, false, false, false>,
+        (false, false, true) => rates_impl::<K, P, false, false, true>,
+        (false, true, false) => rates_impl::<K, P, false, true, false>,
+        (false, true, true) => rates_impl::<K, P, false, true, true>,
+        (true, false, false) => rates_impl::<K, P, true, false, false>,
+        (true, false, true) => rates_impl::<K, P, true, false, true>,
+        (true, true, false) => rates_impl::<K, P, true, true, false>,
+        (true, true, true) => rates_impl::<K, P, true, true, true>,
+    }
+}
+
+fn pick_pressure<K: RadialKernel>(_k: K, s: &Scene) -> RatesFn {
+    match s.physics.pressure {
+        PressureFormName::Symmetric => pick_terms::<K, Symmetric>(s),
+        PressureFormName::Printed242 => pick_terms::<K, Printed242>(s),
+        PressureFormName::PrintedD2 => pick_terms::<K, PrintedD2>(s),
+    }
+}
+
+/// The monomorphised rate evaluation for a scene's kernel, pressure form and terms.
+fn select_rates(s: &Scene) -> RatesFn {
+    crate::with_kernel!(s.particles.kernel, k => pick_pressure(k, s))
+}
+
+impl Simulation {
+    pub fn new(scene: Scene) -> Result<Self> {
+        let built = build_particles(&scene)?;
+        let h = scene.h();
+        let mut eos = Tait::new(scene.fluid.rho0, scene.fluid.c0, scene.fluid.gamma);
+        eos.clamp = scene.physics.negative_pressure == crate::scene::NegativePressure::Clamp;
+        let mut gravity = [0.0; 2];
+        for (a, g) in scene.physics.gravity.iter().enumerate().take(2) {
+            gravity[a] = *g;
+        }
+        let (av_alpha, av_beta) = match &scene.physics.artificial_viscosity {
+            Some(av) => (
+                match av.sign {
+                    ViscositySign::Dissipative => -av.alpha,
+                    ViscositySign::Printed => av.alpha,
+                },
+                av.beta,
+            ),
+            None => (0.0, 0.0),
+        };
+        let nu = scene
+            .physics
+            .laminar_viscosity
+            .as_ref()
+            .map(|l| l.nu)
+            .unwrap_or(0.0);
+        let prm = PairParams {
+            h,
+            eta2: crate::ops::ETA2_FACTOR * h * h,
+            av_alpha,
+            av_beta,
+            nu,
+        };
+        let n = built.parts.len();
+        let mut rates = Rates::default();
+        rates.resize(n);
+        let mut sim = Simulation {
+            rates_fn: select_rates(&scene),
+            continuity_fn: crate::with_kernel!(scene.particles.kernel, k => pick_continuity(k)),
+            half: vec![[0.0; 2]; n],
+            scene,
+            parts: built.parts,
+            domain: built.domain,
+            tank: built.tank,
+            eos,
+            prm,
+            gravity,
+            h,
+            t: 0.0,
+            step: 0,
+            rates,
+            xsph: vec![[0.0; 2]; n],
+            dissipated: 0.0,
+            nl: NeighbourList::default(),
+            boundary: built.boundary,
+            rates_valid: false,
+            dt_first: None,
+            last_cfl_ratio: 0.0,
+            scratch: vec![0.0; n],
+            warnings: built.warnings,
+        };
+        update_pressure(&mut sim.parts, &sim.eos);
+        Ok(sim)
+    }
+
+    /// Evaluate the rates at the current state if they are stale.
+    pub fn ensure_rates(&mut self) -> Result<()> {
+        if !self.rates_valid {
+            (self.rates_fn)(self)?;
+            self.rates_valid = true;
+        }
+        Ok(())
+    }
+
+    /// The adaptive step and its limiter (from the current rates), ignoring a fixed dt.
+    pub fn adaptive_dt(&self) -> (f64, Limiter) {
+        let n = self.parts.n_fluid;
+        let c_max = self
+            .parts
+            .density
+            .iter()
+            .map(|&r| self.eos.sound_speed(r))
+            .fold(0.0, f64::max);
+        let v_max = self.parts.velocity[..n]
+            .iter()
+            .map(|v| (v[0] * v[0] + v[1] * v[1]).sqrt())
+            .fold(0.0, f64::max);
+        let a_max = self.rates.accel[..n]
+            .iter()
+            .map(|a| (a[0] * a[0] + a[1] * a[1]).sqrt())
+            .fold(0.0, f64::max);
+        let ts = &self.scene.time;
+        let mut best = (ts.cfl * self.h / (c_max + v_max), Limiter::Cfl);
+        if a_max > 0.0 {
+            let f = ts.force * (self.h / a_max).sqrt();
+            if f < best.0 {
+                best = (f, Limiter::Force);
+            }
+        }
+        if self.prm.nu > 0.0 {
+            let v = ts.viscous * self.h * self.h / self.prm.nu;
+            if v < best.0 {
+                best = (v, Limiter::Viscous);
+            }
+        }
+        best
+    }
+
+    fn cause(&self) -> String {
+        let v_max = self.parts.velocity[..self.parts.n_fluid]
+            .iter()
+            .map(|v| (v[0] * v[0] + v[1] * v[1]).sqrt())
+            .filter(|v| v.is_finite())
+            .fold(0.0, f64::max);
+        if self.last_cfl_ratio > 1.0 {
+            format!(
+                "dt above the CFL limit by {:.1}× (reduce time.dt or use the adaptive step)",
+                self.last_cfl_ratio
+            )
+        } else if v_max > 0.1 * self.eos.c0 {
+            format!(
+                "flow speed {v_max:.3} m/s exceeds c0/10 = {:.3} m/s: raise fluid.c0",
+                0.1 * self.eos.c0
+            )
+        } else {
+            "not identified: inspect the last frames before the stop".into()
+        }
+    }
+
+    fn kick(&mut self, dt: f64) {
+        let n = self.parts.n_fluid;
+        for (v, a) in self.parts.velocity[..n]
+            .iter_mut()
+            .zip(&self.rates.accel[..n])
+        {
+            v[0] += dt * a[0];
+            v[1] += dt * a[1];
+        }
+    }
+
+    fn drift(&mut self, dt: f64) {
+        let n = self.parts.n_fluid;
+        let xs = self.scene.physics.xsph.is_some();
+        for i in 0..n {
+            let v = self.parts.velocity[i];
+            let c = if xs { self.xsph[i] } else { [0.0; 2] };
+            let x = &mut self.parts.position[i];
+            x[0] += dt * (v[0] + c[0]);
+            x[1] += dt * (v[1] + c[1]);
+        }
+        for a in 0..2 {
+            if self.domain.periodic[a] {
+                let (lo, l) = (self.domain.lo[a], self.domain.length(a));
+                for x in self.parts.position[..n].iter_mut() {
+                    x[a] = lo + (x[a] - lo).rem_euclid(l);
+                }
+            }
+        }
+    }
+
+    fn evolve_density(&mut self, dt: f64) {
+        if self.scene.physics.density == DensityMode::Continuity {
+            for (r, d) in self.parts.density.iter_mut().zip(&self.rates.drho) {
+                *r += dt * d;
+            }
+        }
+    }
+
+    fn power(&self) -> f64 {
+        self.rates.power.iter().sum()
+    }
+
+    /// One step of at most `dt_cap`; returns the step taken and its limiter.
+    pub fn step(&mut self, dt_cap: f64) -> Result<(f64, Limiter)> {
+        self.ensure_rates()?;
+        let (dt_adapt, lim_adapt) = self.adaptive_dt();
+        let (mut dt, mut lim) = match self.scene.time.dt {
+            Some(dt) => (dt, Limiter::Fixed),
+            None => (dt_adapt, lim_adapt),
+        };
+        let cfl_limit = self.scene.time.cfl * self.h
+            / (self
+                .parts
+                .density
+                .iter()
+                .map(|&r| self.eos.sound_speed(r))
+                .fold(0.0, f64::max));
+        self.last_cfl_ratio = dt / cfl_limit;
+        if dt > dt_cap {
+            dt = dt_cap;
+            lim = Limiter::Output;
+        }
+        if self.scene.time.dt.is_none() {
+            let first = *self.dt_first.get_or_insert(dt_adapt);
+            if dt_adapt < self.scene.guard.dt_collapse * first {
+                return Err(Error::Unstable(Box::new(Instability {
+                    step: self.step,
+                    t: self.t,
+                    particles: vec![],
+                    quantity: "dt".into(),
+                    value: format!(
+                        "{dt_adapt:.3e} s, below {} × the first step {first:.3e} s (limited by {})",
+                        self.scene.guard.dt_collapse,
+                        lim_adapt.as_str()
+                    ),
+                    cause: "the time step collapsed: accelerations or sound speed blew up".into(),
+                })));
+            }
+        }
+        // The density of the continuity equation is a position-like variable: it is advanced
+        // with the velocity that moves the particles, at the state where the drift is taken
+        // (forward Euler: v^n at x^n; symplectic Euler: v^(n+1) at x^n; leapfrog: v^(n+½) at
+        // x^(n+½)), so that symplectic Euler and leapfrog keep their order and stability.
+        let cont = self.scene.physics.density == DensityMode::Continuity;
+        match self.scene.integrator.scheme {
+            Scheme::ForwardEuler => {
+                self.dissipated += dt * self.power();
+                if cont {
+                    (self.continuity_fn)(self, None);
+                }
+                self.drift(dt);
+                self.kick(dt);
+                self.evolve_density(dt);
+                self.rates_valid = false;
+            }
+            Scheme::SymplecticEuler => {
+                self.dissipated += dt * self.power();
+                self.kick(dt);
+                if cont {
+                    (self.continuity_fn)(self, None);
+                }
+                self.drift(dt);
+                self.evolve_density(dt);
+                self.rates_valid = false;
+            }
+            Scheme::Leapfrog => {
+                let p0 = self.power();
+                self.kick(0.5 * dt);
+                if cont {
+                    let mut half = std::mem::take(&mut self.half);
+                    let xs = self.scene.physics.xsph.is_some();
+                    for i in 0..self.parts.len() {
+                        let (x, v) = (self.parts.position[i], self.parts.velocity[i]);
+                        let c = if xs && i < self.parts.n_fluid {
+                            self.xsph[i]
+                        } else {
+                            [0.0; 2]
+                        };
+                        half[i] = [
+                            x[0] + 0.5 * dt * (v[0] + c[0]),
+                            x[1] + 0.5 * dt * (v[1] + c[1]),
+                        ];
+                    }
+                    (self.continuity_fn)(self, Some(&half));
+                    self.half = half;
+                }
+                self.drift(dt);
+                self.evolve_density(dt);
+                self.rates_valid = false;
+                self.ensure_rates()?;
+                self.kick(0.5 * dt);
+                self.dissipated += 0.5 * dt * (p0 + self.power());
+            }
+        }
+        self.t += dt;
+        self.step += 1;
+        self.guard()?;
+        Ok((dt, lim))
+    }
+
+    /// Stop on NaN/∞, a fluid particle outside the tank, or a density outside the band.
+    fn guard(&self) -> Result<()> {
+        let n = self.parts.n_fluid;
+        let bad = |quantity: &str, idx: Vec<usize>, value: String, cause: String| {
+            Err(Error::Unstable(Box::new(Instability {
+                step: self.step,
+                t: self.t,
+                particles: idx,
+                quantity: quantity.into(),
+                value,
+                cause,
+            })))
+        };
+        let nonfinite: Vec<usize> = (0..self.parts.len())
+            .filter(|&i| {
+                !(self.parts.position[i].iter().all(|v| v.is_finite())
+                    && self.parts.velocity[i].iter().all(|v| v.is_finite())
+                    && self.parts.density[i].is_finite())
+            })
+            .collect();
+        if let Some(&i) = nonfinite.first() {
+            return bad(
+                "position/velocity/density",
+                nonfinite.clone(),
+                format!(
+                    "x = {:?}, v = {:?}, ρ = {}",
+                    self.parts.position[i], self.parts.velocity[i], self.parts.density[i]
+                ),
+                self.cause(),
+            );
+        }
+        let (lo, hi) = self.tank;
+        let out: Vec<usize> = (0..n)
+            .filter(|&i| {
+                let x = self.parts.position[i];
+                (0..2).any(|a| !self.domain.periodic[a] && (x[a] < lo[a] || x[a] > hi[a]))
+            })
+            .collect();
+        if let Some(&i) = out.first() {
+            let cause = if self.scene.boundary.model == crate::scene::BoundaryModel::None {
+                "the fluid left the scene's domain (enlarge [domain] for a free flow)".to_string()
+            } else {
+                format!(
+                    "a fluid particle crossed the {} wall",
+                    self.scene.boundary_name()
+                )
+            };
+            return bad(
+                "position",
+                out.clone(),
+                format!(
+                    "{:?} outside the tank {lo:?}–{hi:?}",
+                    self.parts.position[i]
+                ),
+                cause,
+            );
+        }
+        let band = &self.scene.guard.density_band;
+        let off: Vec<usize> = (0..n)
+            .filter(|&i| {
+                let r = self.parts.density[i] / self.eos.rho0;
+                r < band[0] || r > band[1]
+            })
+            .collect();
+        if let Some(&i) = off.first() {
+            return bad(
+                "density",
+                off.clone(),
+                format!(
+                    "ρ/ρ0 = {:.4} outside [{}, {}]",
+                    self.parts.density[i] / self.eos.rho0,
+                    band[0],
+                    band[1]
+                ),
+                self.cause(),
+            );
+        }
+        Ok(())
+    }
+
+    /// Shepard sums Σ_j V_j W_ij at the current positions (fresh neighbour search).
+    pub fn shepard(&self) -> Result<Vec<f64>> {
+        crate::with_kernel!(self.scene.particles.kernel, k => {
+            let radius = Kernel::<2>::support_radius(&k, self.h);
+            let nl = find_neighbours(&self.domain, radius, &self.parts.position)?;
+            let vol: Vec<f64> = self.parts.mass.iter().zip(&self.parts.density).map(|(m, r)| m / r).collect();
+            let sph = crate::ops::Sph { kernel: k, h: self.h, domain: &self.domain, positions: &self.parts.position, neighbours: &nl };
+            Ok(sph.shepard(&vol))
+        })
+    }
+
+    pub fn diagnostics(&self, dt: f64) -> Result<Row> {
+        let shepard = self.shepard()?;
+        Ok(diagnostics::compute(
+            self.t,
+            self.step,
+            dt,
+            &self.parts,
+            &self.eos,
+            self.gravity,
+            self.dissipated,
+            &shepard,
+        ))
+    }
+}
+
+/// How to run.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// Output folder; no files are written when `None`.
+    pub out_dir: Option<PathBuf>,
+    /// Override of the scene's end time.
+    pub until: Option<f64>,
+    /// Progress bar (on a terminal) or log lines.
+    pub progress: bool,
+    /// Stop after this many frames (used to test interrupted runs): the process exits without
+    /// finishing the MCAP file.
+    pub abort_after_frames: Option<usize>,
+}
+
+/// What a finished run returns (the library entry point for studies).
+#[derive(Clone, Debug)]
+pub struct RunSummary {
+    pub rows: Vec<Row>,
+    pub steps: u64,
+    pub wall_seconds: f64,
+    pub n_fluid: usize,
+    pub n_wall: usize,
+    pub final_state: Particles<2>,
+    pub warnings: Vec<String>,
+}
+
+struct Writers {
+    dir: PathBuf,
+    mcap: Option<output::mcap::Recorder>,
+    vtk: bool,
+    pvd: Vec<(f64, String)>,
+}
+
+impl Writers {
+    fn open(dir: &Path, scene: &Scene) -> Result<Self> {
+        std::fs::create_dir_all(dir).map_err(|e| Error::Io {
+            path: dir.display().to_string(),
+            source: e,
+        })?;
+        let text = toml::to_string(scene).unwrap_or_default();
+        output::write_atomic(&dir.join("scene.toml"), text.as_bytes())?;
+        let mcap = if scene.output.mcap {
+            Some(output::mcap::Recorder::create(&dir.join("run.mcap"))?)
+        } else {
+            None
+        };
+        Ok(Writers {
+            dir: dir.to_path_buf(),
+            mcap,
+            vtk: scene.output.vtk,
+            pvd: Vec::new(),
+        })
+    }
+
+    fn frame(&mut self, sim: &Simulation, rows: &[Row]) -> Result<()> {
+        let frame = Frame::from_particles(sim.t, sim.step, &sim.parts);
+        output::write_atomic(
+            &self.dir.join("diagnostics.csv"),
+            diagnostics::csv_text(rows).as_bytes(),
+        )?;
+        if let (Some(m), Some(row)) = (self.mcap.as_mut(), rows.last()) {
+            m.record(&frame, row)?;
+        }
+        if self.vtk {
+            let name = output::vtk::write_frame(&self.dir, self.pvd.len(), &frame)?;
+            self.pvd.push((sim.t, name));
+            output::vtk::write_pvd(&self.dir, &self.pvd)?;
+        }
+        Ok(())
+    }
+
+    fn finish(self) -> Result<()> {
+        if let Some(m) = self.mcap {
+            m.finish()?;
+        }
+        Ok(())
+    }
+}
+
+/// Run a scene to its end time (or `opts.until`), writing outputs when asked.
+pub fn run(scene: Scene, opts: &RunOptions) -> Result<RunSummary> {
+    let start = std::time::Instant::now();
+    let end = opts.until.unwrap_or(scene.time.end);
+    let every = scene.output.every.unwrap_or(end / 20.0);
+    let mut sim = Simulation::new(scene)?;
+    let mut writers = match &opts.out_dir {
+        Some(d) => Some(Writers::open(d, &sim.scene)?),
+        None => None,
+    };
+    sim.ensure_rates()?;
+    let mut rows = vec![sim.diagnostics(0.0)?];
+    if let Some(w) = writers.as_mut() {
+        w.frame(&sim, &rows)?;
+    }
+    let progress = opts.progress.then(|| crate::progress::Progress::new(end));
+    let mut next = every;
+    let mut dt_min = f64::INFINITY;
+    let mut counts: std::collections::BTreeMap<Limiter, u64> = Default::default();
+    let mut warned_c0 = false;
+    let result = (|| -> Result<()> {
+        while sim.t < end * (1.0 - 1e-12) {
+            let target = next.min(end);
+            let (dt, lim) = sim.step(target - sim.t)?;
+            dt_min = dt_min.min(dt);
+            *counts.entry(lim).or_default() += 1;
+            let dt_nominal = sim.scene.time.dt.unwrap_or(dt);
+            if sim.t >= target - 1e-6 * dt_nominal {
+                let mut row = sim.diagnostics(dt)?;
+                row.dt_min = dt_min;
+                row.dt_limiter = counts
+                    .iter()
+                    .max_by_key(|(_, c)| **c)
+                    .map(|(l, _)| l.as_str().to_string())
+                    .unwrap_or_default();
+                if !warned_c0 && row.speed_max > 0.1 * sim.eos.c0 {
+                    warned_c0 = true;
+                    let w = format!(
+                        "t = {:.4}: max|v| = {:.3} m/s exceeds c0/10 = {:.3} m/s; density errors grow as (v/c0)² — consider raising fluid.c0",
+                        sim.t, row.speed_max, 0.1 * sim.eos.c0
+                    );
+                    eprintln!("warning: {w}");
+                    sim.warnings.push(w);
+                }
+                rows.push(row);
+                dt_min = f64::INFINITY;
+                counts.clear();
+                next += every;
+                if let Some(w) = writers.as_mut() {
+                    w.frame(&sim, &rows)?;
+                }
+                if let Some(p) = &progress {
+                    p.update(sim.t, rows.last());
+                }
+                if opts.abort_after_frames.is_some_and(|n| rows.len() >= n) {
+                    eprintln!(
+                        "aborting after {} frames (as asked), leaving the recording unfinished",
+                        rows.len()
+                    );
+                    std::process::exit(3);
+                }
+            }
+        }
+        Ok(())
+    })();
+    if let Some(p) = &progress {
+        p.finish();
+    }
+    if let Err(e) = result {
+        // Keep everything written so far: frames and CSV are complete files; close the MCAP.
+        if let Some(w) = writers {
+            w.finish()?;
+        }
+        return Err(e);
+    }
+    if let Some(w) = writers {
+        w.finish()?;
+    }
+    Ok(RunSummary {
+        steps: sim.step,
+        wall_seconds: start.elapsed().as_secs_f64(),
+        n_fluid: sim.parts.n_fluid,
+        n_wall: sim.parts.len() - sim.parts.n_fluid,
+        warnings: sim.warnings.clone(),
+        final_state: sim.parts,
+        rows,
+    })
+}

@@ -1,0 +1,187 @@
+//! Building the particle set, the walls and the search domain from a scene.
+
+use crate::boundary::{box_wall_points, dynamic, lennard_jones::LennardJones, Boundary, NoWalls};
+use crate::error::{Error, Result};
+use crate::neighbours::Domain;
+use crate::particles::{Kind, Particles};
+use crate::physics::Tait;
+use crate::scene::{expr::Expr, BoundaryModel, Scene, Shape};
+
+pub struct Built {
+    pub parts: Particles<2>,
+    pub domain: Domain<2>,
+    pub tank: ([f64; 2], [f64; 2]),
+    pub boundary: Box<dyn Boundary>,
+    pub warnings: Vec<String>,
+}
+
+fn bad(scene: &Scene, msg: String) -> Error {
+    Error::Invalid(format!("scene {}: {msg}", scene.name))
+}
+
+/// Fluid blocks on a cell-centred lattice of spacing dx, then the walls of the chosen model.
+pub fn build_particles(scene: &Scene) -> Result<Built> {
+    let dx = scene.particles.dx;
+    let h = scene.h();
+    let eos = Tait::new(scene.fluid.rho0, scene.fluid.c0, scene.fluid.gamma);
+    let g = scene.gravity_magnitude();
+    let mut parts = Particles::<2>::default();
+    let lo = [scene.domain.lo[0], scene.domain.lo[1]];
+    let hi = [scene.domain.hi[0], scene.domain.hi[1]];
+    let mut warnings = Vec::new();
+    let mut top: f64 = f64::NEG_INFINITY;
+    for (n, b) in scene.blocks.iter().enumerate() {
+        let region = b
+            .region
+            .as_deref()
+            .map(Expr::parse)
+            .transpose()
+            .map_err(|e| bad(scene, format!("block {}: {e}", n + 1)))?;
+        let pexpr = b
+            .pressure
+            .as_deref()
+            .map(Expr::parse)
+            .transpose()
+            .map_err(|e| bad(scene, format!("block {}: {e}", n + 1)))?;
+        let vel: Vec<Expr> = b
+            .velocity
+            .iter()
+            .map(|v| Expr::parse(v))
+            .collect::<std::result::Result<_, _>>()
+            .map_err(|e| bad(scene, format!("block {}: {e}", n + 1)))?;
+        // Nodes of the global lattice lo + (k + ½)dx that fall inside the block.
+        let k0 = |a: usize| ((b.lo[a] - lo[a]) / dx - 0.5 + 1e-9).ceil() as i64;
+        let k1 = |a: usize| ((b.hi[a] - lo[a]) / dx - 0.5 - 1e-9).floor() as i64;
+        let mut count = 0;
+        for j in k0(1)..=k1(1) {
+            for i in k0(0)..=k1(0) {
+                let x = [lo[0] + (i as f64 + 0.5) * dx, lo[1] + (j as f64 + 0.5) * dx];
+                if b.shape == Shape::Region {
+                    let keep = region
+                        .as_ref()
+                        .map(|r| r.boolean(&x))
+                        .transpose()
+                        .map_err(|e| bad(scene, format!("block {}: {e}", n + 1)))?;
+                    if keep != Some(true) {
+                        continue;
+                    }
+                }
+                let mut v = [0.0; 2];
+                for (a, e) in vel.iter().enumerate() {
+                    v[a] = e
+                        .number(&x)
+                        .map_err(|e| bad(scene, format!("block {}: {e}", n + 1)))?;
+                }
+                let rho = if b.hydrostatic {
+                    eos.density(scene.fluid.rho0 * g * (b.hi[1] - x[1]))
+                } else if let Some(p) = &pexpr {
+                    eos.density(
+                        p.number(&x)
+                            .map_err(|e| bad(scene, format!("block {}: {e}", n + 1)))?,
+                    )
+                } else {
+                    scene.fluid.rho0
+                };
+                parts.push(Kind::Fluid, x, v, rho, scene.fluid.rho0 * dx * dx);
+                top = top.max(x[1]);
+                count += 1;
+            }
+        }
+        if count == 0 {
+            return Err(bad(
+                scene,
+                format!("block {} contains no lattice node (dx = {dx})", n + 1),
+            ));
+        }
+    }
+    let support = scene.particles.kernel.support() * h;
+    let periodic = scene.periodic();
+    let (boundary, domain): (Box<dyn Boundary>, Domain<2>) = match scene.boundary.model {
+        BoundaryModel::None => {
+            let mut d = Domain::bounded(lo, hi);
+            d.periodic = periodic;
+            (Box::new(NoWalls), d)
+        }
+        BoundaryModel::LennardJones => {
+            let spec =
+                scene
+                    .boundary
+                    .lennard_jones
+                    .clone()
+                    .unwrap_or(crate::scene::LennardJonesSpec {
+                        p1: 4.0,
+                        p2: 2.0,
+                        r0: None,
+                        strength: None,
+                        form: Default::default(),
+                    });
+            let r0 = spec.r0.unwrap_or(0.5 * dx);
+            let height = (top - lo[1] + 0.5 * dx).max(dx);
+            let strength = spec.strength.unwrap_or(5.0 * g.max(1e-12) * height);
+            if g == 0.0 && spec.strength.is_none() {
+                warnings.push("lennard-jones strength D defaults to 5gH, but there is no gravity: set boundary.lennard-jones.strength".into());
+            }
+            let walls = box_wall_points(lo, hi, 0.5 * dx);
+            let m = 2.0 * support.max(r0);
+            let domain = Domain::bounded([lo[0] - m, lo[1] - m], [hi[0] + m, hi[1] + m]);
+            (
+                Box::new(LennardJones::new(
+                    walls, &domain, r0, strength, spec.p1, spec.p2, spec.form,
+                )?),
+                domain,
+            )
+        }
+        BoundaryModel::Dynamic => {
+            let layers = scene
+                .boundary
+                .dynamic
+                .as_ref()
+                .and_then(|d| d.layers)
+                .unwrap_or_else(|| (support / dx).ceil() as usize);
+            // Walls start in hydrostatic balance with the fluid beside them (the level of the
+            // highest hydrostatic block), so that the first steps do not pull fluid into them.
+            let level = scene
+                .blocks
+                .iter()
+                .filter(|b| b.hydrostatic)
+                .map(|b| b.hi[1])
+                .fold(f64::NEG_INFINITY, f64::max);
+            for x in dynamic::wall_shell(lo, hi, dx, layers) {
+                let rho = if level.is_finite() && x[1] < level {
+                    eos.density(scene.fluid.rho0 * g * (level - x[1]))
+                } else {
+                    scene.fluid.rho0
+                };
+                parts.push(Kind::Wall, x, [0.0; 2], rho, scene.fluid.rho0 * dx * dx);
+            }
+            let m = layers as f64 * dx + 2.0 * support;
+            let domain = Domain::bounded([lo[0] - m, lo[1] - m], [hi[0] + m, hi[1] + m]);
+            (Box::new(dynamic::DynamicParticles { layers }), domain)
+        }
+    };
+    parts.sort_fluid_first();
+    // Weak compressibility: c0 ≥ 10 max|v| with max|v| estimated from the initial velocities
+    // and the free-fall speed √(2gH).
+    let v0 = parts
+        .velocity
+        .iter()
+        .map(|v| (v[0] * v[0] + v[1] * v[1]).sqrt())
+        .fold(0.0, f64::max);
+    let vff = (2.0 * g * (top - lo[1]).max(0.0)).sqrt();
+    let vest = v0.max(vff);
+    if scene.fluid.c0 < 10.0 * vest {
+        let w = format!(
+            "fluid.c0 = {} m/s is below 10 × the expected max speed {:.3} m/s (initial |v| or √(2gH)); density errors scale as (v/c0)²",
+            scene.fluid.c0, vest
+        );
+        eprintln!("warning: {w}");
+        warnings.push(w);
+    }
+    Ok(Built {
+        parts,
+        domain,
+        tank: (lo, hi),
+        boundary,
+        warnings,
+    })
+}
