@@ -19,6 +19,8 @@ pub struct Tait {
     pub b: f64,
     /// Evaluate P at max(ρ, ρ0) (no negative pressure; Hughes & Graham 2010).
     pub clamp: bool,
+    /// Background pressure p_b added to P.
+    pub background: f64,
 }
 
 impl Tait {
@@ -29,13 +31,14 @@ impl Tait {
             gamma,
             b: rho0 * c0 * c0 / gamma,
             clamp: false,
+            background: 0.0,
         }
     }
 
     #[inline(always)]
     pub fn pressure(&self, rho: f64) -> f64 {
         let r = if self.clamp { rho.max(self.rho0) } else { rho };
-        self.b * ((r / self.rho0).powf(self.gamma) - 1.0)
+        self.b * ((r / self.rho0).powf(self.gamma) - 1.0) + self.background
     }
 
     /// The wall particles' pressure: never negative, so that walls push and never pull
@@ -58,13 +61,15 @@ impl Tait {
 
     /// Specific internal energy u(ρ) = ∫_{ρ0}^{ρ} P/ρ′² dρ′, so that du/dt = (P/ρ²) dρ/dt:
     /// u = B[ρ^(γ−1)/((γ−1)ρ0^γ) + 1/ρ] − B[1/((γ−1)ρ0) + 1/ρ0].
+    /// With a background pressure p_b, u gains p_b (1/ρ0 − 1/ρ).
     pub fn internal_energy(&self, rho: f64) -> f64 {
+        let bg = self.background * (1.0 / self.rho0 - 1.0 / rho);
         if self.clamp && rho < self.rho0 {
-            return 0.0;
+            return bg;
         }
         let g = self.gamma;
         let f = |r: f64| r.powf(g - 1.0) / ((g - 1.0) * self.rho0.powf(g)) + 1.0 / r;
-        self.b * (f(rho) - f(self.rho0))
+        self.b * (f(rho) - f(self.rho0)) + bg
     }
 }
 

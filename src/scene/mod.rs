@@ -35,6 +35,7 @@ pub const BUILTIN: &[(&str, &str)] = &[
         "rotating-patch",
         include_str!("../../scenes/rotating-patch.toml"),
     ),
+    ("free-patch", include_str!("../../scenes/free-patch.toml")),
     (
         "elliptical-drop",
         include_str!("../../scenes/elliptical-drop.toml"),
@@ -98,6 +99,11 @@ pub struct FluidSpec {
     /// Tait exponent γ.
     #[serde(default = "gamma")]
     pub gamma: f64,
+    /// Background pressure p_b added to the Tait pressure (Morris et al. 1997; Adami et al.
+    /// 2013): regularises confined and periodic flows against tensile clumping. Not for free
+    /// surfaces (the surface would feel p_b). Default 0.
+    #[serde(default)]
+    pub background_pressure: f64,
 }
 
 fn rho0() -> f64 {
@@ -564,6 +570,15 @@ impl Scene {
         };
         positive("fluid", "rho0", self.fluid.rho0)?;
         positive("fluid", "c0", self.fluid.c0)?;
+        if self.fluid.background_pressure != 0.0
+            && !self.periodic().iter().all(|p| *p)
+            && self.boundary.model == BoundaryModel::None
+        {
+            return Err(src.error("fluid", "background_pressure", "a background pressure acts on a free surface as a pull; use it only in periodic or confined flows"));
+        }
+        if !self.fluid.background_pressure.is_finite() {
+            return Err(src.error("fluid", "background_pressure", "must be finite"));
+        }
         if !(self.fluid.gamma >= 1.0 && self.fluid.gamma <= 15.0) {
             return Err(src.error(
                 "fluid",

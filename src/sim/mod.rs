@@ -261,6 +261,7 @@ impl Simulation {
         let h = scene.h();
         let mut eos = Tait::new(scene.fluid.rho0, scene.fluid.c0, scene.fluid.gamma);
         eos.clamp = scene.physics.negative_pressure == crate::scene::NegativePressure::Clamp;
+        eos.background = scene.fluid.background_pressure;
         let mut gravity = [0.0; 2];
         for (a, g) in scene.physics.gravity.iter().enumerate().take(2) {
             gravity[a] = *g;

@@ -9,6 +9,7 @@ pub mod fourier;
 pub mod kernels;
 pub mod neighbours;
 pub mod operators;
+pub mod solver;
 
 use crate::error::{Error, Result};
 use crate::kernel::KernelName;
@@ -27,6 +28,10 @@ pub const CASE_FILES: &[(&str, &str)] = &[
     (
         "verification/operators.toml",
         include_str!("../../verification/operators.toml"),
+    ),
+    (
+        "verification/solver.toml",
+        include_str!("../../verification/solver.toml"),
     ),
 ];
 
@@ -241,6 +246,7 @@ pub fn checks() -> Vec<(&'static str, Check)> {
     v.extend(kernels::CHECKS.iter().copied());
     v.extend(neighbours::CHECKS.iter().copied());
     v.extend(operators::CHECKS.iter().copied());
+    v.extend(solver::CHECKS.iter().copied());
     v
 }
 

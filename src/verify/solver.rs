@@ -1,0 +1,326 @@
+//! Solver checks: conservation (linear and angular momentum, energy with the dissipated part
+//! counted, the order of the energy drift per integrator), and analytic and experimental
+//! validation (hydrostatic tank, Taylor–Green, elliptical drop, Martin & Moyce dam break).
+//! Each check runs a built-in scene with the overrides its case file lists.
+
+use super::{Check, Ctx, Outcome};
+use crate::diagnostics::Row;
+use crate::error::{Error, Result};
+use crate::scene::Scene;
+use crate::sim::{run, RunOptions, RunSummary};
+
+pub const CHECKS: &[(&str, Check)] = &[
+    ("solver-momentum", momentum),
+    ("solver-angular-momentum", angular_momentum),
+    ("solver-energy-order", energy_order),
+    ("solver-hydrostatic", hydrostatic),
+    ("solver-taylor-green", taylor_green),
+    ("solver-elliptical-drop", elliptical_drop),
+    ("solver-dam-break-front", dam_break_front),
+];
+
+fn sets(ctx: &Ctx, key: &str) -> Vec<String> {
+    let pick = |t: &toml::Table| -> Option<Vec<String>> {
+        t.get(key).and_then(|v| v.as_array()).map(|a| {
+            a.iter()
+                .filter_map(|s| s.as_str().map(String::from))
+                .collect()
+        })
+    };
+    let mut out = pick(&ctx.case.spec.params).unwrap_or_default();
+    if ctx.full {
+        out.extend(pick(&ctx.case.spec.full).unwrap_or_default());
+    }
+    out
+}
+
+/// Run the case's scene with its `set` overrides plus `extra`.
+pub fn run_case_scene(ctx: &Ctx, extra: &[String]) -> Result<(Scene, RunSummary)> {
+    let mut all = sets(ctx, "set");
+    all.extend(extra.iter().cloned());
+    let (scene, _) = Scene::load(ctx.str("scene")?, &all)?;
+    let s = run(scene.clone(), &RunOptions::default())?;
+    Ok((scene, s))
+}
+
+fn max_drift(rows: &[Row], f: impl Fn(&Row) -> f64) -> f64 {
+    let f0 = f(&rows[0]);
+    rows.iter().map(|r| (f(r) - f0).abs()).fold(0.0, f64::max)
+}
+
+fn momentum(ctx: &Ctx) -> Result<Outcome> {
+    let (_, s) = run_case_scene(ctx, &[])?;
+    let scale = s.rows.iter().map(|r| r.momentum_scale).fold(0.0, f64::max);
+    let drift =
+        max_drift(&s.rows, |r| r.momentum_x).max(max_drift(&s.rows, |r| r.momentum_y)) / scale;
+    let detail = format!(
+        "max |P(t) − P(0)| / max Σm|v| over {} steps, {} particles",
+        s.steps, s.n_fluid
+    );
+    Ok(match ctx.str("expect")? {
+        "conserved" => Outcome::at_most(drift, ctx.bound()?, detail),
+        _ => Outcome::at_least(
+            drift,
+            ctx.bound()?,
+            format!("{detail}; the printed form must NOT conserve it"),
+        ),
+    })
+}
+
+fn angular_momentum(ctx: &Ctx) -> Result<Outcome> {
+    let (_, s) = run_case_scene(ctx, &[])?;
+    let scale = s.rows.iter().map(|r| r.angular_scale).fold(0.0, f64::max);
+    let drift = max_drift(&s.rows, |r| r.angular_momentum) / scale;
+    let detail = format!(
+        "max |L(t) − L(0)| / max Σm|r×v| over {} steps, {} particles",
+        s.steps, s.n_fluid
+    );
+    Ok(match ctx.str("expect")? {
+        "conserved" => Outcome::at_most(drift, ctx.bound()?, detail),
+        _ => Outcome::at_least(
+            drift,
+            ctx.bound()?,
+            format!("{detail}; a non-central term must show"),
+        ),
+    })
+}
+
+fn energy_order(ctx: &Ctx) -> Result<Outcome> {
+    let dts = ctx.f64_list("dt")?;
+    let range = ctx.f64_list("order")?;
+    let mut drifts = Vec::new();
+    let mut notes = Vec::new();
+    for dt in &dts {
+        let (_, s) = run_case_scene(ctx, &[format!("time.dt={dt}")])?;
+        let e0 = s.rows[0].total_energy;
+        let scale = s.rows.iter().map(|r| r.kinetic_energy).fold(0.0, f64::max);
+        let d = max_drift(&s.rows, |r| r.total_energy) / scale;
+        notes.push(format!("dt={dt:e}: {d:.3e}"));
+        drifts.push(d);
+        let _ = e0;
+    }
+    let n = dts.len();
+    let order = ((drifts[n - 2] / drifts[n - 1]).ln() / (dts[n - 2] / dts[n - 1]).ln()
+        + (drifts[0] / drifts[1]).ln() / (dts[0] / dts[1]).ln())
+        / 2.0;
+    let ok = order >= range[0] && order <= range[1];
+    Ok(Outcome {
+        measured: order,
+        bound: range[1],
+        passed: ok,
+        detail: format!(
+            "max |E(t) − E(0)| / max E_kin: {}; observed order {order:.3}, required [{}, {}]",
+            notes.join(", "),
+            range[0],
+            range[1]
+        ),
+    })
+}
+
+fn hydrostatic(ctx: &Ctx) -> Result<Outcome> {
+    let (scene, s) = run_case_scene(ctx, &[])?;
+    let depth = scene
+        .reference_number("depth")
+        .ok_or_else(|| Error::Invalid("scene has no reference.depth".into()))?;
+    let g = scene.gravity_magnitude();
+    let rho0 = scene.fluid.rho0;
+    let p = &s.final_state;
+    let h = scene.h();
+    let support = scene.particles.kernel.support() * h;
+    // Interior: away from the free surface by one support radius (the pressure there is set by
+    // the surface condition, not by the hydrostatic balance).
+    let mut worst: f64 = 0.0;
+    let mut sum2 = 0.0;
+    let mut n = 0;
+    for i in 0..p.n_fluid {
+        let y = p.position[i][1];
+        if y < depth - support {
+            let exact = rho0 * g * (depth - y);
+            let e = (p.pressure[i] - exact).abs() / (rho0 * g * depth);
+            worst = worst.max(e);
+            sum2 += e * e;
+            n += 1;
+        }
+    }
+    let rms = (sum2 / n as f64).sqrt();
+    let ke = s.rows.last().map(|r| r.kinetic_energy).unwrap_or(0.0);
+    Ok(Outcome::at_most(
+        worst,
+        ctx.bound()?,
+        format!("max |P − ρ0 g (H − y)| / ρ0 g H over {n} particles below H − 2h at t = {}: rms {rms:.3e}; residual E_kin {ke:.3e} J", s.rows.last().map(|r| r.t).unwrap_or(0.0)),
+    ))
+}
+
+fn taylor_green(ctx: &Ctx) -> Result<Outcome> {
+    let (scene, s) = run_case_scene(ctx, &[])?;
+    let nu = scene.reference_number("nu").unwrap_or(0.01);
+    let l = scene.reference_number("length").unwrap_or(1.0);
+    let expected = 8.0 * std::f64::consts::PI.powi(2) * nu / (l * l);
+    let fit = ctx.f64_list("fit")?;
+    // Kinetic energy decays as exp(−2·rate·t): fit log E_kin against t in a window.
+    let rate_in = |t0: f64, t1: f64| -> f64 {
+        let pts: Vec<(f64, f64)> = s
+            .rows
+            .iter()
+            .filter(|r| r.t >= t0 - 1e-12 && r.t <= t1 + 1e-12)
+            .map(|r| (r.t, r.kinetic_energy.ln()))
+            .collect();
+        let n = pts.len() as f64;
+        let mt = pts.iter().map(|p| p.0).sum::<f64>() / n;
+        let me = pts.iter().map(|p| p.1).sum::<f64>() / n;
+        let slope = pts.iter().map(|p| (p.0 - mt) * (p.1 - me)).sum::<f64>()
+            / pts.iter().map(|p| (p.0 - mt).powi(2)).sum::<f64>();
+        -0.5 * slope
+    };
+    let rate = rate_in(fit[0], fit[1]);
+    let t_end = s.rows.last().map(|r| r.t).unwrap_or(0.0);
+    let late = rate_in(fit[1], t_end);
+    let rel = (rate - expected) / expected;
+    Ok(Outcome::at_most(
+        rel.abs(),
+        ctx.bound()?,
+        format!(
+            "velocity decay rate {rate:.5} 1/s (E_kin fit, t in [{}, {}]) against 8π²ν/L² = {expected:.5}: relative {rel:+.4}; later, t in [{}, {t_end}]: {late:.4} 1/s ({:+.1} %, standard WCSPH's disorder-driven decay)",
+            fit[0],
+            fit[1],
+            fit[1],
+            100.0 * (late - expected) / expected
+        ),
+    ))
+}
+
+/// Monaghan's elliptical-drop ODE (analytic.md §6) by RK4: returns a(t) (x semi-axis factor).
+pub fn elliptical_ode(t_end: f64, steps: usize) -> f64 {
+    let f = |s: [f64; 2]| {
+        let (big_a, a) = (s[0], s[1]);
+        let a4 = a.powi(4);
+        [big_a * big_a * (a4 - 1.0) / (a4 + 1.0), -a * big_a]
+    };
+    let mut s = [100.0, 1.0];
+    let h = t_end / steps as f64;
+    for _ in 0..steps {
+        let k1 = f(s);
+        let k2 = f([s[0] + 0.5 * h * k1[0], s[1] + 0.5 * h * k1[1]]);
+        let k3 = f([s[0] + 0.5 * h * k2[0], s[1] + 0.5 * h * k2[1]]);
+        let k4 = f([s[0] + h * k3[0], s[1] + h * k3[1]]);
+        for k in 0..2 {
+            s[k] += h / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k]);
+        }
+    }
+    s[1]
+}
+
+fn elliptical_drop(ctx: &Ctx) -> Result<Outcome> {
+    let (scene, s) = run_case_scene(ctx, &[])?;
+    let t = s.rows.last().map(|r| r.t).unwrap_or(0.0);
+    let a = elliptical_ode(t, 100_000);
+    // The outermost particle on each axis is a material point of the linear flow: it moves
+    // from (0, y0) to (0, y0/a(t)). Compare the particle set's extent with that image.
+    let (scene0, _) = Scene::load(&scene.name, &sets(ctx, "set"))?;
+    let init = crate::sim::build_particles(&scene0)?;
+    let y0 = init
+        .parts
+        .position
+        .iter()
+        .map(|x| x[1])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let y_end = s.final_state.position[..s.n_fluid]
+        .iter()
+        .map(|x| x[1])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let expected = y0 / a;
+    let rel = (y_end - expected) / expected;
+    Ok(Outcome::at_most(
+        rel.abs(),
+        ctx.bound()?,
+        format!(
+            "t = {t}: max y = {y_end:.5} against y0/a(t) = {y0:.5}/{a:.6} = {expected:.5} (semi-major axis of the continuum drop 1/a = {:.5}); relative {rel:+.4}",
+            1.0 / a
+        ),
+    ))
+}
+
+/// Published data, copied verbatim (with their provenance headers) from ../shared/reference/.
+const REFERENCE: &[(&str, &str)] = &[
+    (
+        "dambreak_front_martin_moyce_1952_n2-2_table2_ocellaris.csv",
+        include_str!("../../verification/reference/dambreak_front_martin_moyce_1952_n2-2_table2_ocellaris.csv"),
+    ),
+    (
+        "dambreak_front_martin_moyce_1952_n2-1_jaxsph.csv",
+        include_str!("../../verification/reference/dambreak_front_martin_moyce_1952_n2-1_jaxsph.csv"),
+    ),
+];
+
+fn read_reference(file: &str) -> Result<Vec<(f64, f64)>> {
+    let path = std::path::PathBuf::from("verification/reference").join(file);
+    let text = REFERENCE
+        .iter()
+        .find(|(n, _)| *n == file)
+        .map(|(_, t)| t.to_string())
+        .ok_or_else(|| Error::Invalid(format!("no embedded reference file {file}")))?;
+    let mut out = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let l = line.trim();
+        if l.is_empty() || l.starts_with('#') || l.chars().next().is_some_and(|c| c.is_alphabetic())
+        {
+            continue;
+        }
+        let v: Vec<f64> = l
+            .split(',')
+            .map(|x| x.trim().parse::<f64>())
+            .collect::<std::result::Result<_, _>>()
+            .map_err(|e| Error::Parse {
+                file: format!("{}:{}", path.display(), n + 1),
+                message: format!("not a number pair: {e}"),
+            })?;
+        if v.len() >= 2 {
+            out.push((v[0], v[1]));
+        }
+    }
+    Ok(out)
+}
+
+fn dam_break_front(ctx: &Ctx) -> Result<Outcome> {
+    let (scene, s) = run_case_scene(ctx, &[])?;
+    let a = scene
+        .reference_number("a")
+        .ok_or_else(|| Error::Invalid("scene has no reference.a".into()))?;
+    let n2 = scene.reference_number("n2").unwrap_or(1.0);
+    let g = scene.gravity_magnitude();
+    let data = read_reference(ctx.str("reference_file")?)?;
+    let window = ctx.f64_list("window")?;
+    let shift = ctx.f64("time_shift")?;
+    // SPH front: T = n t √(g/a) + shift, Z = x_front/a (Martin & Moyce's scaling, analytic.md
+    // §7; the shift stands for the gate opening, which the simulation does not have).
+    let sph: Vec<(f64, f64)> = s
+        .rows
+        .iter()
+        .map(|r| (n2.sqrt() * r.t * (g / a).sqrt() + shift, r.front_x / a))
+        .collect();
+    let interp = |t: f64| -> f64 {
+        for w in sph.windows(2) {
+            if t >= w[0].0 && t <= w[1].0 {
+                let f = (t - w[0].0) / (w[1].0 - w[0].0);
+                return w[0].1 + f * (w[1].1 - w[0].1);
+            }
+        }
+        f64::NAN
+    };
+    let mut worst: f64 = 0.0;
+    let mut notes = Vec::new();
+    for (t, z) in data
+        .iter()
+        .filter(|(t, _)| *t >= window[0] && *t <= window[1])
+    {
+        let zs = interp(*t);
+        let rel = (zs - z) / z;
+        worst = worst.max(rel.abs());
+        notes.push(format!("T={t}: {zs:.2}/{z:.2}"));
+    }
+    Ok(Outcome::at_most(
+        worst,
+        ctx.bound()?,
+        format!("max |Z_SPH − Z_exp| / Z_exp for T in [{}, {}], SPH time shifted by {shift} (SPH/experiment: {})", window[0], window[1], notes.join(", ")),
+    ))
+}
