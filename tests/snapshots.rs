@@ -29,3 +29,60 @@ fn exact_kernel_table() {
     }
     insta::assert_snapshot!(out);
 }
+
+/// Short deterministic runs of the built-in scenes (coarsened), rounded summary metrics at the
+/// output times. A change in any physics term, integrator or set-up shows here for review.
+#[test]
+fn reference_trajectories() {
+    let runs: &[(&str, &[&str])] = &[
+        (
+            "dam-break",
+            &["particles.dx=0.005", "time.end=0.05", "output.every=0.01"],
+        ),
+        (
+            "dam-break-dynamic",
+            &["particles.dx=0.005", "time.end=0.05", "output.every=0.01"],
+        ),
+        (
+            "hydrostatic-tank",
+            &["particles.dx=0.025", "time.end=0.1", "output.every=0.025"],
+        ),
+        (
+            "still-water",
+            &["particles.dx=0.025", "time.end=0.1", "output.every=0.025"],
+        ),
+        ("taylor-green", &["time.end=0.1", "output.every=0.025"]),
+        ("rotating-patch", &["time.end=0.1", "output.every=0.025"]),
+        ("free-patch", &["time.end=0.1", "output.every=0.025"]),
+        (
+            "elliptical-drop",
+            &["particles.dx=0.05", "time.end=0.002", "output.every=0.0005"],
+        ),
+    ];
+    let g = |x: f64| format!("{x:.5e}");
+    for (name, sets) in runs {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        let (scene, _) = verisph::scene::Scene::load(name, &sets).unwrap();
+        let s = verisph::sim::run(scene, &verisph::sim::RunOptions::default()).unwrap();
+        let mut out = format!(
+            "{name} {sets:?}: {} fluid, {} wall particles, {} steps\n",
+            s.n_fluid, s.n_wall, s.steps
+        );
+        out.push_str("t | E_kin | E_total | E_dissipated | p_max | max|v| | front_x | centroid_y | density_error\n");
+        for r in &s.rows {
+            out.push_str(&format!(
+                "{} | {} | {} | {} | {} | {} | {} | {} | {}\n",
+                g(r.t),
+                g(r.kinetic_energy),
+                g(r.total_energy),
+                g(r.dissipated_energy),
+                g(r.pressure_max),
+                g(r.speed_max),
+                g(r.front_x),
+                g(r.centroid_y),
+                g(r.density_error_max)
+            ));
+        }
+        insta::assert_snapshot!(format!("trajectory_{}", name.replace('-', "_")), out);
+    }
+}

@@ -565,7 +565,7 @@ impl Simulation {
             })
             .collect();
         if let Some(&i) = out.first() {
-            let cause = if self.scene.boundary.model == crate::scene::BoundaryModel::None {
+            let mut cause = if self.scene.boundary.model == crate::scene::BoundaryModel::None {
                 "the fluid left the scene's domain (enlarge [domain] for a free flow)".to_string()
             } else {
                 format!(
@@ -573,6 +573,9 @@ impl Simulation {
                     self.scene.boundary_name()
                 )
             };
+            if self.last_cfl_ratio > 1.0 {
+                cause = format!("{}; {cause}", self.cause());
+            }
             return bad(
                 "position",
                 out.clone(),

@@ -1,0 +1,247 @@
+//! Solver behaviour a user relies on: bitwise determinism across thread counts, the stability
+//! guard's report, interrupted runs leaving readable output, and clear errors on bad scenes.
+
+use std::path::PathBuf;
+use std::process::Command;
+use verisph::error::Error;
+use verisph::scene::Scene;
+use verisph::sim::{run, RunOptions};
+
+fn quick(name: &str, extra: &[&str]) -> Scene {
+    let sets: Vec<String> = extra.iter().map(|s| s.to_string()).collect();
+    Scene::load(name, &sets).unwrap_or_else(|e| panic!("{e}")).0
+}
+
+fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(f)
+}
+
+#[test]
+fn bitwise_identical_on_one_and_two_threads() {
+    for (name, sets) in [
+        (
+            "dam-break-dynamic",
+            vec!["particles.dx=0.005", "time.end=0.01"],
+        ),
+        ("free-patch", vec!["time.end=0.02"]),
+        (
+            "taylor-green",
+            vec!["time.end=0.02", "physics.density=\"summation\""],
+        ),
+    ] {
+        let scene = quick(name, &sets);
+        let a = in_pool(1, || run(scene.clone(), &RunOptions::default()).unwrap());
+        let b = in_pool(2, || run(scene.clone(), &RunOptions::default()).unwrap());
+        assert!(a.steps > 5, "{name}: only {} steps", a.steps);
+        let bits = |s: &verisph::sim::RunSummary| -> Vec<u64> {
+            let p = &s.final_state;
+            p.position
+                .iter()
+                .chain(&p.velocity)
+                .flat_map(|x| x.iter().map(|v| v.to_bits()))
+                .chain(p.density.iter().map(|v| v.to_bits()))
+                .collect()
+        };
+        assert_eq!(
+            bits(&a),
+            bits(&b),
+            "{name}: final states differ between 1 and 2 threads"
+        );
+        assert_eq!(
+            a.rows, b.rows,
+            "{name}: diagnostics differ between 1 and 2 threads"
+        );
+        println!(
+            "{name}: {} steps, final states bitwise equal on 1 and 2 threads",
+            a.steps
+        );
+    }
+}
+
+#[test]
+fn dt_ten_times_the_cfl_limit_stops_with_a_report() {
+    // CFL limit ≈ 0.25 h / c0 = 0.25·0.0065/20 = 8.1e-5 s at dx = 0.005: take ten times that.
+    let scene = quick(
+        "dam-break",
+        &["particles.dx=0.005", "time.dt=8.1e-4", "time.end=0.1"],
+    );
+    let dir = std::env::temp_dir().join(format!("verisph-unstable-{}", std::process::id()));
+    let opts = RunOptions {
+        out_dir: Some(dir.clone()),
+        ..Default::default()
+    };
+    match run(scene, &opts) {
+        Err(Error::Unstable(r)) => {
+            let msg = r.to_string();
+            println!("{msg}");
+            assert!(msg.contains("CFL limit by"), "{msg}");
+            assert!(
+                r.step > 0 && !r.particles.is_empty() || r.quantity == "dt",
+                "{msg}"
+            );
+        }
+        Err(e) => panic!("expected an instability report, got {e}"),
+        Ok(_) => panic!("a run at 10× the CFL limit finished"),
+    }
+    // Nothing non-finite on disk: every CSV value parses as a finite number.
+    let csv = std::fs::read_to_string(dir.join("diagnostics.csv")).unwrap();
+    for line in csv.lines().skip(1) {
+        for v in line.split(',').take(20) {
+            let x: f64 = v.parse().unwrap();
+            assert!(x.is_finite(), "{line}");
+        }
+    }
+    let rec = verisph::output::mcap::read(&dir.join("run.mcap")).unwrap();
+    assert!(rec.complete && !rec.frames.is_empty());
+    assert!(rec
+        .frames
+        .iter()
+        .all(|f| f.x.iter().chain(&f.vx).all(|v| v.is_finite())));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+fn bin() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_verisph"))
+}
+
+#[test]
+fn an_interrupted_run_leaves_readable_frames() {
+    let dir = std::env::temp_dir().join(format!("verisph-abort-{}", std::process::id()));
+    let out = Command::new(bin())
+        .args([
+            "run",
+            "free-patch",
+            "--until",
+            "0.1",
+            "--abort-after-frames",
+            "4",
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rec = verisph::output::mcap::read(&dir.join("run.mcap")).unwrap();
+    println!(
+        "recovered {} frames, complete = {}, {:?}",
+        rec.frames.len(),
+        rec.complete,
+        rec.error
+    );
+    assert!(
+        !rec.complete,
+        "the recording was not finished, the reader must say so"
+    );
+    assert_eq!(rec.frames.len(), 4, "every complete frame is recovered");
+    assert_eq!(rec.rows.len(), 4);
+    // The CSV and the ParaView series are whole files up to the last frame.
+    let csv = std::fs::read_to_string(dir.join("diagnostics.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 5);
+    let pvd = std::fs::read_to_string(dir.join("particles.pvd")).unwrap();
+    assert_eq!(pvd.matches("<DataSet").count(), 4);
+    // A finished run's recording is complete and matches its CSV.
+    let dir2 = dir.with_extension("full");
+    let st = Command::new(bin())
+        .args(["run", "free-patch", "--until", "0.04", "--out"])
+        .arg(&dir2)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    let rec = verisph::output::mcap::read(&dir2.join("run.mcap")).unwrap();
+    assert!(rec.complete);
+    assert_eq!(
+        rec.rows.len() + 1,
+        std::fs::read_to_string(dir2.join("diagnostics.csv"))
+            .unwrap()
+            .lines()
+            .count()
+    );
+    std::fs::remove_dir_all(&dir).ok();
+    std::fs::remove_dir_all(&dir2).ok();
+}
+
+#[test]
+fn bad_scenes_are_rejected_with_file_line_field_and_reason() {
+    let dir = std::env::temp_dir().join(format!("verisph-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let base = verisph::scene::BUILTIN
+        .iter()
+        .find(|(n, _)| *n == "hydrostatic-tank")
+        .unwrap()
+        .1;
+    let cases: Vec<(String, Vec<&str>)> = vec![
+        (
+            base.replace("c0 = 32.0", "c0 = -3.0"),
+            vec![":12", "fluid.c0", "positive"],
+        ),
+        (
+            base.replace("gamma = 7.0", "gamma = 7.0\nviscosity = 1"),
+            vec!["viscosity", "unknown field"],
+        ),
+        (
+            base.replace("h_dx = 1.3", "h_dx = \"big\""),
+            vec!["h_dx", "line"],
+        ),
+        (
+            base.replace("model = \"dynamic\"", "model = \"ghosts\""),
+            vec!["ghosts", "lennard-jones"],
+        ),
+        (
+            base.replace(
+                "density = \"continuity\"",
+                "density = \"continuity\"\nvariable_h = true",
+            ),
+            vec!["variable_h", "summation"],
+        ),
+        (
+            base.replace("hi = [0.5, 0.5]", "hi = [0.5, 0.9]"),
+            vec!["block", "inside the domain"],
+        ),
+    ];
+    for (n, (text, expect)) in cases.iter().enumerate() {
+        let path = dir.join(format!("bad{n}.toml"));
+        std::fs::write(&path, text).unwrap();
+        let e = Scene::load(path.to_str().unwrap(), &[])
+            .unwrap_err()
+            .to_string();
+        println!("{e}");
+        assert!(e.contains(&format!("bad{n}.toml")), "{e}");
+        for x in expect {
+            assert!(e.contains(x), "expected \"{x}\" in: {e}");
+        }
+    }
+    // Overrides are checked the same way.
+    let e = Scene::load("dam-break", &["fluid.c0=0".into()])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("fluid.c0"), "{e}");
+    let e = Scene::load("dam-break", &["nonsense".into()])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("key.path=value"), "{e}");
+    // Unknown scene names list the built-in ones.
+    let e = Scene::load("dambreak", &[]).unwrap_err().to_string();
+    assert!(e.contains("dam-break") && e.contains("taylor-green"), "{e}");
+    // The CLI exits 2 on a bad scene without writing anything.
+    let out = Command::new(bin())
+        .args(["run", dir.join("bad0.toml").to_str().unwrap(), "--out"])
+        .arg(dir.join("o"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(!dir.join("o").exists());
+    std::fs::remove_dir_all(&dir).ok();
+}
