@@ -40,3 +40,8 @@ fn neighbour_cases() {
 fn operator_cases() {
     run_file("operators.toml");
 }
+
+#[test]
+fn solver_cases() {
+    run_file("solver.toml");
+}

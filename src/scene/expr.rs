@@ -60,6 +60,6 @@ mod tests {
         assert!(
             (f.number(&[0.1, 0.0]).unwrap() - (-10.0 + 1.0 + std::f64::consts::PI)).abs() < 1e-12
         );
-        assert!(Expr::parse("x +* 2").is_err());
+        assert!(Expr::parse("x + (2").is_err());
     }
 }

@@ -699,9 +699,8 @@ impl Scene {
             vec_len("physics", "gravity", &self.physics.gravity)?;
         }
         if let Some(av) = &self.physics.artificial_viscosity {
-            if !(av.alpha >= 0.0 && av.alpha.is_finite())
-                || !(av.beta >= 0.0 && av.beta.is_finite())
-            {
+            let ok = |v: f64| v.is_finite() && v >= 0.0;
+            if !ok(av.alpha) || !ok(av.beta) {
                 return Err(src.error(
                     "physics.artificial_viscosity",
                     "alpha",
@@ -738,6 +737,13 @@ impl Scene {
                     ),
                 ));
             }
+        }
+        if self.physics.variable_h && self.physics.xsph.is_some() {
+            return Err(src.error(
+                "physics",
+                "variable_h",
+                "variable_h = true is not combined with xsph yet",
+            ));
         }
         let any_periodic = self.domain.periodic.iter().any(|p| *p);
         if any_periodic && self.boundary.model != BoundaryModel::None {

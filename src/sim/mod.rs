@@ -16,7 +16,9 @@ use crate::kernel::{Kernel, RadialKernel};
 use crate::neighbours::{find_neighbours, Domain, NeighbourList};
 use crate::output::{self, Frame};
 use crate::particles::Particles;
-use crate::physics::pairs::{continuity_rate, pair_rates, summation_density, xsph, Rates};
+use crate::physics::pairs::{
+    continuity_rate, pair_rates, pair_rates_gradh, solve_h, summation_density, xsph, Rates,
+};
 use crate::physics::{
     PairParams, PressureForm, PressureFormName, Printed242, PrintedD2, Symmetric, Tait,
     ViscositySign,
@@ -116,6 +118,9 @@ pub struct Simulation {
     /// Ratio of the step taken to the adaptive CFL limit, for the instability report.
     last_cfl_ratio: f64,
     scratch: Vec<f64>,
+    /// Per-particle smoothing lengths and grad-h factors Ω (variable h only).
+    pub hs: Vec<f64>,
+    pub omega: Vec<f64>,
     pub warnings: Vec<String>,
 }
 
@@ -182,6 +187,72 @@ fn update_pressure(parts: &mut Particles<2>, eos: &Tait) {
         } else {
             eos.wall_pressure(*rho)
         };
+    }
+}
+
+/// The variable-h rate evaluation: search at the largest h, solve (h_i, ρ_i, Ω_i), pressure,
+/// grad-h momentum, gravity.
+fn rates_gradh_impl<K: RadialKernel, const AV: bool, const LV: bool>(
+    sim: &mut Simulation,
+) -> Result<()> {
+    let k = K::default();
+    let eta = sim.scene.particles.h_dx;
+    let mut radius = 1.05 * K::SUPPORT * sim.hs.iter().copied().fold(0.0, f64::max);
+    for _ in 0..5 {
+        sim.nl = find_neighbours(&sim.domain, radius, &sim.parts.position)
+            .map_err(|e| unstable_from(sim, e))?;
+        let mut h = std::mem::take(&mut sim.hs);
+        let mut om = std::mem::take(&mut sim.omega);
+        solve_h(
+            &k,
+            &sim.parts,
+            &sim.nl,
+            &sim.domain,
+            eta,
+            &mut h,
+            &mut sim.scratch,
+            &mut om,
+        );
+        sim.hs = h;
+        sim.omega = om;
+        let need = K::SUPPORT * sim.hs.iter().copied().fold(0.0, f64::max);
+        if need <= radius {
+            break;
+        }
+        radius = 1.05 * need;
+    }
+    std::mem::swap(&mut sim.parts.density, &mut sim.scratch);
+    update_pressure(&mut sim.parts, &sim.eos);
+    pair_rates_gradh::<K, AV, LV, 2>(
+        &k,
+        &sim.parts,
+        &sim.nl,
+        &sim.domain,
+        &sim.eos,
+        &sim.prm,
+        &sim.hs,
+        &sim.omega,
+        &mut sim.rates,
+    );
+    if sim.gravity != [0.0, 0.0] {
+        let g = sim.gravity;
+        for a in sim.rates.accel[..sim.parts.n_fluid].iter_mut() {
+            a[0] += g[0];
+            a[1] += g[1];
+        }
+    }
+    Ok(())
+}
+
+fn pick_gradh<K: RadialKernel>(_k: K, s: &Scene) -> RatesFn {
+    match (
+        s.physics.artificial_viscosity.is_some(),
+        s.physics.laminar_viscosity.is_some(),
+    ) {
+        (false, false) => rates_gradh_impl::<K, false, false>,
+        (false, true) => rates_gradh_impl::<K, false, true>,
+        (true, false) => rates_gradh_impl::<K, true, false>,
+        (true, true) => rates_gradh_impl::<K, true, true>,
     }
 }
 
@@ -252,6 +323,9 @@ fn pick_pressure<K: RadialKernel>(_k: K, s: &Scene) -> RatesFn {
 
 /// The monomorphised rate evaluation for a scene's kernel, pressure form and terms.
 fn select_rates(s: &Scene) -> RatesFn {
+    if s.physics.variable_h {
+        return crate::with_kernel!(s.particles.kernel, k => pick_gradh(k, s));
+    }
     crate::with_kernel!(s.particles.kernel, k => pick_pressure(k, s))
 }
 
@@ -315,6 +389,8 @@ impl Simulation {
             dt_first: None,
             last_cfl_ratio: 0.0,
             scratch: vec![0.0; n],
+            hs: vec![h; n],
+            omega: vec![1.0; n],
             warnings: built.warnings,
         };
         update_pressure(&mut sim.parts, &sim.eos);
@@ -385,15 +461,24 @@ impl Simulation {
         }
     }
 
+    /// v += dt·a for the fluid; the work of the viscous part over the kick, evaluated at the
+    /// kick's mean velocity, −Σ m (v + ½Δv)·(dt a_visc), is added to the dissipated energy, so
+    /// that E_kin + E_pot + E_int + E_dissipated changes only through the integration error of
+    /// the conservative part.
     fn kick(&mut self, dt: f64) {
         let n = self.parts.n_fluid;
-        for (v, a) in self.parts.velocity[..n]
-            .iter_mut()
-            .zip(&self.rates.accel[..n])
-        {
-            v[0] += dt * a[0];
-            v[1] += dt * a[1];
+        let mut work = 0.0;
+        for i in 0..n {
+            let a = self.rates.accel[i];
+            let av = self.rates.visc[i];
+            let v = &mut self.parts.velocity[i];
+            let dv = [dt * a[0], dt * a[1]];
+            let vm = [v[0] + 0.5 * dv[0], v[1] + 0.5 * dv[1]];
+            work += self.parts.mass[i] * (vm[0] * av[0] + vm[1] * av[1]) * dt;
+            v[0] += dv[0];
+            v[1] += dv[1];
         }
+        self.dissipated -= work;
     }
 
     fn drift(&mut self, dt: f64) {
@@ -422,10 +507,6 @@ impl Simulation {
                 *r += dt * d;
             }
         }
-    }
-
-    fn power(&self) -> f64 {
-        self.rates.power.iter().sum()
     }
 
     /// One step of at most `dt_cap`; returns the step taken and its limiter.
@@ -472,7 +553,6 @@ impl Simulation {
         let cont = self.scene.physics.density == DensityMode::Continuity;
         match self.scene.integrator.scheme {
             Scheme::ForwardEuler => {
-                self.dissipated += dt * self.power();
                 if cont {
                     (self.continuity_fn)(self, None);
                 }
@@ -482,7 +562,6 @@ impl Simulation {
                 self.rates_valid = false;
             }
             Scheme::SymplecticEuler => {
-                self.dissipated += dt * self.power();
                 self.kick(dt);
                 if cont {
                     (self.continuity_fn)(self, None);
@@ -492,7 +571,6 @@ impl Simulation {
                 self.rates_valid = false;
             }
             Scheme::Leapfrog => {
-                let p0 = self.power();
                 self.kick(0.5 * dt);
                 if cont {
                     let mut half = std::mem::take(&mut self.half);
@@ -517,7 +595,6 @@ impl Simulation {
                 self.rates_valid = false;
                 self.ensure_rates()?;
                 self.kick(0.5 * dt);
-                self.dissipated += 0.5 * dt * (p0 + self.power());
             }
         }
         self.t += dt;
