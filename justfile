@@ -10,9 +10,10 @@ test:
 verify *ARGS:
     cargo run --release -- verify {{ARGS}}
 
-# Benchmarks (divan): neighbour search and summation density, 1e4–1e6 particles, 1 and 2 threads.
+# Benchmarks (divan): neighbour search, summation density and the dam-break step, 1e4–1e6 particles, 1 and 2 threads.
 bench:
     cargo bench --bench neighbours
+    cargo bench --bench solver
 
 # Formatting and lints, as CI checks them.
 lint:
