@@ -245,3 +245,55 @@ fn bad_scenes_are_rejected_with_file_line_field_and_reason() {
     assert!(!dir.join("o").exists());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_killed_run_leaves_every_complete_frame() {
+    let dir = std::env::temp_dir().join(format!("verisph-kill-{}", std::process::id()));
+    let mut child = Command::new(bin())
+        .args(["run", "dam-break", "--set", "output.every=0.002", "--out"])
+        .arg(&dir)
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let pvd = dir.join("particles.pvd");
+    let start = std::time::Instant::now();
+    loop {
+        let n = std::fs::read_to_string(&pvd)
+            .map(|t| t.matches("<DataSet").count())
+            .unwrap_or(0);
+        if n >= 4 {
+            break;
+        }
+        assert!(
+            start.elapsed().as_secs() < 120,
+            "the run produced no frames"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap(); // SIGKILL: no chance to finish the recording
+    child.wait().unwrap();
+    let rec = verisph::output::mcap::read(&dir.join("run.mcap")).unwrap();
+    let csv_rows = std::fs::read_to_string(dir.join("diagnostics.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
+    println!(
+        "killed: recovered {} frames (CSV has {csv_rows} rows), complete = {}",
+        rec.frames.len(),
+        rec.complete
+    );
+    assert!(!rec.complete);
+    assert!(
+        rec.frames.len() >= 4,
+        "{} frames recovered",
+        rec.frames.len()
+    );
+    // Frames are whole: every one has all particles and finite values.
+    let n = rec.frames[0].x.len();
+    assert!(rec
+        .frames
+        .iter()
+        .all(|f| f.x.len() == n && f.y.iter().all(|v| v.is_finite())));
+    std::fs::remove_dir_all(&dir).ok();
+}
