@@ -1,15 +1,13 @@
-use verisph::scene::Scene;
-use verisph::sim::Simulation;
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let (scene, _) = Scene::load(&args[1], &args[2..]).unwrap();
-    let mut sim = Simulation::new(scene).unwrap();
-    sim.ensure_rates().unwrap();
-    println!(
-        "rho {:?} h {:?} om {:?} nbrs {}",
-        &sim.parts.density[..3],
-        &sim.hs[..3],
-        &sim.omega[..3],
-        sim.nl.of(0).len()
-    );
+    let rec = verisph::output::mcap::read(std::path::Path::new(&args[1])).unwrap();
+    let idx: usize = args[2].parse().unwrap();
+    let f = &rec.frames[idx.min(rec.frames.len() - 1)];
+    println!("x,y,p,kind,t");
+    for i in 0..f.x.len() {
+        println!(
+            "{},{},{},{},{}",
+            f.x[i], f.y[i], f.pressure[i], f.kind[i], f.t
+        );
+    }
 }

@@ -12,6 +12,7 @@ pub mod boundary;
 pub mod diagnostics;
 pub mod error;
 pub mod exact;
+pub mod geometry;
 pub mod kernel;
 pub mod lattice;
 pub mod neighbours;

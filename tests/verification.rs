@@ -45,3 +45,8 @@ fn operator_cases() {
 fn solver_cases() {
     run_file("solver.toml");
 }
+
+#[test]
+fn catenary_cases() {
+    run_file("catenary.toml");
+}

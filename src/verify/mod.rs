@@ -5,6 +5,7 @@
 //! what it is. A case may expand over kernels and dimensions. `verisph verify` and `cargo test`
 //! run the same cases through [`run_cases`].
 
+pub mod catenary;
 pub mod fourier;
 pub mod kernels;
 pub mod neighbours;
@@ -32,6 +33,10 @@ pub const CASE_FILES: &[(&str, &str)] = &[
     (
         "verification/solver.toml",
         include_str!("../../verification/solver.toml"),
+    ),
+    (
+        "verification/catenary.toml",
+        include_str!("../../verification/catenary.toml"),
     ),
 ];
 
@@ -247,6 +252,7 @@ pub fn checks() -> Vec<(&'static str, Check)> {
     v.extend(neighbours::CHECKS.iter().copied());
     v.extend(operators::CHECKS.iter().copied());
     v.extend(solver::CHECKS.iter().copied());
+    v.extend(catenary::CHECKS.iter().copied());
     v
 }
 

@@ -1,0 +1,194 @@
+//! The 2nP-catenary well (dissertation §5.1.6; Barbosa et al. 2017):
+//! y = f(x) = (cosh(β x^{2n}) − 1)/α, the curve shifted down by 1/α so the bottom is at y = 0,
+//! the fluid in the well above it, the wall capped at height H_w (default 1.2818: the text's
+//! "ξ(1) = −1.049 and cosh(−1.049) − 1 = 1.28184" holds as cosh((−1.049)⁸) − 1 for n = 4,
+//! α = β = 1). The wall runs over |x| ≤ X with f(X) = H_w.
+//!
+//! f′(x) = (2nβ/α) x^{2n−1} sinh(β x^{2n}) (5.11 for n = 4). The Frenet frame (5.14–5.15):
+//! τ = (1, f′)/√(1 + f′²), η = (−f′, 1)/√(1 + f′²), η pointing into the fluid; it is computed
+//! with `hypot`, never forming 1 + f′² (for n = 36, f′ reaches ~10² on the capped wall and
+//! overflows just beyond it).
+//!
+//! Sampling (Fig. 20/21): uniform in x (steep walls get gaps of Δ√(1 + f′²)); the dissertation's
+//! recurrence ξ_{k+1} = ξ_k + Δ/√(1 + f′(ξ_k)²) (5.13), an explicit Euler step on arc length,
+//! with the printed (5.12) — √(1 + 64β²/α² x¹⁴ sinh(βx⁸)), the square on sinh missing, n = 4 only —
+//! as a named variant; and exact arc-length sampling (s(x) = ∫√(1 + f′²) dx by adaptive
+//! quadrature, inverted by bisection).
+
+use crate::quadrature::integrate;
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Catenary {
+    pub alpha: f64,
+    pub beta: f64,
+    pub n: u32,
+    /// Wall height above the bottom.
+    pub height: f64,
+}
+
+impl Default for Catenary {
+    fn default() -> Self {
+        Catenary {
+            alpha: 1.0,
+            beta: 1.0,
+            n: 4,
+            height: 1.2818,
+        }
+    }
+}
+
+/// How the wall particles are placed along the curve.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Sampling {
+    /// Equal steps δx = Δ (the gaps of Fig. 20).
+    UniformX,
+    /// The recurrence (5.13) with the correct f′² under the root.
+    Recurrence,
+    /// The recurrence with (5.12) as printed (n = 4 only): √(1 + 64β²/α² x¹⁴ sinh(βx⁸)).
+    RecurrencePrinted,
+    /// Exact arc-length sampling: equal arc-length steps as close to Δ as divides the length.
+    ArcLength,
+}
+
+impl Catenary {
+    fn m(&self) -> i32 {
+        2 * self.n as i32
+    }
+
+    /// f(x) (bottom at 0).
+    pub fn f(&self, x: f64) -> f64 {
+        ((self.beta * x.powi(self.m())).cosh() - 1.0) / self.alpha
+    }
+
+    /// f′(x) = (2nβ/α) x^{2n−1} sinh(β x^{2n}).
+    pub fn df(&self, x: f64) -> f64 {
+        let m = self.m();
+        m as f64 * self.beta / self.alpha * x.powi(m - 1) * (self.beta * x.powi(m)).sinh()
+    }
+
+    /// f″(x), for the curvature.
+    pub fn d2f(&self, x: f64) -> f64 {
+        let m = self.m() as f64;
+        let (a, b) = (self.alpha, self.beta);
+        let u = b * x.powi(self.m());
+        let xm1 = x.powi(self.m() - 1);
+        (m * b / a) * ((m - 1.0) * x.powi(self.m() - 2) * u.sinh() + xm1 * u.cosh() * m * b * xm1)
+    }
+
+    /// The half-width X of the capped wall: f(X) = H_w.
+    pub fn half_width(&self) -> f64 {
+        ((self.alpha * self.height + 1.0).acosh() / self.beta).powf(1.0 / self.m() as f64)
+    }
+
+    /// Unit tangent τ and inward normal η (5.14–5.15), without forming 1 + f′².
+    pub fn frame(&self, x: f64) -> ([f64; 2], [f64; 2]) {
+        let d = self.df(x);
+        let s = d.hypot(1.0);
+        ([1.0 / s, d / s], [-d / s, 1.0 / s])
+    }
+
+    /// Curvature |f″|/(1 + f′²)^{3/2}.
+    pub fn curvature(&self, x: f64) -> f64 {
+        let d = self.df(x);
+        self.d2f(x).abs() / d.hypot(1.0).powi(3)
+    }
+
+    /// The arc-length density √(1 + f′²) as the recurrence uses it.
+    fn root(&self, x: f64, printed: bool) -> f64 {
+        if printed {
+            // (5.12) as printed: 64β²/α² x¹⁴ sinh(βx⁸), the square on sinh missing.
+            let (a, b) = (self.alpha, self.beta);
+            (1.0 + 64.0 * b * b / (a * a) * x.powi(14) * (b * x.powi(8)).sinh()).sqrt()
+        } else {
+            self.df(x).hypot(1.0)
+        }
+    }
+
+    /// Arc length from −X to x.
+    pub fn arc_length(&self, x: f64) -> f64 {
+        let x0 = -self.half_width();
+        let n = 64;
+        let h = (x - x0) / n as f64;
+        (0..n)
+            .map(|k| {
+                let a = x0 + k as f64 * h;
+                integrate(&mut |t| self.df(t).hypot(1.0), a, a + h, 1e-14).0
+            })
+            .sum()
+    }
+
+    /// Sample the wall with nominal spacing Δ. Returns the x positions from −X to X.
+    pub fn sample(&self, spacing: f64, how: Sampling) -> Vec<f64> {
+        let xw = self.half_width();
+        match how {
+            Sampling::UniformX => {
+                let n = ((2.0 * xw) / spacing).round().max(1.0) as usize;
+                (0..=n)
+                    .map(|k| -xw + 2.0 * xw * k as f64 / n as f64)
+                    .collect()
+            }
+            Sampling::Recurrence | Sampling::RecurrencePrinted => {
+                let printed = how == Sampling::RecurrencePrinted;
+                let mut xs = vec![-xw];
+                let mut x = -xw;
+                while x < xw {
+                    x += spacing / self.root(x, printed);
+                    if x <= xw {
+                        xs.push(x);
+                    }
+                    if xs.len() > 10_000_000 {
+                        break;
+                    }
+                }
+                xs
+            }
+            Sampling::ArcLength => {
+                let total = self.arc_length(xw);
+                let n = (total / spacing).round().max(1.0) as usize;
+                let step = total / n as f64;
+                let mut xs = Vec::with_capacity(n + 1);
+                xs.push(-xw);
+                let mut lo = -xw;
+                for k in 1..n {
+                    let target = k as f64 * step;
+                    let (mut a, mut b) = (lo, xw);
+                    for _ in 0..200 {
+                        let mid = 0.5 * (a + b);
+                        if self.arc_length(mid) < target {
+                            a = mid;
+                        } else {
+                            b = mid;
+                        }
+                        if b - a < 1e-15 {
+                            break;
+                        }
+                    }
+                    lo = 0.5 * (a + b);
+                    xs.push(lo);
+                }
+                xs.push(xw);
+                xs
+            }
+        }
+    }
+
+    /// The points (x, f(x)) of a sampling.
+    pub fn points(&self, xs: &[f64]) -> Vec<[f64; 2]> {
+        xs.iter().map(|&x| [x, self.f(x)]).collect()
+    }
+
+    /// True inside the well: above the curve, within the wall, below `level`.
+    pub fn inside(&self, x: [f64; 2], level: f64) -> bool {
+        x[0].abs() < self.half_width() && x[1] > self.f(x[0]) && x[1] < level
+    }
+}
+
+/// Chord lengths between consecutive points.
+pub fn gaps(points: &[[f64; 2]]) -> Vec<f64> {
+    points
+        .windows(2)
+        .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+        .collect()
+}

@@ -1,0 +1,3 @@
+//! Wall geometry, separate from the boundary models that act through it.
+
+pub mod catenary;
