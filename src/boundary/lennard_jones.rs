@@ -14,6 +14,9 @@ use rayon::prelude::*;
 
 pub struct LennardJones {
     pub walls: Vec<[f64; 2]>,
+    /// For the catenary model: each wall point's Frenet normal η (into the fluid); the force
+    /// then acts along η with the Lennard-Jones magnitude, whichever side the particle is on.
+    pub normals: Option<Vec<[f64; 2]>>,
     grid: CellGrid<2>,
     pub r0: f64,
     pub strength: f64,
@@ -35,6 +38,7 @@ impl LennardJones {
         let grid = CellGrid::build(domain, r0, &walls)?;
         Ok(LennardJones {
             walls,
+            normals: None,
             grid,
             r0,
             strength,
@@ -62,7 +66,11 @@ impl LennardJones {
 
 impl Boundary for LennardJones {
     fn name(&self) -> &'static str {
-        "lennard-jones"
+        if self.normals.is_some() {
+            "catenary"
+        } else {
+            "lennard-jones"
+        }
     }
 
     fn add_forces(&self, parts: &Particles<2>, accel: &mut [[f64; 2]]) {

@@ -36,6 +36,15 @@ pub const BUILTIN: &[(&str, &str)] = &[
         include_str!("../../scenes/rotating-patch.toml"),
     ),
     ("free-patch", include_str!("../../scenes/free-patch.toml")),
+    ("catenary-n4", include_str!("../../scenes/catenary-n4.toml")),
+    (
+        "catenary-n36",
+        include_str!("../../scenes/catenary-n36.toml"),
+    ),
+    (
+        "catenary-n36-middle",
+        include_str!("../../scenes/catenary-n36-middle.toml"),
+    ),
     (
         "elliptical-drop",
         include_str!("../../scenes/elliptical-drop.toml"),
@@ -243,6 +252,63 @@ pub enum BoundaryModel {
     LennardJones,
     /// Dynamic boundary particles (5.1.4, Dalrymple & Knio 2000; Crespo et al. 2007).
     Dynamic,
+    /// The dissertation's functional wall (5.1.6): wall points on the catenary, each pushing
+    /// fluid within r0 along its Frenet normal η with the Lennard-Jones magnitude.
+    Catenary,
+}
+
+/// The shape of the walls, separate from the model acting through them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum WallGeometry {
+    /// The faces of the `[domain]` box.
+    #[default]
+    Box,
+    /// The 2nP-catenary well of `[boundary.catenary]`.
+    Catenary,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CatenarySpec {
+    #[serde(default = "one")]
+    pub alpha: f64,
+    #[serde(default = "one")]
+    pub beta: f64,
+    #[serde(default = "four")]
+    pub n: u32,
+    /// Wall height above the bottom (default 1.2818, the dissertation's).
+    #[serde(default = "wall_height")]
+    pub height: f64,
+    /// Wall-point spacing Δ (default dx/2).
+    #[serde(default)]
+    pub spacing: Option<f64>,
+    #[serde(default = "arc")]
+    pub sampling: crate::geometry::catenary::Sampling,
+}
+
+fn one() -> f64 {
+    1.0
+}
+fn four() -> u32 {
+    4
+}
+fn wall_height() -> f64 {
+    1.2818
+}
+fn arc() -> crate::geometry::catenary::Sampling {
+    crate::geometry::catenary::Sampling::ArcLength
+}
+
+impl CatenarySpec {
+    pub fn curve(&self) -> crate::geometry::catenary::Catenary {
+        crate::geometry::catenary::Catenary {
+            alpha: self.alpha,
+            beta: self.beta,
+            n: self.n,
+            height: self.height,
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default)]
@@ -264,6 +330,10 @@ pub struct BoundarySpec {
     pub lennard_jones: Option<LennardJonesSpec>,
     #[serde(default)]
     pub dynamic: Option<DynamicSpec>,
+    #[serde(default)]
+    pub geometry: WallGeometry,
+    #[serde(default)]
+    pub catenary: Option<CatenarySpec>,
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize)]
@@ -745,12 +815,75 @@ impl Scene {
                 "variable_h = true is not combined with xsph yet",
             ));
         }
+        match (self.boundary.geometry, self.boundary.model) {
+            (WallGeometry::Box, BoundaryModel::Catenary) => {
+                return Err(src.error("boundary", "model", "boundary.model = \"catenary\" acts through the catenary's normals: it needs boundary.geometry = \"catenary\", got \"box\""));
+            }
+            (WallGeometry::Catenary, BoundaryModel::None) => {
+                return Err(src.error("boundary", "geometry", "boundary.geometry = \"catenary\" needs a wall model (catenary, lennard-jones or dynamic), got boundary.model = \"none\""));
+            }
+            _ => {}
+        }
+        if self.boundary.geometry == WallGeometry::Catenary {
+            let spec = self.boundary.catenary.clone().ok_or_else(|| {
+                src.error(
+                    "boundary",
+                    "geometry",
+                    "boundary.geometry = \"catenary\" needs a [boundary.catenary] table",
+                )
+            })?;
+            if spec.n == 0
+                || spec.n > 64
+                || !(spec.alpha > 0.0)
+                || !(spec.beta > 0.0)
+                || !(spec.height > 0.0)
+            {
+                return Err(src.error(
+                    "boundary.catenary",
+                    "n",
+                    "needs 1 ≤ n ≤ 64 and positive alpha, beta, height",
+                ));
+            }
+            let c = spec.curve();
+            let xw = c.half_width();
+            if self.domain.lo[0] > -xw
+                || self.domain.hi[0] < xw
+                || self.domain.lo[1] > 0.0
+                || self.domain.hi[1] < spec.height
+            {
+                return Err(src.error(
+                    "domain",
+                    "lo",
+                    format!(
+                        "the domain must contain the catenary well [−{xw:.4}, {xw:.4}] × [0, {}]",
+                        spec.height
+                    ),
+                ));
+            }
+            if spec.sampling == crate::geometry::catenary::Sampling::RecurrencePrinted
+                && spec.n != 4
+            {
+                return Err(src.error(
+                    "boundary.catenary",
+                    "sampling",
+                    "the printed (5.12) recurrence exists for n = 4 only",
+                ));
+            }
+        } else if self.boundary.catenary.is_some() {
+            return Err(src.error(
+                "boundary",
+                "geometry",
+                "a [boundary.catenary] table is given but boundary.geometry = \"box\"",
+            ));
+        }
         let any_periodic = self.domain.periodic.iter().any(|p| *p);
         if any_periodic && self.boundary.model != BoundaryModel::None {
             return Err(src.error("boundary", "model", format!("boundary.model = \"{}\" puts walls on the domain faces, but domain.periodic makes some of them periodic", self.boundary_name())));
         }
-        if self.boundary.model != BoundaryModel::LennardJones
-            && self.boundary.lennard_jones.is_some()
+        if !matches!(
+            self.boundary.model,
+            BoundaryModel::LennardJones | BoundaryModel::Catenary
+        ) && self.boundary.lennard_jones.is_some()
         {
             return Err(src.error(
                 "boundary",
@@ -804,6 +937,7 @@ impl Scene {
             BoundaryModel::None => "none",
             BoundaryModel::LennardJones => "lennard-jones",
             BoundaryModel::Dynamic => "dynamic",
+            BoundaryModel::Catenary => "catenary",
         }
     }
 

@@ -122,6 +122,8 @@ pub struct Simulation {
     pub hs: Vec<f64>,
     pub omega: Vec<f64>,
     pub warnings: Vec<String>,
+    /// The catenary well, when the walls are one: its crossing is a penetration.
+    pub catenary: Option<crate::geometry::catenary::Catenary>,
 }
 
 fn rates_impl<K, P, const AV: bool, const LV: bool, const SUM: bool>(
@@ -332,6 +334,7 @@ fn select_rates(s: &Scene) -> RatesFn {
 impl Simulation {
     pub fn new(scene: Scene) -> Result<Self> {
         let built = build_particles(&scene)?;
+        let scene_catenary = scene.boundary.catenary.as_ref().map(|c| c.curve());
         let h = scene.h();
         let mut eos = Tait::new(scene.fluid.rho0, scene.fluid.c0, scene.fluid.gamma);
         eos.clamp = scene.physics.negative_pressure == crate::scene::NegativePressure::Clamp;
@@ -392,6 +395,7 @@ impl Simulation {
             hs: vec![h; n],
             omega: vec![1.0; n],
             warnings: built.warnings,
+            catenary: scene_catenary,
         };
         update_pressure(&mut sim.parts, &sim.eos);
         Ok(sim)
@@ -639,6 +643,9 @@ impl Simulation {
             .filter(|&i| {
                 let x = self.parts.position[i];
                 (0..2).any(|a| !self.domain.periodic[a] && (x[a] < lo[a] || x[a] > hi[a]))
+                    || self
+                        .catenary
+                        .is_some_and(|c| x[0].abs() > c.half_width() || x[1] < c.f(x[0]))
             })
             .collect();
         if let Some(&i) = out.first() {

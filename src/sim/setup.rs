@@ -94,6 +94,39 @@ pub fn build_particles(scene: &Scene) -> Result<Built> {
             ));
         }
     }
+    // In the catenary well keep the fluid at least dx/2 from the curve (the lattice is not
+    // aligned with it): nodes closer than that would start inside the wall's repulsion range.
+    if let Some(spec) = &scene.boundary.catenary {
+        let c = spec.curve();
+        let fine = c.points(&c.sample(0.05 * dx, crate::geometry::catenary::Sampling::ArcLength));
+        let keep: Vec<bool> = parts
+            .position
+            .iter()
+            .map(|x| {
+                fine.iter()
+                    .all(|w| (x[0] - w[0]).hypot(x[1] - w[1]) >= 0.5 * dx - 1e-12)
+            })
+            .collect();
+        let mut q = Particles::<2>::default();
+        for i in 0..parts.len() {
+            if keep[i] {
+                q.push(
+                    parts.kind[i],
+                    parts.position[i],
+                    parts.velocity[i],
+                    parts.density[i],
+                    parts.mass[i],
+                );
+            }
+        }
+        parts = q;
+    }
+    let bottom = parts
+        .position
+        .iter()
+        .map(|x| x[1])
+        .fold(f64::INFINITY, f64::min)
+        - 0.5 * dx;
     let support = scene.particles.kernel.support() * h;
     let periodic = scene.periodic();
     let (boundary, domain): (Box<dyn Boundary>, Domain<2>) = match scene.boundary.model {
@@ -102,7 +135,7 @@ pub fn build_particles(scene: &Scene) -> Result<Built> {
             d.periodic = periodic;
             (Box::new(NoWalls), d)
         }
-        BoundaryModel::LennardJones => {
+        BoundaryModel::LennardJones | BoundaryModel::Catenary => {
             let spec =
                 scene
                     .boundary
@@ -116,20 +149,20 @@ pub fn build_particles(scene: &Scene) -> Result<Built> {
                         form: Default::default(),
                     });
             let r0 = spec.r0.unwrap_or(0.5 * dx);
-            let height = (top - lo[1] + 0.5 * dx).max(dx);
+            let height = (top - bottom + 0.5 * dx).max(dx);
             let strength = spec.strength.unwrap_or(5.0 * g.max(1e-12) * height);
             if g == 0.0 && spec.strength.is_none() {
                 warnings.push("lennard-jones strength D defaults to 5gH, but there is no gravity: set boundary.lennard-jones.strength".into());
             }
-            let walls = box_wall_points(lo, hi, 0.5 * dx);
+            let (walls, normals) = wall_points(scene, lo, hi, 0.5 * dx);
             let m = 2.0 * support.max(r0);
             let domain = Domain::bounded([lo[0] - m, lo[1] - m], [hi[0] + m, hi[1] + m]);
-            (
-                Box::new(LennardJones::new(
-                    walls, &domain, r0, strength, spec.p1, spec.p2, spec.form,
-                )?),
-                domain,
-            )
+            let mut lj =
+                LennardJones::new(walls, &domain, r0, strength, spec.p1, spec.p2, spec.form)?;
+            if scene.boundary.model == BoundaryModel::Catenary {
+                lj.normals = Some(normals);
+            }
+            (Box::new(lj), domain)
         }
         BoundaryModel::Dynamic => {
             let layers = scene
@@ -146,7 +179,24 @@ pub fn build_particles(scene: &Scene) -> Result<Built> {
                 .filter(|b| b.hydrostatic)
                 .map(|b| b.hi[1])
                 .fold(f64::NEG_INFINITY, f64::max);
-            for x in dynamic::wall_shell(lo, hi, dx, layers) {
+            let shell = match &scene.boundary.catenary {
+                None => dynamic::wall_shell(lo, hi, dx, layers),
+                Some(spec) => {
+                    // Layers offset outwards along −η from an arc-length sampling at dx.
+                    let c = spec.curve();
+                    let xs = c.sample(dx, crate::geometry::catenary::Sampling::ArcLength);
+                    let mut pts = Vec::new();
+                    for l in 0..layers {
+                        for &x in &xs {
+                            let (_, e) = c.frame(x);
+                            let d = (l as f64 + 0.5) * dx;
+                            pts.push([x - d * e[0], c.f(x) - d * e[1]]);
+                        }
+                    }
+                    pts
+                }
+            };
+            for x in shell {
                 let rho = if level.is_finite() && x[1] < level {
                     eos.density(scene.fluid.rho0 * g * (level - x[1]))
                 } else {
@@ -167,7 +217,7 @@ pub fn build_particles(scene: &Scene) -> Result<Built> {
         .iter()
         .map(|v| (v[0] * v[0] + v[1] * v[1]).sqrt())
         .fold(0.0, f64::max);
-    let vff = (2.0 * g * (top - lo[1]).max(0.0)).sqrt();
+    let vff = (2.0 * g * (top - bottom).max(0.0)).sqrt();
     let vest = v0.max(vff);
     if scene.fluid.c0 < 10.0 * vest {
         let w = format!(
@@ -184,4 +234,33 @@ pub fn build_particles(scene: &Scene) -> Result<Built> {
         boundary,
         warnings,
     })
+}
+
+/// The wall points (and inward normals) of the scene's wall geometry, spacing `spacing`.
+fn wall_points(
+    scene: &Scene,
+    lo: [f64; 2],
+    hi: [f64; 2],
+    spacing: f64,
+) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
+    match &scene.boundary.catenary {
+        None => {
+            let pts = box_wall_points(lo, hi, spacing);
+            let normals = pts
+                .iter()
+                .map(|p| {
+                    // Inward normal of the nearest face.
+                    let d = [p[0] - lo[0], hi[0] - p[0], p[1] - lo[1], hi[1] - p[1]];
+                    let k = (0..4).min_by(|&a, &b| d[a].total_cmp(&d[b])).unwrap_or(0);
+                    [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]][k]
+                })
+                .collect();
+            (pts, normals)
+        }
+        Some(spec) => {
+            let c = spec.curve();
+            let xs = c.sample(spec.spacing.unwrap_or(spacing), spec.sampling);
+            (c.points(&xs), xs.iter().map(|&x| c.frame(x).1).collect())
+        }
+    }
 }
