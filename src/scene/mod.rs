@@ -832,11 +832,12 @@ impl Scene {
                     "boundary.geometry = \"catenary\" needs a [boundary.catenary] table",
                 )
             })?;
+            let pos = |v: f64| v.is_finite() && v > 0.0;
             if spec.n == 0
                 || spec.n > 64
-                || !(spec.alpha > 0.0)
-                || !(spec.beta > 0.0)
-                || !(spec.height > 0.0)
+                || !pos(spec.alpha)
+                || !pos(spec.beta)
+                || !pos(spec.height)
             {
                 return Err(src.error(
                     "boundary.catenary",
