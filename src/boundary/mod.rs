@@ -7,7 +7,9 @@
 //! (Lennard-Jones).
 
 pub mod dynamic;
+pub mod geometric;
 pub mod lennard_jones;
+pub mod monaghan_kos;
 
 use crate::particles::Particles;
 
@@ -15,6 +17,8 @@ pub trait Boundary: Send + Sync {
     fn name(&self) -> &'static str;
     /// Add wall accelerations to the fluid particles.
     fn add_forces(&self, _parts: &Particles<2>, _accel: &mut [[f64; 2]]) {}
+    /// Correct positions and velocities after a drift (geometric confinement).
+    fn post_drift(&self, _parts: &mut Particles<2>) {}
 }
 
 /// No walls.

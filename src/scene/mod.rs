@@ -255,6 +255,18 @@ pub enum BoundaryModel {
     /// The dissertation's functional wall (5.1.6): wall points on the catenary, each pushing
     /// fluid within r0 along its Frenet normal η with the Lennard-Jones magnitude.
     Catenary,
+    /// Monaghan & Kos 2001 (5.1–5.2), the published form with SPEC §5's points settled.
+    MonaghanKos,
+    /// (5.1–5.2) as printed. Verification only.
+    MonaghanKosPrinted,
+    /// Monaghan 2005 (5.3), the published scaling.
+    #[serde(rename = "monaghan-2005")]
+    Monaghan2005,
+    /// (5.3) as printed (β∇W, β = 0.01c). Verification only.
+    #[serde(rename = "monaghan-2005-printed")]
+    Monaghan2005Printed,
+    /// Confinement by reflection (5.1.5).
+    Geometric,
 }
 
 /// The shape of the walls, separate from the model acting through them.
@@ -529,7 +541,12 @@ fn apply_overrides(table: &mut toml::Table, sets: &[String], file: &str) -> Resu
         let mut cur = &mut *table;
         for (n, k) in keys.iter().enumerate() {
             if n + 1 == keys.len() {
-                cur.insert(k.to_string(), v.clone());
+                if value.trim().is_empty() {
+                    // `--set key=` removes the key (e.g. a model's parameter table).
+                    cur.remove(*k);
+                } else {
+                    cur.insert(k.to_string(), v.clone());
+                }
             } else {
                 let e = cur
                     .entry(k.to_string())
@@ -939,6 +956,11 @@ impl Scene {
             BoundaryModel::LennardJones => "lennard-jones",
             BoundaryModel::Dynamic => "dynamic",
             BoundaryModel::Catenary => "catenary",
+            BoundaryModel::MonaghanKos => "monaghan-kos",
+            BoundaryModel::MonaghanKosPrinted => "monaghan-kos-printed",
+            BoundaryModel::Monaghan2005 => "monaghan-2005",
+            BoundaryModel::Monaghan2005Printed => "monaghan-2005-printed",
+            BoundaryModel::Geometric => "geometric",
         }
     }
 

@@ -495,6 +495,7 @@ impl Simulation {
             x[0] += dt * (v[0] + c[0]);
             x[1] += dt * (v[1] + c[1]);
         }
+        self.boundary.post_drift(&mut self.parts);
         for a in 0..2 {
             if self.domain.periodic[a] {
                 let (lo, l) = (self.domain.lo[a], self.domain.length(a));

@@ -164,6 +164,35 @@ pub fn build_particles(scene: &Scene) -> Result<Built> {
             }
             (Box::new(lj), domain)
         }
+        BoundaryModel::MonaghanKos
+        | BoundaryModel::MonaghanKosPrinted
+        | BoundaryModel::Monaghan2005
+        | BoundaryModel::Monaghan2005Printed => {
+            use crate::boundary::monaghan_kos::{NormalForceWall, WallLaw};
+            let law = match scene.boundary.model {
+                BoundaryModel::MonaghanKos => WallLaw::MonaghanKos,
+                BoundaryModel::MonaghanKosPrinted => WallLaw::MonaghanKosPrinted,
+                BoundaryModel::Monaghan2005 => WallLaw::Monaghan2005,
+                _ => WallLaw::Monaghan2005Printed,
+            };
+            // Wall points every dx/2 (p0), as Monaghan & Kos place them.
+            let p0 = 0.5 * dx;
+            let (walls, normals) = wall_points(scene, lo, hi, p0);
+            let m = 2.0 * support;
+            let domain = Domain::bounded([lo[0] - m, lo[1] - m], [hi[0] + m, hi[1] + m]);
+            let w = NormalForceWall::new(law, walls, normals, &domain, p0, h, scene.fluid.c0)?;
+            (Box::new(w), domain)
+        }
+        BoundaryModel::Geometric => {
+            let m = 2.0 * support;
+            let domain = Domain::bounded([lo[0] - m, lo[1] - m], [hi[0] + m, hi[1] + m]);
+            let refl = crate::boundary::geometric::Reflection {
+                lo,
+                hi,
+                catenary: scene.boundary.catenary.as_ref().map(|c| c.curve()),
+            };
+            (Box::new(refl), domain)
+        }
         BoundaryModel::Dynamic => {
             let layers = scene
                 .boundary

@@ -1,0 +1,52 @@
+//! Purely geometric confinement (dissertation 5.1.5): no force and no wall particles; after
+//! every drift a fluid particle found behind a wall is reflected back across it (the tank face,
+//! or the catenary's tangent line at the particle's abscissa) and the normal component of its
+//! velocity reversed. The fluid near a wall has a truncated kernel support.
+
+use super::Boundary;
+use crate::geometry::catenary::Catenary;
+use crate::particles::Particles;
+
+pub struct Reflection {
+    pub lo: [f64; 2],
+    pub hi: [f64; 2],
+    pub catenary: Option<Catenary>,
+}
+
+impl Boundary for Reflection {
+    fn name(&self) -> &'static str {
+        "geometric"
+    }
+
+    fn post_drift(&self, parts: &mut Particles<2>) {
+        for i in 0..parts.n_fluid {
+            let (x, v) = (&mut parts.position[i], &mut parts.velocity[i]);
+            match &self.catenary {
+                None => {
+                    for a in 0..2 {
+                        if x[a] < self.lo[a] {
+                            x[a] = 2.0 * self.lo[a] - x[a];
+                            v[a] = v[a].abs();
+                        } else if x[a] > self.hi[a] {
+                            x[a] = 2.0 * self.hi[a] - x[a];
+                            v[a] = -v[a].abs();
+                        }
+                    }
+                }
+                Some(c) => {
+                    if x[0].abs() < c.half_width() && x[1] < c.f(x[0]) {
+                        let (_, e) = c.frame(x[0]);
+                        let s = (x[1] - c.f(x[0])) * e[1];
+                        x[0] -= 2.0 * s * e[0];
+                        x[1] -= 2.0 * s * e[1];
+                        let vn = v[0] * e[0] + v[1] * e[1];
+                        if vn < 0.0 {
+                            v[0] -= 2.0 * vn * e[0];
+                            v[1] -= 2.0 * vn * e[1];
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
