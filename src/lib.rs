@@ -9,6 +9,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod boundary;
+pub mod compare;
 pub mod diagnostics;
 pub mod error;
 pub mod exact;

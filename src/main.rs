@@ -57,6 +57,19 @@ enum Command {
     },
     /// List the built-in scenes.
     Scenes,
+    /// Run one scene with every applicable boundary model; write a Markdown and CSV table.
+    CompareBoundaries {
+        /// Built-in scene name or path to a scene file (default: the dam break in a box).
+        scene: Option<String>,
+        /// Output folder (default out/compare-boundaries/<scene>/).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// End time, overriding the scene's.
+        #[arg(long)]
+        until: Option<f64>,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+    },
     /// Print what an MCAP recording holds (frames, diagnostics, whether it is complete).
     Inspect {
         /// A run folder or a run.mcap file.
@@ -105,6 +118,53 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Command::Inspect { path } => inspect(&path),
+        Command::CompareBoundaries {
+            scene,
+            out,
+            until,
+            sets,
+        } => {
+            let name = scene.unwrap_or_else(|| verisph::scene::DEFAULT_SCENE.to_string());
+            let geometry = match verisph::scene::Scene::load(&name, &sets) {
+                Ok((s, _)) => s.boundary.geometry,
+                Err(e) => {
+                    eprintln!("verisph compare-boundaries: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            let result = verisph::compare::compare_boundaries(&name, &sets, until, &mut |r| {
+                eprintln!(
+                    "{:<24} {:<36} penetrations {:>5}  {:.3} ms/step",
+                    r.model, r.status, r.penetrations, r.cost_ms_per_step
+                )
+            });
+            match result {
+                Ok(rows) => {
+                    let dir = out.unwrap_or_else(|| {
+                        PathBuf::from("out/compare-boundaries").join(
+                            std::path::Path::new(&name)
+                                .file_stem()
+                                .map(|s| s.to_string_lossy().to_string())
+                                .unwrap_or(name.clone()),
+                        )
+                    });
+                    if let Err(e) = verisph::compare::write(&dir, &name, &rows, geometry) {
+                        eprintln!("verisph compare-boundaries: {e}");
+                        return ExitCode::from(2);
+                    }
+                    print!("{}", verisph::compare::markdown(&name, &rows, geometry));
+                    eprintln!(
+                        "written: {}/boundaries.md and boundaries.csv",
+                        dir.display()
+                    );
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("verisph compare-boundaries: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
         Command::Kernels => {
             for k in verisph::kernel::KernelName::ALL {
                 println!("{:<16} support {}h", k.as_str(), k.support());

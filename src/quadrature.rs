@@ -50,7 +50,13 @@ fn gk15(f: &mut dyn FnMut(f64) -> f64, a: f64, b: f64) -> (f64, f64) {
 pub fn integrate(f: &mut dyn FnMut(f64) -> f64, a: f64, b: f64, tol: f64) -> (f64, f64) {
     fn rec(f: &mut dyn FnMut(f64) -> f64, a: f64, b: f64, tol: f64, depth: u32) -> (f64, f64) {
         let (v, e) = gk15(f, a, b);
-        if e <= tol || depth == 0 || (b - a).abs() < 1e-15 * (1.0 + a.abs()) {
+        // Stop at the tolerance, or at the round-off floor of the panel (an unattainable
+        // tolerance must not subdivide to the full depth).
+        if e <= tol
+            || e <= 50.0 * f64::EPSILON * v.abs()
+            || depth == 0
+            || (b - a).abs() < 1e-15 * (1.0 + a.abs())
+        {
             return (v, e);
         }
         let m = 0.5 * (a + b);

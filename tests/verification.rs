@@ -50,3 +50,8 @@ fn solver_cases() {
 fn catenary_cases() {
     run_file("catenary.toml");
 }
+
+#[test]
+fn boundary_cases() {
+    run_file("boundary.toml");
+}

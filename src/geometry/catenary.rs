@@ -151,27 +151,36 @@ impl Catenary {
                 let mut xs = Vec::with_capacity(n + 1);
                 xs.push(-xw);
                 let mut lo = -xw;
-                for k in 1..n {
-                    let target = k as f64 * step;
+                for _ in 1..n {
+                    // Newton on ∫_lo^x √(1+f′²) = step, safeguarded by bisection.
                     let (mut a, mut b) = (lo, xw);
-                    for _ in 0..200 {
-                        let mid = 0.5 * (a + b);
-                        if self.arc_length(mid) < target {
-                            a = mid;
-                        } else {
-                            b = mid;
-                        }
-                        if b - a < 1e-15 {
+                    let mut x = (lo + step / self.df(lo).hypot(1.0)).min(xw);
+                    for _ in 0..100 {
+                        let g = self.arc_between(lo, x) - step;
+                        if g.abs() < 1e-14 * step {
                             break;
                         }
+                        if g > 0.0 {
+                            b = x;
+                        } else {
+                            a = x;
+                        }
+                        let nx = x - g / self.df(x).hypot(1.0);
+                        x = if nx > a && nx < b { nx } else { 0.5 * (a + b) };
                     }
-                    lo = 0.5 * (a + b);
+                    lo = x;
                     xs.push(lo);
                 }
                 xs.push(xw);
                 xs
             }
         }
+    }
+
+    /// Arc length between a and b (adaptive Gauss–Kronrod).
+    pub fn arc_between(&self, a: f64, b: f64) -> f64 {
+        let scale = (b - a).abs() * (1.0 + self.df(a).abs().max(self.df(b).abs()));
+        integrate(&mut |t| self.df(t).hypot(1.0), a, b, 1e-13 * scale).0
     }
 
     /// The points (x, f(x)) of a sampling.

@@ -459,6 +459,11 @@ pub struct GuardSpec {
     /// Stop when the adaptive Δt falls below this fraction of the first Δt.
     #[serde(default = "collapse")]
     pub dt_collapse: f64,
+    /// Stop at the first fluid particle that crosses a wall (default). When false, crossings
+    /// are counted (`penetrations` of the run summary) and the particle is put back across the
+    /// wall so that the run can go on: the boundary comparison measures leaks this way.
+    #[serde(default = "yes")]
+    pub stop_on_crossing: bool,
 }
 
 fn band() -> Vec<f64> {
@@ -473,6 +478,7 @@ impl Default for GuardSpec {
         GuardSpec {
             density_band: band(),
             dt_collapse: collapse(),
+            stop_on_crossing: true,
         }
     }
 }

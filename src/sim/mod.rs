@@ -124,6 +124,8 @@ pub struct Simulation {
     pub warnings: Vec<String>,
     /// The catenary well, when the walls are one: its crossing is a penetration.
     pub catenary: Option<crate::geometry::catenary::Catenary>,
+    /// Fluid particles that have crossed a wall at least once (counting mode of the guard).
+    pub crossed: Vec<bool>,
 }
 
 fn rates_impl<K, P, const AV: bool, const LV: bool, const SUM: bool>(
@@ -396,6 +398,7 @@ impl Simulation {
             omega: vec![1.0; n],
             warnings: built.warnings,
             catenary: scene_catenary,
+            crossed: vec![false; n],
         };
         update_pressure(&mut sim.parts, &sim.eos);
         Ok(sim)
@@ -609,7 +612,10 @@ impl Simulation {
     }
 
     /// Stop on NaN/∞, a fluid particle outside the tank, or a density outside the band.
-    fn guard(&self) -> Result<()> {
+    fn guard(&mut self) -> Result<()> {
+        if !self.scene.guard.stop_on_crossing {
+            self.put_back_crossed();
+        }
         let n = self.parts.n_fluid;
         let bad = |quantity: &str, idx: Vec<usize>, value: String, cause: String| {
             Err(Error::Unstable(Box::new(Instability {
@@ -641,13 +647,7 @@ impl Simulation {
         }
         let (lo, hi) = self.tank;
         let out: Vec<usize> = (0..n)
-            .filter(|&i| {
-                let x = self.parts.position[i];
-                (0..2).any(|a| !self.domain.periodic[a] && (x[a] < lo[a] || x[a] > hi[a]))
-                    || self
-                        .catenary
-                        .is_some_and(|c| x[0].abs() > c.half_width() || x[1] < c.f(x[0]))
-            })
+            .filter(|&i| self.is_outside(self.parts.position[i]))
             .collect();
         if let Some(&i) = out.first() {
             let mut cause = if self.scene.boundary.model == crate::scene::BoundaryModel::None {
@@ -694,6 +694,62 @@ impl Simulation {
         Ok(())
     }
 
+    fn is_outside(&self, x: [f64; 2]) -> bool {
+        let (lo, hi) = self.tank;
+        (0..2).any(|a| !self.domain.periodic[a] && (x[a] < lo[a] || x[a] > hi[a]))
+            || self
+                .catenary
+                .is_some_and(|c| x[0].abs() > c.half_width() || x[1] < c.f(x[0]))
+    }
+
+    /// Counting mode: mark fluid particles behind a wall and reflect them back inside.
+    fn put_back_crossed(&mut self) {
+        let (lo, hi) = self.tank;
+        for i in 0..self.parts.n_fluid {
+            let x = self.parts.position[i];
+            if !self.is_outside(x) {
+                continue;
+            }
+            self.crossed[i] = true;
+            let v = &mut self.parts.velocity[i];
+            let p = &mut self.parts.position[i];
+            match self.catenary {
+                Some(c) if p[0].abs() < c.half_width() => {
+                    let (_, e) = c.frame(p[0]);
+                    let s = (p[1] - c.f(p[0])) * e[1];
+                    p[0] -= 2.0 * s * e[0];
+                    p[1] -= 2.0 * s * e[1];
+                    let vn = v[0] * e[0] + v[1] * e[1];
+                    if vn < 0.0 {
+                        v[0] -= 2.0 * vn * e[0];
+                        v[1] -= 2.0 * vn * e[1];
+                    }
+                }
+                Some(c) => {
+                    let xw = c.half_width() * (1.0 - 1e-9);
+                    p[0] = p[0].clamp(-xw, xw);
+                    v[0] = 0.0;
+                }
+                None => {
+                    for a in 0..2 {
+                        if p[a] < lo[a] {
+                            p[a] = 2.0 * lo[a] - p[a];
+                            v[a] = v[a].abs();
+                        } else if p[a] > hi[a] {
+                            p[a] = 2.0 * hi[a] - p[a];
+                            v[a] = -v[a].abs();
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Number of fluid particles that have crossed a wall (counting mode).
+    pub fn penetrations(&self) -> usize {
+        self.crossed.iter().filter(|c| **c).count()
+    }
+
     /// Shepard sums Σ_j V_j W_ij at the current positions (fresh neighbour search).
     pub fn shepard(&self) -> Result<Vec<f64>> {
         crate::with_kernel!(self.scene.particles.kernel, k => {
@@ -738,6 +794,8 @@ pub struct RunOptions {
 #[derive(Clone, Debug)]
 pub struct RunSummary {
     pub rows: Vec<Row>,
+    /// Fluid particles that ever crossed a wall (0 unless `guard.stop_on_crossing = false`).
+    pub penetrations: usize,
     pub steps: u64,
     pub wall_seconds: f64,
     pub n_fluid: usize,
@@ -878,6 +936,7 @@ pub fn run(scene: Scene, opts: &RunOptions) -> Result<RunSummary> {
         w.finish()?;
     }
     Ok(RunSummary {
+        penetrations: sim.penetrations(),
         steps: sim.step,
         wall_seconds: start.elapsed().as_secs_f64(),
         n_fluid: sim.parts.n_fluid,

@@ -98,7 +98,7 @@ pub fn build_particles(scene: &Scene) -> Result<Built> {
     // aligned with it): nodes closer than that would start inside the wall's repulsion range.
     if let Some(spec) = &scene.boundary.catenary {
         let c = spec.curve();
-        let fine = c.points(&c.sample(0.05 * dx, crate::geometry::catenary::Sampling::ArcLength));
+        let fine = c.points(&c.sample(0.05 * dx, crate::geometry::catenary::Sampling::Recurrence));
         let keep: Vec<bool> = parts
             .position
             .iter()

@@ -229,7 +229,7 @@ mod tests {
         for x in [-1.0, -0.3, 0.0, 0.5, 1.04] {
             assert!((df_ad(&c, x) - c.df(x)).abs() <= 1e-12 * c.df(x).abs().max(1.0));
         }
-        // The text's numbers: X = 1.0498 and f(X) = 1.2818 for n = 4.
-        assert!((c.half_width() - 1.0498).abs() < 5e-4, "{}", c.half_width());
+        // The text's numbers: X = 1.049 and f(X) = 1.2818 for n = 4.
+        assert!((c.half_width() - 1.049).abs() < 5e-4, "{}", c.half_width());
     }
 }

@@ -38,6 +38,10 @@ pub const CASE_FILES: &[(&str, &str)] = &[
         "verification/catenary.toml",
         include_str!("../../verification/catenary.toml"),
     ),
+    (
+        "verification/boundary.toml",
+        include_str!("../../verification/boundary.toml"),
+    ),
 ];
 
 /// A bound given in the case file, or derived by the check from the method's error analysis.

@@ -17,6 +17,7 @@ pub const CHECKS: &[(&str, Check)] = &[
     ("solver-taylor-green", taylor_green),
     ("solver-elliptical-drop", elliptical_drop),
     ("solver-dam-break-front", dam_break_front),
+    ("boundary-penetration", penetration),
 ];
 
 fn sets(ctx: &Ctx, key: &str) -> Vec<String> {
@@ -252,6 +253,11 @@ const REFERENCE: &[(&str, &str)] = &[
     ),
 ];
 
+/// The (T, Z) pairs of an embedded reference file.
+pub fn reference_data(file: &str) -> Result<Vec<(f64, f64)>> {
+    read_reference(file)
+}
+
 fn read_reference(file: &str) -> Result<Vec<(f64, f64)>> {
     let path = std::path::PathBuf::from("verification/reference").join(file);
     let text = REFERENCE
@@ -322,5 +328,41 @@ fn dam_break_front(ctx: &Ctx) -> Result<Outcome> {
         worst,
         ctx.bound()?,
         format!("max |Z_SPH − Z_exp| / Z_exp for T in [{}, {}], SPH time shifted by {shift} (SPH/experiment: {})", window[0], window[1], notes.join(", ")),
+    ))
+}
+
+fn penetration(ctx: &Ctx) -> Result<Outcome> {
+    let scene = ctx.str("scene")?;
+    let promise: Vec<String> = match ctx.case.spec.params.get("promise") {
+        Some(toml::Value::Array(a)) => a
+            .iter()
+            .filter_map(|v| v.as_str().map(String::from))
+            .collect(),
+        _ => Vec::new(),
+    };
+    let until = ctx.f64("until").ok();
+    let rows = crate::compare::compare_boundaries(scene, &sets(ctx, "set"), until, &mut |_| {})?;
+    let mut bad = 0;
+    let mut notes = Vec::new();
+    for r in &rows {
+        let promised = promise.contains(&r.model);
+        if promised && (r.penetrations > 0 || r.status != "finished") {
+            bad += r.penetrations.max(1);
+        }
+        notes.push(format!(
+            "{}: {} ({}){}",
+            r.model,
+            r.penetrations,
+            r.status,
+            if promised { " [promised 0]" } else { "" }
+        ));
+    }
+    Ok(Outcome::exactly(
+        bad as f64,
+        0.0,
+        format!(
+            "fluid particles that ever crossed a wall, per model: {}",
+            notes.join("; ")
+        ),
     ))
 }

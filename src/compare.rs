@@ -1,0 +1,276 @@
+//! `verisph compare-boundaries SCENE`: one scene run with every applicable wall model, one table
+//! (cost per step, penetrations, wall-pressure noise, energy at the end, front error) as
+//! Markdown and CSV.
+
+use crate::error::{Error, Result};
+use crate::kernel::Kernel;
+use crate::neighbours::{find_neighbours, Domain};
+use crate::scene::{Scene, WallGeometry};
+use crate::sim::{run, RunOptions, RunSummary};
+use std::path::Path;
+
+/// The models a geometry supports (printed variants included: they are what the table
+/// measures them against).
+pub fn applicable(geometry: WallGeometry) -> Vec<&'static str> {
+    let mut v = vec![
+        "lennard-jones",
+        "monaghan-kos",
+        "monaghan-2005",
+        "dynamic",
+        "geometric",
+        "monaghan-kos-printed",
+        "monaghan-2005-printed",
+    ];
+    if geometry == WallGeometry::Catenary {
+        v.insert(0, "catenary");
+    }
+    v
+}
+
+/// Models that do not apply, and why (for the penetration matrix).
+pub fn not_applicable(geometry: WallGeometry) -> Vec<(&'static str, &'static str)> {
+    let mut v = vec![
+        ("ghost", "mirror particles are not implemented yet"),
+        (
+            "ferrari",
+            "point-symmetric mirroring is not implemented yet",
+        ),
+    ];
+    if geometry == WallGeometry::Box {
+        v.push((
+            "catenary",
+            "acts through the catenary's Frenet normals: needs the catenary geometry",
+        ));
+    }
+    v
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct BoundaryRow {
+    pub model: String,
+    pub status: String,
+    pub steps: u64,
+    pub cost_ms_per_step: f64,
+    pub penetrations: usize,
+    pub wall_pressure_noise: f64,
+    pub energy_end_ratio: f64,
+    pub front_error: Option<f64>,
+}
+
+/// Martin & Moyce front: max |Z_SPH − Z_exp|/Z_exp over the window, SPH time shifted.
+pub fn front_error(
+    rows: &[crate::diagnostics::Row],
+    a: f64,
+    n2: f64,
+    g: f64,
+    data: &[(f64, f64)],
+    window: [f64; 2],
+    shift: f64,
+) -> f64 {
+    let sph: Vec<(f64, f64)> = rows
+        .iter()
+        .map(|r| (n2.sqrt() * r.t * (g / a).sqrt() + shift, r.front_x / a))
+        .collect();
+    let mut worst: f64 = 0.0;
+    for (t, z) in data
+        .iter()
+        .filter(|(t, _)| *t >= window[0] && *t <= window[1])
+    {
+        for w in sph.windows(2) {
+            if *t >= w[0].0 && *t <= w[1].0 {
+                let f = (t - w[0].0) / (w[1].0 - w[0].0);
+                let zs = w[0].1 + f * (w[1].1 - w[0].1);
+                worst = worst.max((zs - z).abs() / z);
+            }
+        }
+    }
+    worst
+}
+
+/// RMS of p_i − (mean p of its fluid neighbours) over fluid particles within 2h of a wall, at
+/// the end of the run, relative to ρ0 g H (H the initial fluid height).
+fn wall_noise(scene: &Scene, s: &RunSummary, height: f64) -> f64 {
+    let p = &s.final_state;
+    let n = p.n_fluid;
+    let h = scene.h();
+    let pos: Vec<[f64; 2]> = p.position[..n].to_vec();
+    let lo = [scene.domain.lo[0] - 1.0, scene.domain.lo[1] - 1.0];
+    let hi = [scene.domain.hi[0] + 1.0, scene.domain.hi[1] + 1.0];
+    let Ok(nl) = find_neighbours(
+        &Domain::bounded(lo, hi),
+        Kernel::<2>::support_radius(&crate::kernel::CubicSpline, h),
+        &pos,
+    ) else {
+        return f64::NAN;
+    };
+    let cat = scene.boundary.catenary.as_ref().map(|c| c.curve());
+    let near = |x: [f64; 2]| -> bool {
+        match &cat {
+            Some(c) => x[1] - c.f(x[0]) < 2.0 * h || c.half_width() - x[0].abs() < 2.0 * h,
+            None => (0..2).any(|a| {
+                x[a] - scene.domain.lo[a] < 2.0 * h || scene.domain.hi[a] - x[a] < 2.0 * h
+            }),
+        }
+    };
+    let (mut s2, mut k) = (0.0, 0usize);
+    for i in 0..n {
+        if !near(pos[i]) {
+            continue;
+        }
+        let nb = nl.of(i);
+        if nb.len() < 2 {
+            continue;
+        }
+        let mean = nb.iter().map(|&j| p.pressure[j as usize]).sum::<f64>() / nb.len() as f64;
+        s2 += (p.pressure[i] - mean).powi(2);
+        k += 1;
+    }
+    let g = scene.gravity_magnitude().max(1e-12);
+    (s2 / k.max(1) as f64).sqrt() / (scene.fluid.rho0 * g * height.max(1e-12))
+}
+
+/// Run the scene with every applicable model.
+pub fn compare_boundaries(
+    name: &str,
+    sets: &[String],
+    until: Option<f64>,
+    each: &mut dyn FnMut(&BoundaryRow),
+) -> Result<Vec<BoundaryRow>> {
+    let (base, _) = Scene::load(name, sets)?;
+    let mut rows = Vec::new();
+    for model in applicable(base.boundary.geometry) {
+        let mut all = sets.to_vec();
+        all.push(format!("boundary.model=\"{model}\""));
+        if !matches!(model, "lennard-jones" | "catenary") {
+            all.push("boundary.lennard-jones=".into());
+        }
+        all.push("boundary.dynamic=".into());
+        all.push("guard.stop_on_crossing=false".into());
+        let (scene, _) = Scene::load(name, &all)?;
+        let height = scene
+            .blocks
+            .iter()
+            .map(|b| b.hi[1] - b.lo[1])
+            .fold(0.0, f64::max);
+        let row = match run(
+            scene.clone(),
+            &RunOptions {
+                until,
+                ..Default::default()
+            },
+        ) {
+            Ok(s) => {
+                let e0 = s.rows[0].total_energy;
+                let e1 = s.rows.last().map(|r| r.total_energy).unwrap_or(e0);
+                let front = match (scene.reference_number("a"), scene.reference_number("n2")) {
+                    (Some(a), Some(n2)) => {
+                        let file = if n2 > 1.5 {
+                            "dambreak_front_martin_moyce_1952_n2-2_table2_ocellaris.csv"
+                        } else {
+                            "dambreak_front_martin_moyce_1952_n2-1_jaxsph.csv"
+                        };
+                        let data = crate::verify::solver::reference_data(file)?;
+                        Some(front_error(
+                            &s.rows,
+                            a,
+                            n2,
+                            scene.gravity_magnitude(),
+                            &data,
+                            [1.0, 3.0],
+                            0.175,
+                        ))
+                    }
+                    _ => None,
+                };
+                BoundaryRow {
+                    model: model.into(),
+                    status: "finished".into(),
+                    steps: s.steps,
+                    cost_ms_per_step: 1e3 * s.wall_seconds / s.steps.max(1) as f64,
+                    penetrations: s.penetrations,
+                    wall_pressure_noise: wall_noise(&scene, &s, height),
+                    energy_end_ratio: e1 / e0,
+                    front_error: front,
+                }
+            }
+            Err(Error::Unstable(r)) => BoundaryRow {
+                model: model.into(),
+                status: format!("unstable at t = {:.4} s ({})", r.t, r.quantity),
+                steps: r.step,
+                cost_ms_per_step: f64::NAN,
+                penetrations: 0,
+                wall_pressure_noise: f64::NAN,
+                energy_end_ratio: f64::NAN,
+                front_error: None,
+            },
+            Err(e) => return Err(e),
+        };
+        each(&row);
+        rows.push(row);
+    }
+    Ok(rows)
+}
+
+fn f(x: f64) -> String {
+    if x.is_nan() {
+        "—".into()
+    } else {
+        format!("{x:.4}")
+    }
+}
+
+pub fn markdown(scene: &str, rows: &[BoundaryRow], geometry: WallGeometry) -> String {
+    let mut s = format!(
+        "# Boundary models on `{scene}`\n\n| model | status | steps | ms/step | penetrations | wall-pressure noise (/ρ0gH) | E_end/E_0 | front error |\n|---|---|---|---|---|---|---|---|\n"
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            r.model,
+            r.status,
+            r.steps,
+            f(r.cost_ms_per_step),
+            r.penetrations,
+            f(r.wall_pressure_noise),
+            f(r.energy_end_ratio),
+            r.front_error
+                .map(|e| format!("{:.1} %", 100.0 * e))
+                .unwrap_or_else(|| "—".into())
+        ));
+    }
+    s.push_str("\nNot run:\n\n");
+    for (m, why) in not_applicable(geometry) {
+        s.push_str(&format!("- `{m}`: {why}\n"));
+    }
+    s
+}
+
+pub fn csv(rows: &[BoundaryRow]) -> String {
+    let mut s = String::from("model,status,steps,cost_ms_per_step,penetrations,wall_pressure_noise,energy_end_ratio,front_error\n");
+    for r in rows {
+        s.push_str(&format!(
+            "{},\"{}\",{},{},{},{},{},{}\n",
+            r.model,
+            r.status,
+            r.steps,
+            r.cost_ms_per_step,
+            r.penetrations,
+            r.wall_pressure_noise,
+            r.energy_end_ratio,
+            r.front_error.map(|e| e.to_string()).unwrap_or_default()
+        ));
+    }
+    s
+}
+
+pub fn write(dir: &Path, scene: &str, rows: &[BoundaryRow], geometry: WallGeometry) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::Io {
+        path: dir.display().to_string(),
+        source: e,
+    })?;
+    crate::output::write_atomic(
+        &dir.join("boundaries.md"),
+        markdown(scene, rows, geometry).as_bytes(),
+    )?;
+    crate::output::write_atomic(&dir.join("boundaries.csv"), csv(rows).as_bytes())
+}
