@@ -87,9 +87,61 @@ impl Boundary for LennardJones {
                     let x = [xi[0] - wx[0], xi[1] - wx[1]];
                     let r = (x[0] * x[0] + x[1] * x[1]).sqrt();
                     let f = self.accel(x, r);
-                    a[0] += f[0];
-                    a[1] += f[1];
+                    match &self.normals {
+                        None => {
+                            a[0] += f[0];
+                            a[1] += f[1];
+                        }
+                        Some(nrm) => {
+                            // The catenary wall acts along its Frenet normal η (into the
+                            // fluid) with the Lennard-Jones magnitude.
+                            let mag = f[0].hypot(f[1]);
+                            let e = nrm[w as usize];
+                            a[0] += mag * e[0];
+                            a[1] += mag * e[1];
+                        }
+                    }
                 }
             });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn catenary_wall_acts_along_its_normal_lennard_jones_radially() {
+        let domain = Domain::bounded([-1.0, -1.0], [1.0, 1.0]);
+        let walls = vec![[0.0, 0.0]];
+        let mut lj =
+            LennardJones::new(walls, &domain, 0.1, 1.0, 4.0, 2.0, LjForm::RSquared).unwrap();
+        let mut parts = Particles::<2>::default();
+        parts.push(
+            crate::particles::Kind::Fluid,
+            [0.03, 0.04],
+            [0.0; 2],
+            1.0,
+            1.0,
+        );
+        let mut a = vec![[0.0; 2]];
+        lj.add_forces(&parts, &mut a);
+        // Radial: along (0.03, 0.04).
+        assert!(
+            (a[0][0] * 0.04 - a[0][1] * 0.03).abs() < 1e-12 * a[0][0].abs(),
+            "{:?}",
+            a[0]
+        );
+        let radial = a[0];
+        lj.normals = Some(vec![[0.0, 1.0]]);
+        let mut b = vec![[0.0; 2]];
+        lj.add_forces(&parts, &mut b);
+        // Along η = (0, 1), with the same magnitude.
+        assert_eq!(b[0][0], 0.0);
+        assert!(
+            (b[0][1] - radial[0].hypot(radial[1])).abs() < 1e-12 * b[0][1],
+            "{:?}",
+            b[0]
+        );
     }
 }
