@@ -160,13 +160,7 @@ where
         &sim.prm,
         &mut sim.rates,
     );
-    if sim.gravity != [0.0, 0.0] {
-        let g = sim.gravity;
-        for a in sim.rates.accel[..sim.parts.n_fluid].iter_mut() {
-            a[0] += g[0];
-            a[1] += g[1];
-        }
-    }
+    add_gravity(sim);
     sim.boundary.add_forces(&sim.parts, &mut sim.rates.accel);
     if let Some(eps) = sim.scene.physics.xsph {
         xsph(
@@ -180,6 +174,17 @@ where
         );
     }
     Ok(())
+}
+
+/// Gravity on the fluid particles (skipped when there is none).
+fn add_gravity(sim: &mut Simulation) {
+    if sim.gravity != [0.0, 0.0] {
+        let g = sim.gravity;
+        for a in sim.rates.accel[..sim.parts.n_fluid].iter_mut() {
+            a[0] += g[0];
+            a[1] += g[1];
+        }
+    }
 }
 
 /// Fluid pressure from the EOS; wall particles with the non-negative wall pressure.
@@ -238,13 +243,7 @@ fn rates_gradh_impl<K: RadialKernel, const AV: bool, const LV: bool>(
         &sim.omega,
         &mut sim.rates,
     );
-    if sim.gravity != [0.0, 0.0] {
-        let g = sim.gravity;
-        for a in sim.rates.accel[..sim.parts.n_fluid].iter_mut() {
-            a[0] += g[0];
-            a[1] += g[1];
-        }
-    }
+    add_gravity(sim);
     Ok(())
 }
 
