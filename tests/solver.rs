@@ -297,3 +297,32 @@ fn a_killed_run_leaves_every_complete_frame() {
         .all(|f| f.x.len() == n && f.y.iter().all(|v| v.is_finite())));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn xsph_correction_is_pairwise_antisymmetric_and_zero_on_uniform_flow() {
+    use verisph::sim::Simulation;
+    // Uniform velocity: every v_j − v_i vanishes, so the correction must be exactly zero.
+    let mut sim = Simulation::new(quick("free-patch", &["physics.xsph=0.5"])).unwrap();
+    for v in sim.parts.velocity.iter_mut() {
+        *v = [0.3, -0.2];
+    }
+    sim.ensure_rates().unwrap();
+    assert!(sim.xsph.iter().all(|c| c[0] == 0.0 && c[1] == 0.0));
+    // Shearing start: a non-zero correction whose mass-weighted sum vanishes (pair terms are
+    // antisymmetric), so XSPH moves particles without moving the centre of mass differently.
+    let mut sim = Simulation::new(quick("free-patch", &["physics.xsph=0.5"])).unwrap();
+    sim.ensure_rates().unwrap();
+    let (mut sx, mut sy, mut scale) = (0.0, 0.0, 0.0);
+    for i in 0..sim.parts.n_fluid {
+        let (m, c) = (sim.parts.mass[i], sim.xsph[i]);
+        sx += m * c[0];
+        sy += m * c[1];
+        scale += m * c[0].hypot(c[1]);
+    }
+    println!(
+        "XSPH: Σ m|Δv| = {scale:.3e}, |Σ m Δv| = {:.3e}",
+        sx.hypot(sy)
+    );
+    assert!(scale > 1e-6, "the correction is active");
+    assert!(sx.hypot(sy) <= 1e-13 * scale, "Σ m Δv = ({sx:e}, {sy:e})");
+}
