@@ -144,7 +144,9 @@ pub fn compare_boundaries(
         if !matches!(model, "lennard-jones" | "catenary") {
             all.push("boundary.lennard-jones=".into());
         }
-        all.push("boundary.dynamic=".into());
+        if model != "dynamic" {
+            all.push("boundary.dynamic=".into());
+        }
         all.push("guard.stop_on_crossing=false".into());
         let (scene, _) = Scene::load(name, &all)?;
         let height = scene

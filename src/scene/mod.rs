@@ -36,6 +36,7 @@ pub const BUILTIN: &[(&str, &str)] = &[
         include_str!("../../scenes/rotating-patch.toml"),
     ),
     ("free-patch", include_str!("../../scenes/free-patch.toml")),
+    ("impact", include_str!("../../scenes/impact.toml")),
     ("catenary-n4", include_str!("../../scenes/catenary-n4.toml")),
     (
         "catenary-n36",
