@@ -20,33 +20,57 @@ impl Boundary for Reflection {
 
     fn post_drift(&self, parts: &mut Particles<2>) {
         for i in 0..parts.n_fluid {
-            let (x, v) = (&mut parts.position[i], &mut parts.velocity[i]);
-            match &self.catenary {
-                None => {
-                    for a in 0..2 {
-                        if x[a] < self.lo[a] {
-                            x[a] = 2.0 * self.lo[a] - x[a];
-                            v[a] = v[a].abs();
-                        } else if x[a] > self.hi[a] {
-                            x[a] = 2.0 * self.hi[a] - x[a];
-                            v[a] = -v[a].abs();
-                        }
-                    }
-                }
-                Some(c) => {
-                    if x[0].abs() < c.half_width() && x[1] < c.f(x[0]) {
-                        let (_, e) = c.frame(x[0]);
-                        let s = (x[1] - c.f(x[0])) * e[1];
-                        x[0] -= 2.0 * s * e[0];
-                        x[1] -= 2.0 * s * e[1];
-                        let vn = v[0] * e[0] + v[1] * e[1];
-                        if vn < 0.0 {
-                            v[0] -= 2.0 * vn * e[0];
-                            v[1] -= 2.0 * vn * e[1];
-                        }
-                    }
+            reflect(
+                &mut parts.position[i],
+                &mut parts.velocity[i],
+                self.lo,
+                self.hi,
+                self.catenary.as_ref(),
+            );
+        }
+    }
+}
+
+/// Reflect a point behind a wall back across it and reverse the normal velocity: across the
+/// box face it crossed, or across the catenary's tangent line at its abscissa. Returns whether
+/// the point was behind a wall.
+pub fn reflect(
+    x: &mut [f64; 2],
+    v: &mut [f64; 2],
+    lo: [f64; 2],
+    hi: [f64; 2],
+    catenary: Option<&Catenary>,
+) -> bool {
+    match catenary {
+        None => {
+            let mut hit = false;
+            for a in 0..2 {
+                if x[a] < lo[a] {
+                    x[a] = 2.0 * lo[a] - x[a];
+                    v[a] = v[a].abs();
+                    hit = true;
+                } else if x[a] > hi[a] {
+                    x[a] = 2.0 * hi[a] - x[a];
+                    v[a] = -v[a].abs();
+                    hit = true;
                 }
             }
+            hit
+        }
+        Some(c) => {
+            if !(x[0].abs() < c.half_width() && x[1] < c.f(x[0])) {
+                return false;
+            }
+            let (_, e) = c.frame(x[0]);
+            let s = (x[1] - c.f(x[0])) * e[1];
+            x[0] -= 2.0 * s * e[0];
+            x[1] -= 2.0 * s * e[1];
+            let vn = v[0] * e[0] + v[1] * e[1];
+            if vn < 0.0 {
+                v[0] -= 2.0 * vn * e[0];
+                v[1] -= 2.0 * vn * e[1];
+            }
+            true
         }
     }
 }

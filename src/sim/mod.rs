@@ -710,35 +710,16 @@ impl Simulation {
                 continue;
             }
             self.crossed[i] = true;
-            let v = &mut self.parts.velocity[i];
-            let p = &mut self.parts.position[i];
+            let (p, v) = (&mut self.parts.position[i], &mut self.parts.velocity[i]);
             match self.catenary {
-                Some(c) if p[0].abs() < c.half_width() => {
-                    let (_, e) = c.frame(p[0]);
-                    let s = (p[1] - c.f(p[0])) * e[1];
-                    p[0] -= 2.0 * s * e[0];
-                    p[1] -= 2.0 * s * e[1];
-                    let vn = v[0] * e[0] + v[1] * e[1];
-                    if vn < 0.0 {
-                        v[0] -= 2.0 * vn * e[0];
-                        v[1] -= 2.0 * vn * e[1];
-                    }
-                }
-                Some(c) => {
+                // Beyond the ends of the capped wall: back to the wall's abscissa.
+                Some(c) if p[0].abs() >= c.half_width() => {
                     let xw = c.half_width() * (1.0 - 1e-9);
                     p[0] = p[0].clamp(-xw, xw);
                     v[0] = 0.0;
                 }
-                None => {
-                    for a in 0..2 {
-                        if p[a] < lo[a] {
-                            p[a] = 2.0 * lo[a] - p[a];
-                            v[a] = v[a].abs();
-                        } else if p[a] > hi[a] {
-                            p[a] = 2.0 * hi[a] - p[a];
-                            v[a] = -v[a].abs();
-                        }
-                    }
+                c => {
+                    crate::boundary::geometric::reflect(p, v, lo, hi, c.as_ref());
                 }
             }
         }
