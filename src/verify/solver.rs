@@ -58,14 +58,7 @@ fn momentum(ctx: &Ctx) -> Result<Outcome> {
         "max |P(t) − P(0)| / max Σm|v| over {} steps, {} particles",
         s.steps, s.n_fluid
     );
-    Ok(match ctx.str("expect")? {
-        "conserved" => Outcome::at_most(drift, ctx.bound()?, detail),
-        _ => Outcome::at_least(
-            drift,
-            ctx.bound()?,
-            format!("{detail}; the printed form must NOT conserve it"),
-        ),
-    })
+    conservation_outcome(ctx, drift, detail, "the printed form must NOT conserve it")
 }
 
 fn angular_momentum(ctx: &Ctx) -> Result<Outcome> {
@@ -76,13 +69,14 @@ fn angular_momentum(ctx: &Ctx) -> Result<Outcome> {
         "max |L(t) − L(0)| / max Σm|r×v| over {} steps, {} particles",
         s.steps, s.n_fluid
     );
+    conservation_outcome(ctx, drift, detail, "a non-central term must show")
+}
+
+/// `expect = "conserved"`: drift ≤ bound; otherwise the drift must reach the bound.
+fn conservation_outcome(ctx: &Ctx, drift: f64, detail: String, broken: &str) -> Result<Outcome> {
     Ok(match ctx.str("expect")? {
         "conserved" => Outcome::at_most(drift, ctx.bound()?, detail),
-        _ => Outcome::at_least(
-            drift,
-            ctx.bound()?,
-            format!("{detail}; a non-central term must show"),
-        ),
+        _ => Outcome::at_least(drift, ctx.bound()?, format!("{detail}; {broken}")),
     })
 }
 
