@@ -35,7 +35,7 @@ enum Command {
     },
     /// List the kernels and their support radii.
     Kernels,
-    /// Run a scene (a built-in name or a TOML file; default: the dam break in a box).
+    /// Run a scene (a built-in name or a TOML file; default: the dam break in the n = 36 catenary well, scene catenary-n36).
     Run {
         /// Built-in scene name or path to a scene file.
         scene: Option<String>,
@@ -59,7 +59,7 @@ enum Command {
     Scenes,
     /// Run one scene with every applicable boundary model; write a Markdown and CSV table.
     CompareBoundaries {
-        /// Built-in scene name or path to a scene file (default: the dam break in a box).
+        /// Built-in scene name or path to a scene file (default: the dam break in the n = 36 catenary well, scene catenary-n36).
         scene: Option<String>,
         /// Output folder (default out/compare-boundaries/<scene>/).
         #[arg(long)]
@@ -336,8 +336,8 @@ fn run_scene(
             }
             if let Some(st) = &s.isph {
                 eprintln!(
-                    "implicit mode: {} solves, {} iterations, max true residual {:.2e}, symbolic LU reused {}×, max interior volume change {:.3e}, {} pinned, {} put back at walls; time assembly {:.2} s, solve {:.2} s, rest {:.2} s",
-                    st.solves, st.iterations, st.max_residual, st.symbolic_reused, st.max_volume_change, st.pinned, st.reflected, st.assembly_seconds, st.solve_seconds, st.other_seconds
+                    "implicit mode: {} solves, {} iterations, max true residual {:.2e}, symbolic LU reused {}×, max volume change {:.3e} interior / {:.3e} all fluid, max shift {:.3} h ({} capped), {} pinned, {} put back at walls; time assembly {:.2} s, solve {:.2} s, rest {:.2} s",
+                    st.solves, st.iterations, st.max_residual, st.symbolic_reused, st.max_volume_change, st.max_total_volume_change, st.max_shift, st.shift_capped, st.pinned, st.reflected, st.assembly_seconds, st.solve_seconds, st.other_seconds
                 );
             }
             ExitCode::SUCCESS

@@ -243,6 +243,38 @@ fn bad_scenes_are_rejected_with_file_line_field_and_reason() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("key.path=value"), "{e}");
+    // The implicit mode's position corrections are range-checked.
+    for (key, value) in [
+        ("volume_correction", "1.5"),
+        ("density_relaxation", "-0.1"),
+        ("shifting_coefficient", "nan"),
+    ] {
+        let e = Scene::load(
+            "dam-break",
+            &[
+                "integrator.scheme=\"isph\"".into(),
+                "boundary.model=\"dynamic\"".into(),
+                "boundary.lennard-jones=".into(),
+                format!("integrator.isph.{key}={value}"),
+            ],
+        )
+        .unwrap_err()
+        .to_string();
+        println!("{e}");
+        assert!(e.contains(&format!("integrator.isph.{key}")), "{e}");
+    }
+    let e = Scene::load(
+        "dam-break",
+        &[
+            "integrator.scheme=\"isph\"".into(),
+            "boundary.model=\"dynamic\"".into(),
+            "boundary.lennard-jones=".into(),
+            "integrator.isph.shifting=\"lind\"".into(),
+        ],
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("lind") && e.contains("fickian"), "{e}");
     // Unknown scene names list the built-in ones.
     let e = Scene::load("dambreak", &[]).unwrap_err().to_string();
     assert!(e.contains("dam-break") && e.contains("taylor-green"), "{e}");

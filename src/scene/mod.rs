@@ -445,6 +445,18 @@ pub enum PpeSolver {
     Cg,
 }
 
+/// Particle shifting in implicit mode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Shifting {
+    /// No shifting: pure divergence-free projection (the particles drift and cluster).
+    None,
+    /// Fickian shifting, δr = −D ∇C (Lind et al. 2012) with D = A h |u| Δt (Skillen et al.
+    /// 2013); only the tangential part near the free surface.
+    #[default]
+    Fickian,
+}
+
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct IsphSpec {
@@ -460,6 +472,21 @@ pub struct IsphSpec {
     /// Free surface: ∇·r below this (2 in the interior of a 2D fluid; Lee et al. 2008 use 1.5).
     #[serde(default = "free_surface")]
     pub free_surface: f64,
+    /// α of the density-error term added to the divergence source, α (ρ0 − ρ_i)/(ρ0 Δt²) on
+    /// the particles with a complete support (Asai et al. 2012; 0 = pure (C.1)).
+    #[serde(default = "density_relaxation")]
+    pub density_relaxation: f64,
+    /// β of the volume correction: the positions move by δr = β ∇q/ρ0 where L q = (ρ_i −
+    /// ρ0)/ρ0 with the PPE matrix L (a second right side; q = 0 on the free surface), which
+    /// removes the fraction β of the interior density error without entering the pressure
+    /// (0 = off).
+    #[serde(default = "volume_correction")]
+    pub volume_correction: f64,
+    #[serde(default)]
+    pub shifting: Shifting,
+    /// A in the shifting coefficient D = A h |u_i| Δt (Skillen et al. 2013 use 1–6).
+    #[serde(default = "shifting_coefficient")]
+    pub shifting_coefficient: f64,
 }
 
 impl Default for IsphSpec {
@@ -470,6 +497,10 @@ impl Default for IsphSpec {
             tolerance: ppe_tol(),
             max_iterations: ppe_iters(),
             free_surface: free_surface(),
+            density_relaxation: density_relaxation(),
+            volume_correction: volume_correction(),
+            shifting: Shifting::default(),
+            shifting_coefficient: shifting_coefficient(),
         }
     }
 }
@@ -482,6 +513,15 @@ fn ppe_iters() -> usize {
 }
 fn free_surface() -> f64 {
     1.5
+}
+fn density_relaxation() -> f64 {
+    0.0
+}
+fn volume_correction() -> f64 {
+    0.5
+}
+fn shifting_coefficient() -> f64 {
+    2.0
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize, Default)]
@@ -1039,6 +1079,42 @@ impl Scene {
                     "integrator.isph",
                     "tolerance",
                     "needs 0 < tolerance < 1 and max_iterations ≥ 1",
+                ));
+            }
+            if !(spec.density_relaxation.is_finite()
+                && (0.0..=1.0).contains(&spec.density_relaxation))
+            {
+                return Err(src.error(
+                    "integrator.isph",
+                    "density_relaxation",
+                    format!(
+                        "needs 0 ≤ density_relaxation ≤ 1 (a fraction of the density error removed per step); got {}",
+                        spec.density_relaxation
+                    ),
+                ));
+            }
+            if !(spec.volume_correction.is_finite()
+                && (0.0..=1.0).contains(&spec.volume_correction))
+            {
+                return Err(src.error(
+                    "integrator.isph",
+                    "volume_correction",
+                    format!(
+                        "needs 0 ≤ volume_correction ≤ 1 (the fraction of the interior density error removed per step); got {}",
+                        spec.volume_correction
+                    ),
+                ));
+            }
+            if !(spec.shifting_coefficient.is_finite()
+                && (0.0..=10.0).contains(&spec.shifting_coefficient))
+            {
+                return Err(src.error(
+                    "integrator.isph",
+                    "shifting_coefficient",
+                    format!(
+                        "needs 0 ≤ shifting_coefficient ≤ 10 (Skillen et al. 2013 use 1–6); got {}",
+                        spec.shifting_coefficient
+                    ),
                 ));
             }
         } else if self.integrator.isph.is_some() {

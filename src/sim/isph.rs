@@ -16,7 +16,14 @@
 //!    CG with a Jacobi preconditioner; the true residual ‖b − AP‖/‖b‖ is checked after every
 //!    solve;
 //! 4. u^{n+1} = u* − Δt ∇P/ρ0 with the corrected difference form (Bonet & Lok 1999), see below;
-//! 5. x^{n+1} = x^n + Δt (u^n + u^{n+1})/2.
+//! 5. x^{n+1} = x^n + Δt (u^n + u^{n+1})/2 + β ∇q/ρ0, the volume correction: L q =
+//!    (ρ_i − ρ_ref)/ρ_ref with the same matrix L on the particles with a complete support
+//!    (`volume_correction = β`, default 0.5; a second right side, the LU factors reused);
+//! 6. Fickian shifting (Lind et al. 2012, D = A h |u| Δt), tangential near the free surface.
+//!
+//! Without 5 and 6 the divergence-free projection lets the particles drift: in the dam break
+//! the bottom rows sank into the floor's wall particles (summation density 2.4 ρ0, interior
+//! volume −12 %).
 //!
 //! The fluid density is ρ0 (incompressible); the summation density is kept for the
 //! density-invariant source and for the compressibility diagnostic (the change of the mean
@@ -44,7 +51,7 @@ use crate::boundary::mirror::{Image, Mirror};
 use crate::error::{Error, Result};
 use crate::kernel::{Kernel, RadialKernel};
 use crate::neighbours::find_neighbours;
-use crate::scene::{IsphSpec, PpeSolver, PpeSource};
+use crate::scene::{IsphSpec, PpeSolver, PpeSource, Shifting};
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::{SparseColMat, Triplet};
 use rayon::prelude::*;
@@ -65,16 +72,25 @@ pub struct IsphStats {
     pub other_seconds: f64,
     /// Largest |mean interior specific volume / initial − 1| so far.
     pub max_volume_change: f64,
+    /// Largest |Σ_i m_i/ρ_sum,i / initial − 1| over all fluid particles (truncated supports
+    /// included: the near-surface layer's spreading shows here, not in the interior measure).
+    pub max_total_volume_change: f64,
     /// Free-surface particles at the last step.
     pub free_surface: usize,
     /// Particles pinned to P = 0 because their group had no free-surface particle.
     pub pinned: u64,
     /// Particles the contact safeguard put back inside the walls.
     pub reflected: u64,
+    /// Largest shifting displacement |δr|/h of a step (Fickian shifting).
+    pub max_shift: f64,
+    /// Shifts cut to the cap of 0.1 h.
+    pub shift_capped: u64,
     /// Residual history of the last iterative solve (relative, per iteration).
     pub last_history: Vec<f64>,
     #[serde(skip)]
     pub v0: Option<f64>,
+    #[serde(skip)]
+    pub total0: Option<f64>,
 }
 
 pub struct IsphState {
@@ -87,7 +103,9 @@ pub struct IsphState {
     pub surface: Vec<bool>,
     pattern: Option<(Vec<usize>, Vec<usize>)>,
     symbolic: Option<SymbolicLu<usize>>,
-    guess: Vec<f64>,
+    lu: Option<Lu<usize, f64>>,
+    /// The previous volume-correction potential (the iterative solvers' initial guess).
+    q: Vec<f64>,
 }
 
 impl IsphState {
@@ -100,7 +118,8 @@ impl IsphState {
             surface: Vec::new(),
             pattern: None,
             symbolic: None,
-            guess: Vec::new(),
+            lu: None,
+            q: Vec::new(),
         }
     }
 }
@@ -150,7 +169,15 @@ pub fn corrected(lm: [[f64; 2]; 2], gp: [f64; 2]) -> [f64; 2] {
 }
 
 /// The PPE solution for the matrix `a` and right side `b`, with the true residual checked.
-fn solve(st: &mut IsphState, a: &SparseColMat<usize, f64>, b: &[f64]) -> Result<Vec<f64>> {
+/// `refactor`: factorise `a` (LU) rather than reuse the factors of the previous call (the
+/// volume correction solves a second right side with the same matrix).
+fn solve(
+    st: &mut IsphState,
+    a: &SparseColMat<usize, f64>,
+    b: &[f64],
+    guess: &[f64],
+    refactor: bool,
+) -> Result<Vec<f64>> {
     use faer::linalg::solvers::Solve;
     let n = b.len();
     let bn = b.iter().map(|x| x * x).sum::<f64>().sqrt();
@@ -164,6 +191,12 @@ fn solve(st: &mut IsphState, a: &SparseColMat<usize, f64>, b: &[f64]) -> Result<
     }
     let spec = st.spec.clone();
     let (x, iters) = match spec.solver {
+        PpeSolver::Lu if !refactor && st.lu.is_some() => {
+            let lu = st.lu.as_ref().expect("factors");
+            let rhs = faer::Col::<f64>::from_fn(n, |i| b[i]);
+            let x = lu.solve(&rhs);
+            ((0..n).map(|i| x[i]).collect::<Vec<f64>>(), 1usize)
+        }
         PpeSolver::Lu => {
             let pattern = (
                 a.symbolic().col_ptr().to_vec(),
@@ -187,6 +220,7 @@ fn solve(st: &mut IsphState, a: &SparseColMat<usize, f64>, b: &[f64]) -> Result<
             st.pattern = Some(pattern);
             let rhs = faer::Col::<f64>::from_fn(n, |i| b[i]);
             let x = lu.solve(&rhs);
+            st.lu = Some(lu);
             ((0..n).map(|i| x[i]).collect::<Vec<f64>>(), 1usize)
         }
         PpeSolver::Bicgstab | PpeSolver::Cg => {
@@ -207,7 +241,7 @@ fn solve(st: &mut IsphState, a: &SparseColMat<usize, f64>, b: &[f64]) -> Result<
             // The previous solution as the initial guess (never InitialGuessStatus::Zero: see
             // DEPENDENCIES.md, faer 0.24.4 returns wrong solutions with it).
             let mut x =
-                faer::Mat::<f64>::from_fn(n, 1, |i, _| st.guess.get(i).copied().unwrap_or(0.0));
+                faer::Mat::<f64>::from_fn(n, 1, |i, _| guess.get(i).copied().unwrap_or(0.0));
             let mut history = Vec::new();
             let par = faer::Par::Seq;
             let res = if spec.solver == PpeSolver::Bicgstab {
@@ -414,6 +448,13 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
     if dt > dt_cap {
         dt = dt_cap;
         lim = Limiter::Output;
+    } else if 2.0 * dt > dt_cap && ts.dt.is_none() {
+        // Two equal steps to the output time rather than a sliver: the projection removes the
+        // divergence left in u^n within one step, so its pressure scales as 1/Δt and a sliver
+        // step writes a pressure spike (measured: the hydrostatic tank's pressure error went
+        // from 0.3 % to 5 % when the frame fell after a short step).
+        dt = 0.5 * dt_cap;
+        lim = Limiter::Output;
     }
     // 2. Prediction.
     // Walls and images: the part of u* beyond the gravity increment Δt g is mirrored (wall
@@ -519,6 +560,41 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
         }
     }
     st.rho_sum = per.iter().map(|p| p.2).collect();
+    // A complete support: not a surface particle and no surface particle among the fluid
+    // neighbours (the summation density of the others is deficient by truncation).
+    let inner: Vec<bool> = (0..nf)
+        .map(|i| {
+            !surface[i]
+                && nl
+                    .of(i)
+                    .iter()
+                    .all(|&j| (j as usize) >= nf || !surface[j as usize])
+        })
+        .collect();
+    // The compressibility diagnostic (SPEC §4): the mean specific volume ρ0/ρ_sum of the
+    // particles with a complete support against its value at the first step. That first value
+    // (the lattice's kernel sum, ≠ ρ0 by the discretisation) is also the reference density ρ_ref
+    // of the density terms, so that they keep the initial volume instead of creating a change
+    // of their own (with ρ0 the volume correction lifted the still tank's surface by 0.5 %).
+    let (mut sv, mut cnt) = (0.0, 0usize);
+    for i in 0..nf {
+        if inner[i] {
+            sv += rho0 / st.rho_sum[i];
+            cnt += 1;
+        }
+    }
+    if cnt > 0 {
+        let v = sv / cnt as f64;
+        let v0 = *st.stats.v0.get_or_insert(v);
+        st.stats.max_volume_change = st.stats.max_volume_change.max((v / v0 - 1.0).abs());
+    }
+    let total: f64 = (0..nf).map(|i| mass[i] / st.rho_sum[i]).sum();
+    let total0 = *st.stats.total0.get_or_insert(total);
+    st.stats.max_total_volume_change = st
+        .stats
+        .max_total_volume_change
+        .max((total / total0 - 1.0).abs());
+    let rho_ref = rho0 / st.stats.v0.unwrap_or(1.0);
     // Unknowns: interior fluid particles, then wall particles with a fluid neighbour.
     let mut idx = vec![usize::MAX; n];
     let mut m = 0;
@@ -554,7 +630,8 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
     let t_asm = Instant::now();
     // 3. Assembly, row by row in parallel: −Σ_j c_ij (P_i − P_j) = −s_i (diagonal > 0).
     let source = st.spec.source;
-    type Row = (Vec<Triplet<usize, usize, f64>>, f64);
+    let alpha = st.spec.density_relaxation;
+    type Row = (Vec<Triplet<usize, usize, f64>>, f64, f64);
     let rows: Vec<Row> = (0..n)
         .into_par_iter()
         .filter(|&i| idx[i] != usize::MAX)
@@ -563,17 +640,26 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
             let mut t = Vec::new();
             let mut diag = 0.0;
             let mut rhs = 0.0;
+            let mut rhs_q = 0.0;
             if i < nf {
                 let divu = per[i].1;
+                let err = if inner[i] {
+                    (rho_ref - per[i].2) / rho_ref
+                } else {
+                    0.0
+                };
                 let s = match source {
-                    PpeSource::Divergence => divu / dt,
+                    PpeSource::Divergence => divu / dt + alpha * err / (dt * dt),
                     PpeSource::DivergencePrinted => -divu / dt,
-                    PpeSource::DensityInvariant => {
+                    PpeSource::DensityInvariant if inner[i] => {
                         let rs = per[i].2 * (1.0 - dt * divu);
-                        (rho0 - rs) / (rho0 * dt * dt)
+                        (rho_ref - rs) / (rho_ref * dt * dt)
                     }
+                    PpeSource::DensityInvariant => divu / dt,
                 };
                 rhs = -s;
+                // The volume correction: L q = (ρ_i − ρ0)/ρ0 on the complete supports.
+                rhs_q = err;
                 let mut add =
                     |j: usize, c: f64, shift: f64, t: &mut Vec<Triplet<usize, usize, f64>>| {
                         // Term −c (P_i − P_j − shift), c < 0.
@@ -622,27 +708,43 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
                 }
                 t.push(Triplet::new(row, row, diag));
             }
-            (t, rhs)
+            (t, rhs, rhs_q)
         })
         .collect();
     let mut trips = Vec::with_capacity(rows.iter().map(|r| r.0.len()).sum());
     let mut b = Vec::with_capacity(m);
-    for (t, r) in rows {
+    let mut bq = Vec::with_capacity(m);
+    for (t, r, rq) in rows {
         trips.extend(t);
         b.push(r);
+        bq.push(rq);
     }
     let a = SparseColMat::<usize, f64>::try_new_from_triplets(m, m, &trips)
         .map_err(|e| Error::Solver(format!("assembling the {m}×{m} pressure matrix: {e:?}")))?;
     let t_solve = Instant::now();
-    st.guess = (0..n)
+    let guess: Vec<f64> = (0..n)
         .filter(|&i| idx[i] != usize::MAX)
         .map(|i| sim.parts.pressure[i])
         .collect();
     let x = if m > 0 {
-        solve(st, &a, &b)?
+        solve(st, &a, &b, &guess, true)?
     } else {
         Vec::new()
     };
+    let beta = st.spec.volume_correction;
+    let mut q = vec![0.0; n];
+    if beta > 0.0 && m > 0 {
+        let guess: Vec<f64> = (0..n)
+            .filter(|&i| idx[i] != usize::MAX)
+            .map(|i| st.q.get(i).copied().unwrap_or(0.0))
+            .collect();
+        let xq = solve(st, &a, &bq, &guess, false)?;
+        for i in 0..n {
+            if idx[i] != usize::MAX {
+                q[i] = xq[idx[i]];
+            }
+        }
+    }
     let t_rest = Instant::now();
     let mut p = vec![0.0; n];
     let clamp = sim.eos.clamp;
@@ -658,12 +760,15 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
     //    symmetric form, exact only with a full support, gives a free-surface particle with
     //    P = 0 half the hydrostatic gradient: the surface row fell at ≈ g/2, merged with the
     //    row below, the free surface vanished from the ∇·r test and the matrix turned singular.)
-    let unew: Vec<[f64; 2]> = (0..nf)
+    //    The volume correction's displacement δr_i = β ∇q_i/ρ0 uses the same corrected
+    //    gradient (images carry q_j: ∂q/∂n = 0 at the walls).
+    let (unew, dr): (Vec<[f64; 2]>, Vec<[f64; 2]>) = (0..nf)
         .into_par_iter()
         .map(|i| {
             let mut gp = [0.0; 2];
+            let mut gq = [0.0; 2];
             let mut lm = [[0.0; 2]; 2];
-            let mut acc = |x: [f64; 2], vj: f64, dp: f64| {
+            let mut acc = |x: [f64; 2], vj: f64, dp: f64, dq: f64| {
                 let gw = Kernel::<2>::grad(&k, &x, dot(x, x).sqrt(), h);
                 // x = x_i − x_j, so x_j − x_i = −x.
                 for a in 0..2 {
@@ -671,6 +776,7 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
                         lm[a][c] -= vj * x[a] * gw[c];
                     }
                     gp[a] += vj * dp * gw[a];
+                    gq[a] += vj * dq * gw[a];
                 }
             };
             for &j in nl.of(i) {
@@ -679,45 +785,37 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
                     continue;
                 }
                 let x = dom.separation(&pos[i], &pos[j]);
-                acc(x, vol(j), p[j] - p[i]);
+                acc(x, vol(j), p[j] - p[i], q[j] - q[i]);
             }
             for im in &images[i] {
                 let x = [pos[i][0] - im.x[0], pos[i][1] - im.x[1]];
                 let d = [im.x[0] - pos[im.j][0], im.x[1] - pos[im.j][1]];
                 let pj = p[im.j] + rho0 * dot(g, d);
-                acc(x, vol(im.j), pj - p[i]);
+                acc(x, vol(im.j), pj - p[i], q[im.j] - q[i]);
             }
             let g2 = corrected(lm, gp);
-            [us[i][0] - dt * g2[0] / rho0, us[i][1] - dt * g2[1] / rho0]
+            let u = [us[i][0] - dt * g2[0] / rho0, us[i][1] - dt * g2[1] / rho0];
+            if beta > 0.0 {
+                let q2 = corrected(lm, gq);
+                (u, [beta * q2[0] / rho0, beta * q2[1] / rho0])
+            } else {
+                (u, [0.0; 2])
+            }
         })
-        .collect();
-    // Interior specific volume (Shepard ≥ 0.97), for the compressibility diagnostic.
-    let (mut sv, mut cnt) = (0.0, 0usize);
-    for i in 0..nf {
-        let inner = !surface[i]
-            && nl
-                .of(i)
-                .iter()
-                .all(|&j| (j as usize) >= nf || !surface[j as usize]);
-        if inner {
-            sv += rho0 / st.rho_sum[i];
-            cnt += 1;
-        }
-    }
-    if cnt > 0 {
-        let v = sv / cnt as f64;
-        let v0 = *st.stats.v0.get_or_insert(v);
-        st.stats.max_volume_change = st.stats.max_volume_change.max((v / v0 - 1.0).abs());
-    }
+        .unzip();
     st.stats.free_surface = surface.iter().filter(|s| **s).count();
     st.surface = surface;
     // 5. Move.
     for i in 0..nf {
         let (u0, u1) = (sim.parts.velocity[i], unew[i]);
         let x = &mut sim.parts.position[i];
-        x[0] += 0.5 * dt * (u0[0] + u1[0]);
-        x[1] += 0.5 * dt * (u0[1] + u1[1]);
+        x[0] += 0.5 * dt * (u0[0] + u1[0]) + dr[i][0];
+        x[1] += 0.5 * dt * (u0[1] + u1[1]) + dr[i][1];
         sim.parts.velocity[i] = u1;
+    }
+    st.q = q;
+    if st.spec.shifting == Shifting::Fickian {
+        shift::<K>(sim, st, dt);
     }
     sim.parts.pressure = p;
     for d in sim.parts.density.iter_mut() {
@@ -740,4 +838,107 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
     sim.rates_valid = false;
     sim.guard()?;
     Ok((dt, lim))
+}
+
+/// Fickian particle shifting after the move (Lind et al. 2012): δr_i = −D ∇C_i with the
+/// particle concentration gradient ∇C_i = Σ_j V_j (1 + R (W_ij/W(dx))⁴) ∇_iW_ij over the fluid,
+/// the wall particles and the mirror images (R = 0.2: Lind's anti-pairing term), and
+/// D = A h |u_i| Δt (Skillen et al. 2013). Particles on or next to the free surface (flagged, or
+/// with a flagged neighbour) are shifted only along the surface: the component of ∇C_i along the
+/// surface normal N_i (the kernel-weighted mean of the neighbours' ∇C, normalised) is removed,
+/// else the truncated support pushes them outwards and the fluid swells. A shift is capped at
+/// 0.1 h (counted). Velocities are not re-interpolated to the shifted position.
+fn shift<K: RadialKernel>(sim: &mut Simulation, st: &mut IsphState, dt: f64) {
+    const R: f64 = 0.2;
+    const CAP: f64 = 0.1;
+    let k = K::default();
+    let h = sim.h;
+    let nf = sim.parts.n_fluid;
+    let rho0 = sim.eos.rho0;
+    let coef = st.spec.shifting_coefficient;
+    let dx = sim.scene.particles.dx;
+    let wdx = Kernel::<2>::value(&k, &[dx, 0.0], dx, h);
+    let (pos, vel, mass) = (&sim.parts.position, &sim.parts.velocity, &sim.parts.mass);
+    let nl = &sim.nl;
+    let dom = &sim.domain;
+    let mirror = &st.mirror;
+    let grad: Vec<[f64; 2]> = (0..nf)
+        .into_par_iter()
+        .map_init(
+            || (Vec::new(), Vec::new()),
+            |(buf, tmp), i| {
+                let mut g = [0.0; 2];
+                let mut add = |x: [f64; 2], vj: f64| {
+                    let r = dot(x, x).sqrt();
+                    let w = Kernel::<2>::value(&k, &x, r, h);
+                    let gw = Kernel::<2>::grad(&k, &x, r, h);
+                    let f = vj * (1.0 + R * (w / wdx).powi(4));
+                    g[0] += f * gw[0];
+                    g[1] += f * gw[1];
+                };
+                for &j in nl.of(i) {
+                    let j = j as usize;
+                    if j != i {
+                        add(dom.separation(&pos[i], &pos[j]), mass[j] / rho0);
+                    }
+                }
+                if let Some(m) = mirror {
+                    m.images(i, pos, vel, nl, nf, buf, tmp);
+                    for im in buf.iter() {
+                        add(
+                            [pos[i][0] - im.x[0], pos[i][1] - im.x[1]],
+                            mass[im.j] / rho0,
+                        );
+                    }
+                }
+                g
+            },
+        )
+        .collect();
+    let surface = &st.surface;
+    let shifts: Vec<([f64; 2], bool)> = (0..nf)
+        .into_par_iter()
+        .map(|i| {
+            let mut g = grad[i];
+            let near = surface[i]
+                || nl
+                    .of(i)
+                    .iter()
+                    .any(|&j| (j as usize) < nf && surface[j as usize]);
+            if near {
+                let mut nn = [0.0; 2];
+                for &j in nl.of(i) {
+                    let j = j as usize;
+                    if j < nf {
+                        let x = dom.separation(&pos[i], &pos[j]);
+                        let w = Kernel::<2>::value(&k, &x, dot(x, x).sqrt(), h);
+                        nn[0] += w * grad[j][0];
+                        nn[1] += w * grad[j][1];
+                    }
+                }
+                let l = dot(nn, nn).sqrt();
+                if l > 0.0 {
+                    let gn = dot(g, nn) / (l * l);
+                    g = [g[0] - gn * nn[0], g[1] - gn * nn[1]];
+                }
+            }
+            let d = coef * h * dot(vel[i], vel[i]).sqrt() * dt;
+            let mut dr = [-d * g[0], -d * g[1]];
+            let len = dot(dr, dr).sqrt();
+            let capped = len > CAP * h;
+            if capped {
+                dr = [dr[0] * CAP * h / len, dr[1] * CAP * h / len];
+            }
+            (dr, capped)
+        })
+        .collect();
+    let mut worst: f64 = 0.0;
+    for (i, (dr, capped)) in shifts.into_iter().enumerate() {
+        let x = &mut sim.parts.position[i];
+        x[0] += dr[0];
+        x[1] += dr[1];
+        worst = worst.max(dot(dr, dr).sqrt() / h);
+        st.stats.shift_capped += capped as u64;
+    }
+    st.stats.max_shift = st.stats.max_shift.max(worst);
 }

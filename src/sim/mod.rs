@@ -913,7 +913,7 @@ pub fn run(scene: Scene, opts: &RunOptions) -> Result<RunSummary> {
                     .max_by_key(|(_, c)| **c)
                     .map(|(l, _)| l.as_str().to_string())
                     .unwrap_or_default();
-                if !warned_c0 && row.speed_max > 0.1 * sim.eos.c0 {
+                if !warned_c0 && sim.isph.is_none() && row.speed_max > 0.1 * sim.eos.c0 {
                     warned_c0 = true;
                     let w = format!(
                         "t = {:.4}: max|v| = {:.3} m/s exceeds c0/10 = {:.3} m/s; density errors grow as (v/c0)² — consider raising fluid.c0",

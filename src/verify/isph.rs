@@ -15,6 +15,7 @@ pub const CHECKS: &[(&str, Check)] = &[
     ("isph-manufactured", manufactured),
     ("isph-projection", projection),
     ("isph-dam-break", dam_break),
+    ("isph-volume", volume),
 ];
 
 /// A lattice on [−b, 1 + b]² with spacing 1/n (cell-centred), b ≥ the support radius: the
@@ -285,8 +286,43 @@ fn dam_break(ctx: &Ctx) -> Result<Outcome> {
         .isph
         .ok_or_else(|| Error::Invalid("the case's scene does not run in implicit mode".into()))?;
     let detail = format!(
-        "{}; max |ΔV/V0| of the interior {:.3e} (reported, not asserted: see the case's why); {} solves, {} steps, max true residual {:.1e}, {} pinned, {} put back at walls",
-        front.detail, stats.max_volume_change, stats.solves, s.steps, stats.max_residual, stats.pinned, stats.reflected
+        "{}; max |ΔV/V0| interior {:.3e} (case isph.dam-break.volume), all fluid {:.3e}; {} solves, {} steps, max true residual {:.1e}, {} pinned, {} put back at walls",
+        front.detail, stats.max_volume_change, stats.max_total_volume_change, stats.solves, s.steps, stats.max_residual, stats.pinned, stats.reflected
     );
     Ok(Outcome::at_most(front.measured, ctx.bound()?, detail))
+}
+
+/// The fluid's volume change in implicit mode (SPEC §4): the largest change over the run of
+/// the mean specific volume ρ0/ρ_sum of the particles with a complete support. `expect =
+/// "exceeds"` asserts the opposite (a variant without the volume terms must show the drift).
+fn volume(ctx: &Ctx) -> Result<Outcome> {
+    let (scene, s) = run_case_scene(ctx, &[])?;
+    let stats = s
+        .isph
+        .ok_or_else(|| Error::Invalid("the case's scene does not run in implicit mode".into()))?;
+    let spec = scene.integrator.isph.clone().unwrap_or_default();
+    let detail = format!(
+        "max |ΔV/V0| of the interior over {} steps: {:.3e} (all fluid, truncated supports included: {:.3e}); shifting {:?} (max {:.3} h, {} capped), volume correction β = {}, density relaxation α = {}, {} put back at walls",
+        s.steps,
+        stats.max_volume_change,
+        stats.max_total_volume_change,
+        spec.shifting,
+        stats.max_shift,
+        stats.shift_capped,
+        spec.volume_correction,
+        spec.density_relaxation,
+        stats.reflected
+    );
+    if ctx.str("expect").ok() == Some("exceeds") {
+        return Ok(Outcome::at_least(
+            stats.max_volume_change,
+            ctx.bound()?,
+            format!("{detail}; must EXCEED the bound"),
+        ));
+    }
+    Ok(Outcome::at_most(
+        stats.max_volume_change,
+        ctx.bound()?,
+        detail,
+    ))
 }
