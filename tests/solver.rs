@@ -403,3 +403,55 @@ fn compare_writes_a_table_of_three_schemes_and_a_plot() {
     println!("compare: {} rows, schemes.png {png} bytes", rows.len());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The three linear solvers of the implicit mode give the same pressures (the iterative ones to
+/// their tolerance), and the iterative ones log a falling true-residual history.
+#[test]
+fn isph_solvers_agree_and_log_their_residuals() {
+    let base = [
+        "integrator.scheme=\"isph\"".to_string(),
+        "boundary.model=\"ghost\"".into(),
+        "physics.negative_pressure=\"clamp\"".into(),
+        "particles.dx=0.025".into(),
+    ];
+    let pressures = |solver: &str| {
+        let mut sets = base.to_vec();
+        sets.push(format!("integrator.isph.solver=\"{solver}\""));
+        let (scene, _) = Scene::load("hydrostatic-tank", &sets).unwrap();
+        let s = run(
+            scene,
+            &RunOptions {
+                until: Some(0.05),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let st = s.isph.unwrap();
+        (s.final_state.pressure, st)
+    };
+    let (p_lu, lu) = pressures("lu");
+    assert!(lu.last_history.is_empty());
+    // The iterative solves stop at a relative residual of 1e-9 (×10 slack on the true one); the
+    // error is at most the condition number, ≈ (H/dx)² = 400, times that, of P ≈ ρ0 g H ≈ 5e3 Pa:
+    // 2e-2 Pa at worst.
+    for solver in ["bicgstab", "cg"] {
+        let (p, st) = pressures(solver);
+        let diff = p_lu
+            .iter()
+            .zip(&p)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        let h = &st.last_history;
+        println!(
+            "{solver}: max |P − P_LU| = {diff:.3e} Pa, {} solves, {} iterations, history {:?}",
+            st.solves, st.iterations, h
+        );
+        assert!(diff < 2e-2, "{solver} differs from LU by {diff} Pa");
+        assert!(h.len() >= 2, "{solver}: history {h:?}");
+        assert!(h.iter().all(|r| r.is_finite()));
+        assert!(
+            h.last().unwrap() < &h[0],
+            "{solver}: residual did not fall: {h:?}"
+        );
+    }
+}

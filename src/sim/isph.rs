@@ -85,7 +85,8 @@ pub struct IsphStats {
     pub max_shift: f64,
     /// Shifts cut to the cap of 0.1 h.
     pub shift_capped: u64,
-    /// Residual history of the last iterative solve (relative, per iteration).
+    /// True relative residuals of the last iterative solve, at iterations 0, 10, 20, … (the
+    /// final one is `max_residual`'s candidate, checked after the solve).
     pub last_history: Vec<f64>,
     #[serde(skip)]
     pub v0: Option<f64>,
@@ -168,6 +169,9 @@ pub fn corrected(lm: [[f64; 2]; 2], gp: [f64; 2]) -> [f64; 2] {
     }
 }
 
+/// The iterative solvers log the true residual at every this many iterations.
+pub const HISTORY_EVERY: usize = 10;
+
 /// The PPE solution for the matrix `a` and right side `b`, with the true residual checked.
 /// `refactor`: factorise `a` (LU) rather than reuse the factors of the previous call (the
 /// volume correction solves a second right side with the same matrix).
@@ -242,7 +246,17 @@ fn solve(
             // DEPENDENCIES.md, faer 0.24.4 returns wrong solutions with it).
             let mut x =
                 faer::Mat::<f64>::from_fn(n, 1, |i, _| guess.get(i).copied().unwrap_or(0.0));
+            // The true relative residual ‖b − A x‖/‖b‖ at every HISTORY_EVERY-th iteration
+            // (an extra product with A each time: every iteration would add ~60 % to the solve).
             let mut history = Vec::new();
+            let mut it = 0usize;
+            let mut log = |x: faer::MatRef<'_, f64>| {
+                if it % HISTORY_EVERY == 0 {
+                    let xs: Vec<f64> = (0..n).map(|i| x[(i, 0)]).collect();
+                    history.push(residual(a, &xs, b) / bn);
+                }
+                it += 1;
+            };
             let par = faer::Par::Seq;
             let res = if spec.solver == PpeSolver::Bicgstab {
                 let params = bicgstab::BicgParams {
@@ -264,7 +278,7 @@ fn solve(
                     a.as_ref(),
                     rhs.as_ref(),
                     params,
-                    |_| history.push(f64::NAN),
+                    &mut log,
                     par,
                     MemStack::new(&mut mem),
                 )
@@ -288,7 +302,7 @@ fn solve(
                     a.as_ref(),
                     rhs.as_ref(),
                     params,
-                    |_| history.push(f64::NAN),
+                    &mut log,
                     par,
                     MemStack::new(&mut mem),
                 )
@@ -306,7 +320,10 @@ fn solve(
                     )));
                 }
             };
-            st.stats.last_history = history;
+            if refactor {
+                // The pressure solve's history (not the volume correction's).
+                st.stats.last_history = history;
+            }
             (xs, iters)
         }
     };
@@ -412,6 +429,11 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
     // The catenary wall acts through its Frenet frame as the mirror (images), not through its
     // repulsive force: a stiff wall force in the prediction fights the projection (the n = 36
     // well blew up at t = 0.4 s with it).
+    let visc: Vec<[f64; 2]> = if AV || LV {
+        acc[..nf].to_vec()
+    } else {
+        Vec::new()
+    };
     if sim.scene.boundary.model != crate::scene::BoundaryModel::Catenary {
         sim.boundary.add_forces(&sim.parts, &mut acc);
     }
@@ -805,7 +827,19 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
         .unzip();
     st.stats.free_surface = surface.iter().filter(|s| **s).count();
     st.surface = surface;
-    // 5. Move.
+    // 5. Move. The viscous terms' work over the step, at the step's mean velocity, goes to the
+    //    dissipated energy (as in the explicit kick): −Σ m_i ½(u^n + u^{n+1})·(a_i − g) Δt, with
+    //    a_i the prediction's acceleration before the wall forces.
+    if AV || LV {
+        let work: f64 = (0..nf)
+            .map(|i| {
+                let (u0, u1) = (sim.parts.velocity[i], unew[i]);
+                let av = [visc[i][0] - g[0], visc[i][1] - g[1]];
+                sim.parts.mass[i] * 0.5 * ((u0[0] + u1[0]) * av[0] + (u0[1] + u1[1]) * av[1]) * dt
+            })
+            .sum();
+        sim.dissipated -= work;
+    }
     for i in 0..nf {
         let (u0, u1) = (sim.parts.velocity[i], unew[i]);
         let x = &mut sim.parts.position[i];
