@@ -413,6 +413,9 @@ fn isph_solvers_agree_and_log_their_residuals() {
         "boundary.model=\"ghost\"".into(),
         "physics.negative_pressure=\"clamp\"".into(),
         "particles.dx=0.025".into(),
+        // With the corrected Laplacian the tank is an exact equilibrium: the previous pressure
+        // solves the next system already and the iterative solvers stop at iteration 0.
+        "integrator.isph.laplacian=\"cleary-monaghan\"".into(),
     ];
     let pressures = |solver: &str| {
         let mut sets = base.to_vec();

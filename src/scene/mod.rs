@@ -428,7 +428,8 @@ pub enum PpeSource {
     Divergence,
     /// (C.1) as printed: ∇·(∇P/ρ) = −∇·u*/Δt. Verification only.
     DivergencePrinted,
-    /// ∇·(∇P/ρ) = (ρ0 − ρ*)/(ρ0 Δt²), ρ* = ρ_sum(1 − Δt ∇·u*) (Shao & Lo 2003).
+    /// ∇·(∇P/ρ) = (ρ_ref − ρ*)/(ρ_ref Δt²), ρ* = ρ_sum(1 − Δt ∇·u*) (Shao & Lo 2003) on the
+    /// particles with a complete support, the divergence source on the others.
     DensityInvariant,
 }
 
@@ -443,6 +444,19 @@ pub enum PpeSolver {
     Bicgstab,
     /// faer's conjugate gradient with a Jacobi preconditioner (symmetric matrices only).
     Cg,
+}
+
+/// The PPE's Laplacian in implicit mode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Laplacian {
+    /// (C.1): the Cleary–Monaghan form, as the dissertation prints it (inconsistent for a
+    /// linear pressure where the support is truncated: the still tank's surface row rises).
+    ClearyMonaghan,
+    /// (C.1) minus m_i·∇P_i (m_i = Σ_j c_ij x_ij, ∇P_i the corrected gradient): exact for a
+    /// linear pressure where the support is truncated (the free surface), same sparsity.
+    #[default]
+    Corrected,
 }
 
 /// Particle shifting in implicit mode.
@@ -483,6 +497,8 @@ pub struct IsphSpec {
     #[serde(default = "volume_correction")]
     pub volume_correction: f64,
     #[serde(default)]
+    pub laplacian: Laplacian,
+    #[serde(default)]
     pub shifting: Shifting,
     /// A in the shifting coefficient D = A h |u_i| Δt (Skillen et al. 2013 use 1–6).
     #[serde(default = "shifting_coefficient")]
@@ -499,6 +515,7 @@ impl Default for IsphSpec {
             free_surface: free_surface(),
             density_relaxation: density_relaxation(),
             volume_correction: volume_correction(),
+            laplacian: Laplacian::default(),
             shifting: Shifting::default(),
             shifting_coefficient: shifting_coefficient(),
         }

@@ -10,7 +10,11 @@
 //!    Σ_j (2V_j/ρ_j)(P_i − P_j) x_ij·∇_iW_ij/(r_ij² + η²) = s_i, η² = 0.01h², with the source
 //!    s_i = ∇·u*_i/Δt, ∇·u*_i = −Σ_j V_j u*_ij·∇_iW_ij (SPEC §6: the printed (C.1) has the
 //!    opposite sign, kept as `divergence-printed`), or the density-invariant
-//!    s_i = (ρ0 − ρ*_i)/(ρ0Δt²), ρ*_i = ρ_i(1 − Δt∇·u*_i) with ρ_i the summation density;
+//!    s_i = (ρ_ref − ρ*_i)/(ρ_refΔt²), ρ*_i = ρ_i(1 − Δt∇·u*_i) with ρ_i the summation density
+//!    (on the particles with a complete support; the divergence source on the others);
+//!    the Laplacian is (C.1) minus m_i·∇P_i (`laplacian = "corrected"`, default; m_i =
+//!    Σ_j c_ij x_ij, ∇P_i the corrected gradient of step 4), exact for a linear pressure on a
+//!    truncated support, or (C.1) as printed (`"cleary-monaghan"`);
 //!    the matrix is assembled from triplets (rows in parallel) as a faer sparse matrix and solved
 //!    by sparse LU (symbolic factorisation reused while the pattern is unchanged), BiCGSTAB or
 //!    CG with a Jacobi preconditioner; the true residual ‖b − AP‖/‖b‖ is checked after every
@@ -51,7 +55,7 @@ use crate::boundary::mirror::{Image, Mirror};
 use crate::error::{Error, Result};
 use crate::kernel::{Kernel, RadialKernel};
 use crate::neighbours::find_neighbours;
-use crate::scene::{IsphSpec, PpeSolver, PpeSource, Shifting};
+use crate::scene::{IsphSpec, Laplacian, PpeSolver, PpeSource, Shifting};
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::{SparseColMat, Triplet};
 use rayon::prelude::*;
@@ -147,11 +151,11 @@ pub fn ppe_coeff(x: [f64; 2], gw: [f64; 2], vol_j: f64, rho0: f64, eta2: f64) ->
     2.0 * vol_j / rho0 * dot(x, gw) / (dot(x, x) + eta2)
 }
 
-/// The corrected gradient from the moment matrix `lm` (lm[a][c] = Σ V (x_j − x_i)_a ∂_cW)
-/// and the raw sum `gp` = Σ V (P_j − P_i) ∇W: M⁻¹ gp where M is well conditioned (smaller
-/// eigenvalue above 0.25), else gp / max(tr M/2, ½).
+/// The correction matrix L of the corrected gradient from the moment matrix `lm` (lm[a][c] =
+/// Σ V (x_j − x_i)_a ∂_cW): M⁻¹ where M is well conditioned (smaller eigenvalue above 0.25),
+/// else I / max(tr M/2, ½).
 #[inline]
-pub fn corrected(lm: [[f64; 2]; 2], gp: [f64; 2]) -> [f64; 2] {
+pub fn correction_matrix(lm: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
     let m = [[lm[0][0], lm[1][0]], [lm[0][1], lm[1][1]]];
     let det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
     let tr = m[0][0] + m[1][1];
@@ -160,13 +164,24 @@ pub fn corrected(lm: [[f64; 2]; 2], gp: [f64; 2]) -> [f64; 2] {
         .sqrt();
     if 0.5 * tr - disc > 0.25 && det != 0.0 {
         [
-            (m[1][1] * gp[0] - m[0][1] * gp[1]) / det,
-            (-m[1][0] * gp[0] + m[0][0] * gp[1]) / det,
+            [m[1][1] / det, -m[0][1] / det],
+            [-m[1][0] / det, m[0][0] / det],
         ]
     } else {
-        let f = (0.5 * tr).max(0.5);
-        [gp[0] / f, gp[1] / f]
+        let f = 1.0 / (0.5 * tr).max(0.5);
+        [[f, 0.0], [0.0, f]]
     }
+}
+
+/// The corrected gradient L·gp from the moment matrix `lm` and the raw sum `gp` =
+/// Σ V (P_j − P_i) ∇W (see [`correction_matrix`]).
+#[inline]
+pub fn corrected(lm: [[f64; 2]; 2], gp: [f64; 2]) -> [f64; 2] {
+    let l = correction_matrix(lm);
+    [
+        l[0][0] * gp[0] + l[0][1] * gp[1],
+        l[1][0] * gp[0] + l[1][1] * gp[1],
+    ]
 }
 
 /// The iterative solvers log the true residual at every this many iterations.
@@ -653,6 +668,7 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
     // 3. Assembly, row by row in parallel: −Σ_j c_ij (P_i − P_j) = −s_i (diagonal > 0).
     let source = st.spec.source;
     let alpha = st.spec.density_relaxation;
+    let corrected_lap = st.spec.laplacian == Laplacian::Corrected;
     type Row = (Vec<Triplet<usize, usize, f64>>, f64, f64);
     let rows: Vec<Row> = (0..n)
         .into_par_iter()
@@ -682,6 +698,40 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
                 rhs = -s;
                 // The volume correction: L q = (ρ_i − ρ0)/ρ0 on the complete supports.
                 rhs_q = err;
+                // The corrected Laplacian (`laplacian = "corrected"`): c_ij + V_j (Lᵀm_i)·∇W_ij
+                // with m_i = Σ_j c_ij x_ij, exact for a linear pressure on a truncated support.
+                let lt_m = if corrected_lap {
+                    let (mut lm, mut mv) = ([[0.0; 2]; 2], [0.0; 2]);
+                    let mut mom = |x: [f64; 2], vj: f64| {
+                        let gw = Kernel::<2>::grad(&k, &x, dot(x, x).sqrt(), h);
+                        let c = ppe_coeff(x, gw, vj, rho0, eta2);
+                        for a in 0..2 {
+                            for b in 0..2 {
+                                lm[a][b] -= vj * x[a] * gw[b];
+                            }
+                            mv[a] += c * x[a];
+                        }
+                    };
+                    for &j in nl.of(i) {
+                        let j = j as usize;
+                        if j != i {
+                            mom(dom.separation(&pos[i], &pos[j]), vol(j));
+                        }
+                    }
+                    for im in &images[i] {
+                        mom([pos[i][0] - im.x[0], pos[i][1] - im.x[1]], vol(im.j));
+                    }
+                    let l = correction_matrix(lm);
+                    [
+                        l[0][0] * mv[0] + l[1][0] * mv[1],
+                        l[0][1] * mv[0] + l[1][1] * mv[1],
+                    ]
+                } else {
+                    [0.0; 2]
+                };
+                let coeff = |x: [f64; 2], gw: [f64; 2], vj: f64| {
+                    ppe_coeff(x, gw, vj, rho0, eta2) + vj * dot(lt_m, gw)
+                };
                 let mut add =
                     |j: usize, c: f64, shift: f64, t: &mut Vec<Triplet<usize, usize, f64>>| {
                         // Term −c (P_i − P_j − shift), c < 0.
@@ -699,17 +749,15 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
                     let x = dom.separation(&pos[i], &pos[j]);
                     let r2 = dot(x, x);
                     let gw = Kernel::<2>::grad(&k, &x, r2.sqrt(), h);
-                    let c = ppe_coeff(x, gw, vol(j), rho0, eta2);
-                    add(j, c, 0.0, &mut t);
+                    add(j, coeff(x, gw, vol(j)), 0.0, &mut t);
                 }
                 for im in &images[i] {
                     let x = [pos[i][0] - im.x[0], pos[i][1] - im.x[1]];
                     let r2 = dot(x, x);
                     let gw = Kernel::<2>::grad(&k, &x, r2.sqrt(), h);
-                    let c = ppe_coeff(x, gw, vol(im.j), rho0, eta2);
                     // P' = P_j + ρ0 g·(x' − x_j): hydrostatic below a floor.
                     let d = [im.x[0] - pos[im.j][0], im.x[1] - pos[im.j][1]];
-                    add(im.j, c, rho0 * dot(g, d), &mut t);
+                    add(im.j, coeff(x, gw, vol(im.j)), rho0 * dot(g, d), &mut t);
                 }
                 // The P_i coefficient of a surface neighbour is in diag; its P_j = 0 drops out.
                 t.push(Triplet::new(row, row, diag));

@@ -16,6 +16,7 @@ pub const CHECKS: &[(&str, Check)] = &[
     ("isph-projection", projection),
     ("isph-dam-break", dam_break),
     ("isph-volume", volume),
+    ("isph-at-rest", at_rest),
 ];
 
 /// A lattice on [−b, 1 + b]² with spacing 1/n (cell-centred), b ≥ the support radius: the
@@ -302,10 +303,12 @@ fn volume(ctx: &Ctx) -> Result<Outcome> {
         .ok_or_else(|| Error::Invalid("the case's scene does not run in implicit mode".into()))?;
     let spec = scene.integrator.isph.clone().unwrap_or_default();
     let detail = format!(
-        "max |ΔV/V0| of the interior over {} steps: {:.3e} (all fluid, truncated supports included: {:.3e}); shifting {:?} (max {:.3} h, {} capped), volume correction β = {}, density relaxation α = {}, {} put back at walls",
+        "max |ΔV/V0| of the interior over {} steps: {:.3e} (all fluid, truncated supports included: {:.3e}); source {:?}, laplacian {:?}, shifting {:?} (max {:.3} h, {} capped), volume correction β = {}, density relaxation α = {}, {} put back at walls",
         s.steps,
         stats.max_volume_change,
         stats.max_total_volume_change,
+        spec.source,
+        spec.laplacian,
         spec.shifting,
         stats.max_shift,
         stats.shift_capped,
@@ -325,4 +328,44 @@ fn volume(ctx: &Ctx) -> Result<Outcome> {
         ctx.bound()?,
         detail,
     ))
+}
+
+/// The still tank as a discrete equilibrium: with ghost walls on a lattice, P = ρ0 g (H − dx/2 −
+/// y) (zero on the free-surface row) satisfies the corrected PPE exactly and its corrected
+/// gradient balances gravity exactly, so the fluid must stay at rest to round-off. Measured:
+/// max_i |P_i − ρ0 g (H − dx/2 − y_i)| / ρ0 g H over every fluid particle at the end; the
+/// kinetic energy E_kin/(M g H) is printed. `expect = "exceeds"` for a Laplacian that is not
+/// consistent there.
+fn at_rest(ctx: &Ctx) -> Result<Outcome> {
+    let (scene, s) = run_case_scene(ctx, &[])?;
+    let depth = scene
+        .reference_number("depth")
+        .ok_or_else(|| Error::Invalid("scene has no reference.depth".into()))?;
+    let g = scene.gravity_magnitude();
+    let rho0 = scene.fluid.rho0;
+    let top = depth - 0.5 * scene.particles.dx;
+    let p = &s.final_state;
+    let mut worst: f64 = 0.0;
+    let mut mass = 0.0;
+    for i in 0..p.n_fluid {
+        let exact = rho0 * g * (top - p.position[i][1]);
+        worst = worst.max((p.pressure[i] - exact).abs() / (rho0 * g * depth));
+        mass += p.mass[i];
+    }
+    let ke = s.rows.last().map(|r| r.kinetic_energy).unwrap_or(0.0) / (mass * g * depth);
+    let spec = scene.integrator.isph.clone().unwrap_or_default();
+    let detail = format!(
+        "max |P − ρ0 g (H − dx/2 − y)| / ρ0 g H over {} fluid particles at t = {}: {worst:.3e}; E_kin/(M g H) {ke:.3e}; laplacian {:?}",
+        p.n_fluid,
+        s.rows.last().map(|r| r.t).unwrap_or(0.0),
+        spec.laplacian
+    );
+    if ctx.str("expect").ok() == Some("exceeds") {
+        return Ok(Outcome::at_least(
+            worst,
+            ctx.bound()?,
+            format!("{detail}; must EXCEED the bound"),
+        ));
+    }
+    Ok(Outcome::at_most(worst, ctx.bound()?, detail))
 }
