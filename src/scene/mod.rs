@@ -1098,41 +1098,33 @@ impl Scene {
                     "needs 0 < tolerance < 1 and max_iterations ≥ 1",
                 ));
             }
-            if !(spec.density_relaxation.is_finite()
-                && (0.0..=1.0).contains(&spec.density_relaxation))
-            {
-                return Err(src.error(
-                    "integrator.isph",
+            for (key, value, hi, why) in [
+                (
                     "density_relaxation",
-                    format!(
-                        "needs 0 ≤ density_relaxation ≤ 1 (a fraction of the density error removed per step); got {}",
-                        spec.density_relaxation
-                    ),
-                ));
-            }
-            if !(spec.volume_correction.is_finite()
-                && (0.0..=1.0).contains(&spec.volume_correction))
-            {
-                return Err(src.error(
-                    "integrator.isph",
+                    spec.density_relaxation,
+                    1.0,
+                    "a fraction of the density error removed per step",
+                ),
+                (
                     "volume_correction",
-                    format!(
-                        "needs 0 ≤ volume_correction ≤ 1 (the fraction of the interior density error removed per step); got {}",
-                        spec.volume_correction
-                    ),
-                ));
-            }
-            if !(spec.shifting_coefficient.is_finite()
-                && (0.0..=10.0).contains(&spec.shifting_coefficient))
-            {
-                return Err(src.error(
-                    "integrator.isph",
+                    spec.volume_correction,
+                    1.0,
+                    "the fraction of the interior density error removed per step",
+                ),
+                (
                     "shifting_coefficient",
-                    format!(
-                        "needs 0 ≤ shifting_coefficient ≤ 10 (Skillen et al. 2013 use 1–6); got {}",
-                        spec.shifting_coefficient
-                    ),
-                ));
+                    spec.shifting_coefficient,
+                    10.0,
+                    "Skillen et al. 2013 use 1–6",
+                ),
+            ] {
+                if !(value.is_finite() && (0.0..=hi).contains(&value)) {
+                    return Err(src.error(
+                        "integrator.isph",
+                        key,
+                        format!("needs 0 ≤ {key} ≤ {hi} ({why}); got {value}"),
+                    ));
+                }
             }
         } else if self.integrator.isph.is_some() {
             return Err(src.error(
