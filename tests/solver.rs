@@ -275,6 +275,23 @@ fn bad_scenes_are_rejected_with_file_line_field_and_reason() {
     .unwrap_err()
     .to_string();
     assert!(e.contains("lind") && e.contains("fickian"), "{e}");
+    // CG is refused where the matrix is not symmetric (the corrected Laplacian, dynamic walls).
+    let e = Scene::load(
+        "dam-break",
+        &[
+            "integrator.scheme=\"isph\"".into(),
+            "boundary.model=\"ghost\"".into(),
+            "boundary.lennard-jones=".into(),
+            "integrator.isph.solver=\"cg\"".into(),
+        ],
+    )
+    .unwrap_err()
+    .to_string();
+    println!("{e}");
+    assert!(
+        e.contains("integrator.isph.solver") && e.contains("symmetric"),
+        "{e}"
+    );
     // Unknown scene names list the built-in ones.
     let e = Scene::load("dambreak", &[]).unwrap_err().to_string();
     assert!(e.contains("dam-break") && e.contains("taylor-green"), "{e}");

@@ -1098,6 +1098,26 @@ impl Scene {
                     "needs 0 < tolerance < 1 and max_iterations ≥ 1",
                 ));
             }
+            if spec.solver == PpeSolver::Cg
+                && (spec.laplacian != Laplacian::ClearyMonaghan
+                    || !matches!(
+                        self.boundary.model,
+                        BoundaryModel::None | BoundaryModel::Ghost
+                    ))
+            {
+                return Err(src.error(
+                    "integrator.isph",
+                    "solver",
+                    format!(
+                        "solver = \"cg\" needs a symmetric matrix: laplacian = \"cleary-monaghan\" with walls none or ghost (got laplacian = \"{}\", boundary.model = \"{}\"); use \"bicgstab\" or \"lu\"",
+                        match spec.laplacian {
+                            Laplacian::ClearyMonaghan => "cleary-monaghan",
+                            Laplacian::Corrected => "corrected",
+                        },
+                        self.boundary_name()
+                    ),
+                ));
+            }
             for (key, value, hi, why) in [
                 (
                     "density_relaxation",
