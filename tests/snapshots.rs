@@ -51,6 +51,19 @@ fn reference_trajectories() {
             "still-water",
             &["particles.dx=0.025", "time.end=0.1", "output.every=0.025"],
         ),
+        // The implicit mode (defaults: corrected Laplacian, shifting, volume correction).
+        (
+            "dam-break-isph",
+            &[
+                "particles.dx=0.005",
+                "time.end=0.05",
+                "output.every=0.01",
+                "integrator.scheme=\"isph\"",
+                "boundary.model=\"dynamic\"",
+                "boundary.lennard-jones=",
+                "physics.negative_pressure=\"clamp\"",
+            ],
+        ),
         ("taylor-green", &["time.end=0.1", "output.every=0.025"]),
         ("rotating-patch", &["time.end=0.1", "output.every=0.025"]),
         ("free-patch", &["time.end=0.1", "output.every=0.025"]),
@@ -62,7 +75,9 @@ fn reference_trajectories() {
     let g = |x: f64| format!("{x:.5e}");
     for (name, sets) in runs {
         let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-        let (scene, _) = verisph::scene::Scene::load(name, &sets).unwrap();
+        // A label ending in "-isph" runs its scene in implicit mode.
+        let scene_name = name.strip_suffix("-isph").unwrap_or(name);
+        let (scene, _) = verisph::scene::Scene::load(scene_name, &sets).unwrap();
         let s = verisph::sim::run(scene, &verisph::sim::RunOptions::default()).unwrap();
         let mut out = format!(
             "{name} {sets:?}: {} fluid, {} wall particles, {} steps\n",
@@ -81,6 +96,16 @@ fn reference_trajectories() {
                 g(r.front_x),
                 g(r.centroid_y),
                 g(r.density_error_max)
+            ));
+        }
+        if let Some(st) = &s.isph {
+            out.push_str(&format!(
+                "implicit: {} solves, interior volume change {}, all fluid {}, max shift {} h, {} put back\n",
+                st.solves,
+                g(st.max_volume_change),
+                g(st.max_total_volume_change),
+                g(st.max_shift),
+                st.reflected
             ));
         }
         insta::assert_snapshot!(format!("trajectory_{}", name.replace('-', "_")), out);
