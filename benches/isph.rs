@@ -1,8 +1,10 @@
 //! Implicit-mode benchmark: time per step split into assembly, solve and the rest, for the
 //! direct (sparse LU) and the iterative (BiCGSTAB + Jacobi) solver, at 1e4 and 1e5 particles
-//! (the hydrostatic tank with ghost walls, H = 0.5 m). Not a divan bench: one step of the
-//! implicit mode at 1e5 particles takes seconds, so each configuration runs a few steps and
-//! prints the split from the solver's own timers. `cargo bench --bench isph`.
+//! (the dam break in a box, n² = 2, a = 0.1 m, ghost walls, default implicit settings; two
+//! warm-up steps after the release are not timed, so the flow is moving and the iterative
+//! solver's warm start does not see a still fluid). Not a divan bench: one step of the implicit
+//! mode at 1e5 particles takes seconds, so each configuration runs a few steps and prints the
+//! split from the solver's own timers. `cargo bench --bench isph`.
 
 use verisph::scene::Scene;
 use verisph::sim::Simulation;
@@ -12,16 +14,23 @@ fn main() {
         "| particles | solver | steps | ms/step | assembly | solve | rest | iterations/solve |"
     );
     println!("|---|---|---|---|---|---|---|---|");
-    for (dx, steps) in [(0.005, 5u64), (0.00158, 2)] {
+    // 2a²/dx² fluid particles: 1e4 and 1e5.
+    for (dx, steps) in [(0.001414, 5u64), (0.000447, 2)] {
         for solver in ["lu", "bicgstab"] {
             let sets = vec![
                 "integrator.scheme=\"isph\"".to_string(),
                 "boundary.model=\"ghost\"".to_string(),
+                "boundary.lennard-jones=".to_string(),
+                "physics.negative_pressure=\"clamp\"".to_string(),
                 format!("particles.dx={dx}"),
                 format!("integrator.isph.solver=\"{solver}\""),
             ];
-            let (scene, _) = Scene::load("hydrostatic-tank", &sets).expect("scene");
+            let (scene, _) = Scene::load("dam-break", &sets).expect("scene");
             let mut sim = Simulation::new(scene).expect("simulation");
+            for _ in 0..2 {
+                sim.step(1.0).expect("warm-up step");
+            }
+            let before = sim.isph.as_ref().expect("isph").stats.clone();
             let t0 = std::time::Instant::now();
             for _ in 0..steps {
                 sim.step(1.0).expect("step");
@@ -33,10 +42,11 @@ fn main() {
                 "| {} | {solver} | {steps} | {:.1} | {:.1} | {:.1} | {:.1} | {:.0} |",
                 sim.parts.n_fluid,
                 ms(wall),
-                ms(st.assembly_seconds),
-                ms(st.solve_seconds),
-                ms(st.other_seconds),
-                st.iterations as f64 / st.solves.max(1) as f64
+                ms(st.assembly_seconds - before.assembly_seconds),
+                ms(st.solve_seconds - before.solve_seconds),
+                ms(st.other_seconds - before.other_seconds),
+                (st.iterations - before.iterations) as f64
+                    / (st.solves - before.solves).max(1) as f64
             );
         }
     }
