@@ -177,10 +177,14 @@ pub fn correction_matrix(lm: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
 /// Σ V (P_j − P_i) ∇W (see [`correction_matrix`]).
 #[inline]
 pub fn corrected(lm: [[f64; 2]; 2], gp: [f64; 2]) -> [f64; 2] {
-    let l = correction_matrix(lm);
+    apply(correction_matrix(lm), gp)
+}
+
+#[inline(always)]
+fn apply(l: [[f64; 2]; 2], v: [f64; 2]) -> [f64; 2] {
     [
-        l[0][0] * gp[0] + l[0][1] * gp[1],
-        l[1][0] * gp[0] + l[1][1] * gp[1],
+        l[0][0] * v[0] + l[0][1] * v[1],
+        l[1][0] * v[0] + l[1][1] * v[1],
     ]
 }
 
@@ -210,36 +214,32 @@ fn solve(
     }
     let spec = st.spec.clone();
     let (x, iters) = match spec.solver {
-        PpeSolver::Lu if !refactor && st.lu.is_some() => {
-            let lu = st.lu.as_ref().expect("factors");
-            let rhs = faer::Col::<f64>::from_fn(n, |i| b[i]);
-            let x = lu.solve(&rhs);
-            ((0..n).map(|i| x[i]).collect::<Vec<f64>>(), 1usize)
-        }
         PpeSolver::Lu => {
-            let pattern = (
-                a.symbolic().col_ptr().to_vec(),
-                a.symbolic().row_idx().to_vec(),
-            );
-            let reuse = st.pattern.as_ref() == Some(&pattern) && st.symbolic.is_some();
-            let symbolic = match (&st.symbolic, reuse) {
-                (Some(s), true) => {
-                    st.stats.symbolic_reused += 1;
-                    s.clone()
-                }
-                _ => SymbolicLu::try_new(a.symbolic())
-                    .map_err(|e| Error::Solver(format!("symbolic LU failed: {e:?}")))?,
-            };
-            let lu = Lu::try_new_with_symbolic(symbolic.clone(), a.as_ref()).map_err(|e| {
-                Error::Solver(format!(
-                    "sparse LU of the {n}×{n} pressure matrix failed: {e:?} (a fluid region with no free-surface particle makes the matrix singular)"
-                ))
-            })?;
-            st.symbolic = Some(symbolic);
-            st.pattern = Some(pattern);
-            let rhs = faer::Col::<f64>::from_fn(n, |i| b[i]);
-            let x = lu.solve(&rhs);
-            st.lu = Some(lu);
+            if refactor || st.lu.is_none() {
+                let pattern = (
+                    a.symbolic().col_ptr().to_vec(),
+                    a.symbolic().row_idx().to_vec(),
+                );
+                let reuse = st.pattern.as_ref() == Some(&pattern) && st.symbolic.is_some();
+                let symbolic = match (&st.symbolic, reuse) {
+                    (Some(s), true) => {
+                        st.stats.symbolic_reused += 1;
+                        s.clone()
+                    }
+                    _ => SymbolicLu::try_new(a.symbolic())
+                        .map_err(|e| Error::Solver(format!("symbolic LU failed: {e:?}")))?,
+                };
+                let lu = Lu::try_new_with_symbolic(symbolic.clone(), a.as_ref()).map_err(|e| {
+                    Error::Solver(format!(
+                        "sparse LU of the {n}×{n} pressure matrix failed: {e:?} (a fluid region with no free-surface particle makes the matrix singular)"
+                    ))
+                })?;
+                st.symbolic = Some(symbolic);
+                st.pattern = Some(pattern);
+                st.lu = Some(lu);
+            }
+            let lu = st.lu.as_ref().expect("factors");
+            let x = lu.solve(&faer::Col::<f64>::from_fn(n, |i| b[i]));
             ((0..n).map(|i| x[i]).collect::<Vec<f64>>(), 1usize)
         }
         PpeSolver::Bicgstab | PpeSolver::Cg => {
@@ -523,10 +523,30 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
     };
     // Free surface (∇·r), divergence of u*, summation density, Shepard sums.
     let vol = |j: usize| mass[j] / rho0;
-    let per: Vec<(f64, f64, f64)> = (0..nf)
+    // With them, per particle, the correction matrix L_i of the corrected gradient (step 4) and
+    // m_i = Σ_j c_ij x_ij of the corrected Laplacian (step 3), both from the moments at x^n.
+    struct Per {
+        divr: f64,
+        divu: f64,
+        rho: f64,
+        l: [[f64; 2]; 2],
+        m: [f64; 2],
+    }
+    let per: Vec<Per> = (0..nf)
         .into_par_iter()
         .map(|i| {
             let (mut divr, mut divu, mut rho) = (0.0, 0.0, 0.0);
+            let (mut lm, mut mv) = ([[0.0; 2]; 2], [0.0; 2]);
+            let mut moments = |x: [f64; 2], gw: [f64; 2], vj: f64| {
+                let c = ppe_coeff(x, gw, vj, rho0, eta2);
+                // x = x_i − x_j, so x_j − x_i = −x.
+                for a in 0..2 {
+                    for b in 0..2 {
+                        lm[a][b] -= vj * x[a] * gw[b];
+                    }
+                    mv[a] += c * x[a];
+                }
+            };
             for &j in nl.of(i) {
                 let j = j as usize;
                 let x = dom.separation(&pos[i], &pos[j]);
@@ -539,6 +559,7 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
                 divr -= vol(j) * dot(x, gw);
                 let u = [us[i][0] - us[j][0], us[i][1] - us[j][1]];
                 divu -= vol(j) * dot(u, gw);
+                moments(x, gw, vol(j));
             }
             for im in &images[i] {
                 let x = [pos[i][0] - im.x[0], pos[i][1] - im.x[1]];
@@ -548,11 +569,18 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
                 divr -= vol(im.j) * dot(x, gw);
                 let u = [us[i][0] - im.v[0], us[i][1] - im.v[1]];
                 divu -= vol(im.j) * dot(u, gw);
+                moments(x, gw, vol(im.j));
             }
-            (divr, divu, rho)
+            Per {
+                divr,
+                divu,
+                rho,
+                l: correction_matrix(lm),
+                m: mv,
+            }
         })
         .collect();
-    let mut surface: Vec<bool> = per.iter().map(|p| p.0 < st.spec.free_surface).collect();
+    let mut surface: Vec<bool> = per.iter().map(|p| p.divr < st.spec.free_surface).collect();
     // Every group of interior particles must reach a free-surface particle through the
     // neighbour graph, or its pressure is defined up to a constant (a singular matrix): a
     // splash or a drop with no particle flagged by ∇·r gets its lowest-∇·r particle pinned to
@@ -590,13 +618,13 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
             }
             let pin = *group
                 .iter()
-                .min_by(|&&a, &&b| per[a].0.total_cmp(&per[b].0).then(a.cmp(&b)))
+                .min_by(|&&a, &&b| per[a].divr.total_cmp(&per[b].divr).then(a.cmp(&b)))
                 .unwrap_or(&seed);
             surface[pin] = true;
             st.stats.pinned += 1;
         }
     }
-    st.rho_sum = per.iter().map(|p| p.2).collect();
+    st.rho_sum = per.iter().map(|p| p.rho).collect();
     // A complete support: not a surface particle and no surface particle among the fluid
     // neighbours (the summation density of the others is deficient by truncation).
     let inner: Vec<bool> = (0..nf)
@@ -680,9 +708,9 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
             let mut rhs = 0.0;
             let mut rhs_q = 0.0;
             if i < nf {
-                let divu = per[i].1;
+                let divu = per[i].divu;
                 let err = if inner[i] {
-                    (rho_ref - per[i].2) / rho_ref
+                    (rho_ref - per[i].rho) / rho_ref
                 } else {
                     0.0
                 };
@@ -690,7 +718,7 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
                     PpeSource::Divergence => divu / dt + alpha * err / (dt * dt),
                     PpeSource::DivergencePrinted => -divu / dt,
                     PpeSource::DensityInvariant if inner[i] => {
-                        let rs = per[i].2 * (1.0 - dt * divu);
+                        let rs = per[i].rho * (1.0 - dt * divu);
                         (rho_ref - rs) / (rho_ref * dt * dt)
                     }
                     PpeSource::DensityInvariant => divu / dt,
@@ -701,27 +729,7 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
                 // The corrected Laplacian (`laplacian = "corrected"`): c_ij + V_j (Lᵀm_i)·∇W_ij
                 // with m_i = Σ_j c_ij x_ij, exact for a linear pressure on a truncated support.
                 let lt_m = if corrected_lap {
-                    let (mut lm, mut mv) = ([[0.0; 2]; 2], [0.0; 2]);
-                    let mut mom = |x: [f64; 2], vj: f64| {
-                        let gw = Kernel::<2>::grad(&k, &x, dot(x, x).sqrt(), h);
-                        let c = ppe_coeff(x, gw, vj, rho0, eta2);
-                        for a in 0..2 {
-                            for b in 0..2 {
-                                lm[a][b] -= vj * x[a] * gw[b];
-                            }
-                            mv[a] += c * x[a];
-                        }
-                    };
-                    for &j in nl.of(i) {
-                        let j = j as usize;
-                        if j != i {
-                            mom(dom.separation(&pos[i], &pos[j]), vol(j));
-                        }
-                    }
-                    for im in &images[i] {
-                        mom([pos[i][0] - im.x[0], pos[i][1] - im.x[1]], vol(im.j));
-                    }
-                    let l = correction_matrix(lm);
+                    let (l, mv) = (per[i].l, per[i].m);
                     [
                         l[0][0] * mv[0] + l[1][0] * mv[1],
                         l[0][1] * mv[0] + l[1][1] * mv[1],
@@ -837,14 +845,9 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
         .map(|i| {
             let mut gp = [0.0; 2];
             let mut gq = [0.0; 2];
-            let mut lm = [[0.0; 2]; 2];
             let mut acc = |x: [f64; 2], vj: f64, dp: f64, dq: f64| {
                 let gw = Kernel::<2>::grad(&k, &x, dot(x, x).sqrt(), h);
-                // x = x_i − x_j, so x_j − x_i = −x.
                 for a in 0..2 {
-                    for c in 0..2 {
-                        lm[a][c] -= vj * x[a] * gw[c];
-                    }
                     gp[a] += vj * dp * gw[a];
                     gq[a] += vj * dq * gw[a];
                 }
@@ -863,10 +866,10 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
                 let pj = p[im.j] + rho0 * dot(g, d);
                 acc(x, vol(im.j), pj - p[i], q[im.j] - q[i]);
             }
-            let g2 = corrected(lm, gp);
+            let g2 = apply(per[i].l, gp);
             let u = [us[i][0] - dt * g2[0] / rho0, us[i][1] - dt * g2[1] / rho0];
             if beta > 0.0 {
-                let q2 = corrected(lm, gq);
+                let q2 = apply(per[i].l, gq);
                 (u, [beta * q2[0] / rho0, beta * q2[1] / rho0])
             } else {
                 (u, [0.0; 2])
@@ -897,7 +900,7 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
     }
     st.q = q;
     if st.spec.shifting == Shifting::Fickian {
-        shift::<K>(sim, st, dt);
+        shift::<K>(sim, st, dt, &inner);
     }
     sim.parts.pressure = p;
     for d in sim.parts.density.iter_mut() {
@@ -930,7 +933,7 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
 /// surface normal N_i (the kernel-weighted mean of the neighbours' ∇C, normalised) is removed,
 /// else the truncated support pushes them outwards and the fluid swells. A shift is capped at
 /// 0.1 h (counted). Velocities are not re-interpolated to the shifted position.
-fn shift<K: RadialKernel>(sim: &mut Simulation, st: &mut IsphState, dt: f64) {
+fn shift<K: RadialKernel>(sim: &mut Simulation, st: &mut IsphState, dt: f64, inner: &[bool]) {
     const R: f64 = 0.2;
     const CAP: f64 = 0.1;
     let k = K::default();
@@ -977,17 +980,12 @@ fn shift<K: RadialKernel>(sim: &mut Simulation, st: &mut IsphState, dt: f64) {
             },
         )
         .collect();
-    let surface = &st.surface;
     let shifts: Vec<([f64; 2], bool)> = (0..nf)
         .into_par_iter()
         .map(|i| {
             let mut g = grad[i];
-            let near = surface[i]
-                || nl
-                    .of(i)
-                    .iter()
-                    .any(|&j| (j as usize) < nf && surface[j as usize]);
-            if near {
+            // On or next to the free surface: no complete support.
+            if !inner[i] {
                 let mut nn = [0.0; 2];
                 for &j in nl.of(i) {
                     let j = j as usize;

@@ -317,18 +317,7 @@ fn volume(ctx: &Ctx) -> Result<Outcome> {
         spec.density_relaxation,
         stats.reflected
     );
-    if ctx.str("expect").ok() == Some("exceeds") {
-        return Ok(Outcome::at_least(
-            stats.max_volume_change,
-            ctx.bound()?,
-            format!("{detail}; must EXCEED the bound"),
-        ));
-    }
-    Ok(Outcome::at_most(
-        stats.max_volume_change,
-        ctx.bound()?,
-        detail,
-    ))
+    at_most_or_exceeding(ctx, stats.max_volume_change, detail)
 }
 
 /// The still tank as a discrete equilibrium: with ghost walls on a lattice, P = ρ0 g (H − dx/2 −
@@ -361,14 +350,7 @@ fn at_rest(ctx: &Ctx) -> Result<Outcome> {
         s.rows.last().map(|r| r.t).unwrap_or(0.0),
         spec.laplacian
     );
-    if ctx.str("expect").ok() == Some("exceeds") {
-        return Ok(Outcome::at_least(
-            worst,
-            ctx.bound()?,
-            format!("{detail}; must EXCEED the bound"),
-        ));
-    }
-    Ok(Outcome::at_most(worst, ctx.bound()?, detail))
+    at_most_or_exceeding(ctx, worst, detail)
 }
 
 /// The incompressible pressure at the instant of release of a column of width `a` and height
@@ -485,4 +467,18 @@ fn initial_pressure(ctx: &Ctx) -> Result<Outcome> {
         2 * cells
     );
     Ok(Outcome::at_most(worst, ctx.bound()?, detail))
+}
+
+/// At most the bound, or with `expect = "exceeds"` at least it (a variant that must show the
+/// defect its default removes).
+fn at_most_or_exceeding(ctx: &Ctx, measured: f64, detail: String) -> Result<Outcome> {
+    Ok(if ctx.str("expect").ok() == Some("exceeds") {
+        Outcome::at_least(
+            measured,
+            ctx.bound()?,
+            format!("{detail}; must EXCEED the bound"),
+        )
+    } else {
+        Outcome::at_most(measured, ctx.bound()?, detail)
+    })
 }
