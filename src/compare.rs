@@ -176,7 +176,7 @@ pub fn compare_boundaries(
                         } else {
                             "dambreak_front_martin_moyce_1952_n2-1_jaxsph.csv"
                         };
-                        let data = crate::verify::solver::reference_data(file)?;
+                        let data = crate::reference::reference_data(file)?;
                         Some(front_error(
                             &s.rows,
                             a,
@@ -197,7 +197,7 @@ pub fn compare_boundaries(
                     .collect();
                 let still = scene.reference_number("depth").map(|depth| {
                     let (_, rms, _) =
-                        crate::verify::solver::hydrostatic_error(&scene, &s.final_state, depth);
+                        crate::reference::hydrostatic_error(&scene, &s.final_state, depth);
                     (
                         s.rows.last().map(|r| r.kinetic_energy).unwrap_or(0.0) / mg,
                         rms,

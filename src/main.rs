@@ -1,5 +1,7 @@
 //! The `verisph` command line.
 
+mod cli_progress;
+
 use clap::{Parser, Subcommand};
 use std::io::Write;
 use std::path::PathBuf;
@@ -304,7 +306,6 @@ fn run_scene(
     let opts = verisph::sim::RunOptions {
         out_dir: out_dir.clone(),
         until,
-        progress: true,
         abort_after_frames,
     };
     eprintln!(
@@ -316,7 +317,11 @@ fn run_scene(
         scene.boundary_name(),
         until.unwrap_or(scene.time.end)
     );
-    match verisph::sim::run(scene, &opts) {
+    let end = until.unwrap_or(scene.time.end);
+    let mut progress = cli_progress::Progress::new(end);
+    let result = verisph::sim::run_observed(scene, &opts, &mut progress);
+    progress.finish();
+    match result {
         Ok(s) => {
             let last = s.rows.last();
             eprintln!(
@@ -344,7 +349,7 @@ fn run_scene(
                         st.last_history.iter().map(|r| format!("{r:.1e}")).collect();
                     eprintln!(
                         "last iterative solve, true relative residual every {} iterations: {}",
-                        verisph::sim::isph::HISTORY_EVERY,
+                        verisph::implicit::HISTORY_EVERY,
                         h.join(" → ")
                     );
                 }
@@ -358,6 +363,9 @@ fn run_scene(
                     "everything written up to the stop is kept in {}",
                     d.display()
                 );
+            }
+            if let verisph::Error::Aborted { .. } = e {
+                return ExitCode::from(3);
             }
             ExitCode::FAILURE
         }

@@ -136,7 +136,7 @@ fn finished(label: &str, scene: &Scene, s: &RunSummary) -> Result<SchemeRow> {
         scene.reference_number("depth"),
     ) {
         (Some(a), Some(n2), _) => {
-            let data = crate::verify::solver::reference_data(
+            let data = crate::reference::reference_data(
                 "dambreak_front_martin_moyce_1952_n2-2_table2_ocellaris.csv",
             )?;
             let _ = n2;
@@ -155,7 +155,7 @@ fn finished(label: &str, scene: &Scene, s: &RunSummary) -> Result<SchemeRow> {
         }
         (_, _, Some(depth)) => (
             "hydrostatic max |P − ρ0g(H−y)|/ρ0gH",
-            Some(crate::verify::solver::hydrostatic_error(scene, &s.final_state, depth).0),
+            Some(crate::reference::hydrostatic_error(scene, &s.final_state, depth).0),
         ),
         _ => ("—", None),
     };

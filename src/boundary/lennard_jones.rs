@@ -9,8 +9,19 @@
 use super::Boundary;
 use crate::neighbours::{CellGrid, Domain};
 use crate::particles::Particles;
-use crate::scene::LjForm;
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// The force law of the Lennard-Jones wall (5.4), correct or as printed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum LjForm {
+    /// f = D[(r0/r)^p1 − (r0/r)^p2] r⃗/r² (Monaghan 1994).
+    #[default]
+    RSquared,
+    /// The dissertation's (5.4) as printed, with the unit vector r⃗/r.
+    PrintedUnit,
+}
 
 pub struct LennardJones {
     pub walls: Vec<[f64; 2]>,

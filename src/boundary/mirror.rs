@@ -41,9 +41,10 @@ use super::Boundary;
 use crate::geometry::catenary::Catenary;
 use crate::kernel::{Kernel, RadialKernel};
 use crate::neighbours::{CellGrid, Domain, NeighbourList};
+use crate::pairs::{terms, Pair};
 use crate::particles::Particles;
-use crate::physics::pairs::Rates;
-use crate::physics::{PairParams, PressureForm, Symmetric, Tait};
+use crate::physics::rates::Rates;
+use crate::physics::{PairParams, Symmetric, Tait};
 use rayon::prelude::*;
 
 /// How images are made.
@@ -252,9 +253,18 @@ impl Mirror {
     }
 }
 
-#[inline(always)]
-fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
-    a[0] * b[0] + a[1] * b[1]
+impl Image {
+    /// The pair (i, image) as the pair terms see it, with its kernel gradient.
+    #[inline(always)]
+    pub fn pair<K: Kernel<2>>(&self, kernel: &K, h: f64, x_i: &[f64; 2]) -> Pair<2> {
+        Pair::new(kernel, h, self.j, [x_i[0] - self.x[0], x_i[1] - self.x[1]])
+    }
+
+    /// The pair with its kernel value and gradient.
+    #[inline(always)]
+    pub fn full_pair<K: Kernel<2>>(&self, kernel: &K, h: f64, x_i: &[f64; 2]) -> Pair<2> {
+        Pair::full(kernel, h, self.j, [x_i[0] - self.x[0], x_i[1] - self.x[1]])
+    }
 }
 
 impl<K: RadialKernel, const AV: bool, const LV: bool> Boundary for MirrorWall<K, AV, LV> {
@@ -296,7 +306,8 @@ impl<K: RadialKernel, const AV: bool, const LV: bool> Boundary for MirrorWall<K,
                 self.images(i, pos, vel, nl, n, img, tmp);
                 for im in img.iter() {
                     let x = [pos[i][0] - im.x[0], pos[i][1] - im.x[1]];
-                    *r += mass[im.j] * self.kernel.value(&x, dot(x, x).sqrt(), self.prm.h);
+                    let p = Pair::value(&self.kernel, self.prm.h, im.j, x);
+                    *r += terms::summation(mass[im.j], &p);
                 }
             },
         );
@@ -316,10 +327,9 @@ impl<K: RadialKernel, const AV: bool, const LV: bool> Boundary for MirrorWall<K,
             |(img, tmp), (i, d)| {
                 self.images(i, pos, vel, nl, n, img, tmp);
                 for im in img.iter() {
-                    let x = [pos[i][0] - im.x[0], pos[i][1] - im.x[1]];
-                    let g = self.kernel.grad(&x, dot(x, x).sqrt(), self.prm.h);
+                    let p = im.pair(&self.kernel, self.prm.h, &pos[i]);
                     let v = [vel[i][0] - im.v[0], vel[i][1] - im.v[1]];
-                    *d += mass[im.j] * dot(v, g);
+                    *d += terms::continuity(mass[im.j], &v, &p);
                 }
             },
         );
@@ -349,31 +359,36 @@ impl<K: RadialKernel, const AV: bool, const LV: bool> Boundary for MirrorWall<K,
                     for im in img.iter() {
                         let j = im.j;
                         let (rhoj, pj) = (rho[j], prs[j]);
-                        let x = [pos[i][0] - im.x[0], pos[i][1] - im.x[1]];
-                        let r2 = dot(x, x);
-                        let g = self.kernel.grad(&x, r2.sqrt(), prm.h);
+                        let p = im.pair(&self.kernel, prm.h, &pos[i]);
                         let mj = mass[j];
-                        let c = Symmetric::coeff(pi, rhoi, pj, rhoj);
                         let vij = [vel[i][0] - im.vw[0], vel[i][1] - im.vw[1]];
-                        let mut dv = [mj * c * g[0], mj * c * g[1]];
+                        let mut dv = terms::pressure_acceleration::<Symmetric, 2>(
+                            mj, pi, rhoi, pj, rhoj, &p,
+                        );
                         let mut dvis = [0.0; 2];
                         if AV {
-                            let vx = dot(vij, x);
-                            if vx < 0.0 {
-                                let phi = prm.h * vx / (r2 + prm.eta2);
-                                let cbar = 0.5 * (ci + eos.sound_speed(rhoj));
-                                let rhobar = 0.5 * (rhoi + rhoj);
-                                let pij =
-                                    (prm.av_alpha * cbar * phi + prm.av_beta * phi * phi) / rhobar;
-                                dvis[0] -= mj * pij * g[0];
-                                dvis[1] -= mj * pij * g[1];
-                            }
+                            let cbar = 0.5 * (ci + eos.sound_speed(rhoj));
+                            let rhobar = 0.5 * (rhoi + rhoj);
+                            let a = terms::artificial_viscosity(
+                                &prm.av, prm.h, prm.eta2, mj, &vij, cbar, rhobar, &p,
+                            );
+                            dvis[0] += a[0];
+                            dvis[1] += a[1];
                         }
                         if LV {
-                            let f = mj * prm.nu * (1.0 / rhoi + 1.0 / rhoj) * dot(x, g)
-                                / (r2 + prm.eta2);
-                            dvis[0] += f * vij[0];
-                            dvis[1] += f * vij[1];
+                            let l = terms::laminar_viscosity(
+                                prm.nu,
+                                prm.eta2,
+                                mj,
+                                rhoi,
+                                rhoj,
+                                &vij,
+                                &p.x_ij,
+                                &p.grad_w_ij,
+                                p.r2,
+                            );
+                            dvis[0] += l[0];
+                            dvis[1] += l[1];
                         }
                         dv[0] += dvis[0];
                         dv[1] += dvis[1];
@@ -443,21 +458,25 @@ mod tests {
         let prm = PairParams {
             h,
             eta2: 0.01 * h * h,
-            av_alpha: 0.0,
-            av_beta: 0.0,
+            av: crate::physics::ArtificialViscosity {
+                alpha: 0.0,
+                beta: 0.0,
+                sign: crate::physics::ViscositySign::Dissipative,
+            },
             nu: 0.0,
         };
         for rule in [Rule::Ghost { free_slip: false }, Rule::Ferrari] {
             let w = MirrorWall::<CubicSpline, false, false>::new(rule, Shape::Box { lo, hi }, prm);
             let mut rho = vec![0.0; parts.len()];
-            crate::physics::pairs::summation_density(&k, &parts, &nl, &domain, h, &mut rho);
+            crate::physics::rates::summation_density(&k, &parts, &nl, &domain, h, &mut rho);
             w.add_density(&parts, &nl, &mut rho);
             // The infinite-lattice value at this h/dx.
             let mut full = 0.0;
             for a in -5i32..=5 {
                 for b in -5i32..=5 {
                     let x = [a as f64 * dx, b as f64 * dx];
-                    full += dx * dx * Kernel::<2>::value(&k, &x, dot(x, x).sqrt(), h);
+                    full +=
+                        dx * dx * Kernel::<2>::value(&k, &x, crate::pairs::dot(&x, &x).sqrt(), h);
                 }
             }
             let worst = rho.iter().map(|r| (r - full).abs()).fold(0.0, f64::max);

@@ -14,7 +14,7 @@ pub mod monaghan_kos;
 
 use crate::neighbours::NeighbourList;
 use crate::particles::Particles;
-use crate::physics::pairs::Rates;
+use crate::physics::rates::Rates;
 use crate::physics::Tait;
 
 pub trait Boundary: Send + Sync {

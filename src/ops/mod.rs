@@ -1,56 +1,20 @@
-//! SPH particle approximations (dissertation ch. 4, §4.3–4.4).
+//! SPH particle approximations (dissertation ch. 4, §4.3–4.4) as whole-field operators.
 //!
-//! Conventions: `x_ij = x_i − x_j`, `V_j = m_j/ρ_j`, `∇_i W_ij = (x_ij/r_ij) ∂W/∂r` (4.22).
-//! The operators only read a [`NeighbourList`]; they never search. Each particle's result is a
-//! sum over its neighbours in list order, so results are bitwise independent of thread count.
+//! Each operator sums the pair terms of [`crate::pairs::terms`] — the functions the solver's
+//! loops call — over the pairs of a [`Neighbours`] source; the verification cases (`ops.*`)
+//! run these, so a planted error in a pair term fails them. The operators only read a
+//! [`NeighbourList`]; they never search. Each particle's result is a sum over its neighbours in
+//! list order, so results are bitwise independent of thread count.
 
 use crate::kernel::Kernel;
 use crate::neighbours::{Domain, NeighbourList};
+use crate::pairs::terms::{self, Regularisation};
+use crate::pairs::Neighbours;
 use nalgebra::SMatrix;
 use rayon::prelude::*;
 
-/// Which gradient approximation (4.21 and its standard relatives).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum GradientForm {
-    /// (4.21) with ∇ taken with respect to particle i: `Σ_j V_j f_j ∇_i W_ij`.
-    Plain,
-    /// `Σ_j V_j (f_j − f_i) ∇_i W_ij`: exact for constants, first-order consistent on a
-    /// symmetric neighbourhood.
-    Difference,
-    /// `ρ_i Σ_j m_j (f_i/ρ_i² + f_j/ρ_j²) ∇_i W_ij`: the form whose pair terms are antisymmetric
-    /// (momentum-conserving pressure gradient, E.4–E.9).
-    Symmetric,
-}
-
-/// The divergence (4.36).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum DivergenceForm {
-    /// `Σ_j V_j (A_j − A_i)·∇_i W_ij`, which gives +d on A(x) = x.
-    Correct,
-    /// (4.36) as printed, `Σ_j V_j (A_i − A_j)·∇_i W_ij`: gives −d on A(x) = x (erratum).
-    Printed,
-}
-
-/// The Cleary–Monaghan Laplacian (4.38–4.42; Cleary & Monaghan 1999, JCP 148:227).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ClearyMonaghan {
-    /// `2 Σ_j V_j f_ij (x_ij·∇_i W_ij)/(r_ij² + η²)`, the Taylor-consistent form.
-    Correct,
-    /// (4.42) as printed, without the factor 2: exactly one half of the Laplacian (erratum).
-    Printed,
-}
-
-impl ClearyMonaghan {
-    pub fn factor(self) -> f64 {
-        match self {
-            ClearyMonaghan::Correct => 2.0,
-            ClearyMonaghan::Printed => 1.0,
-        }
-    }
-}
-
-/// η² = `ETA2_FACTOR`·h², the regulariser of (4.42), (2.45) and (C.1).
-pub const ETA2_FACTOR: f64 = 0.01;
+pub use crate::pairs::terms::{ClearyMonaghan, DivergenceForm, GradientForm};
+pub use crate::pairs::ETA2_FACTOR;
 
 /// A D×D matrix (Bonet–Lok correction).
 pub type Mat<const D: usize> = SMatrix<f64, D, D>;
@@ -64,19 +28,15 @@ pub struct Sph<'a, K, const D: usize> {
     pub neighbours: &'a NeighbourList,
 }
 
-#[inline(always)]
-fn dot<const D: usize>(a: &[f64; D], b: &[f64; D]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
-
 impl<K: Kernel<D>, const D: usize> Sph<'_, K, D> {
-    #[inline(always)]
-    fn pair(&self, i: usize, j: usize) -> ([f64; D], f64) {
-        let x = self
-            .domain
-            .separation(&self.positions[i], &self.positions[j]);
-        let r = dot(&x, &x).sqrt();
-        (x, r)
+    fn source(&self) -> Neighbours<'_, K, D> {
+        Neighbours {
+            kernel: &self.kernel,
+            h: self.h,
+            domain: self.domain,
+            positions: self.positions,
+            list: self.neighbours,
+        }
     }
 
     fn map<T: Send>(&self, f: impl Fn(usize) -> T + Sync + Send) -> Vec<T> {
@@ -85,14 +45,10 @@ impl<K: Kernel<D>, const D: usize> Sph<'_, K, D> {
 
     /// Summation density ρ_i = Σ_j m_j W_ij (4.19 with f = ρ).
     pub fn density(&self, mass: &[f64]) -> Vec<f64> {
+        let src = self.source();
         self.map(|i| {
-            self.neighbours
-                .of(i)
-                .iter()
-                .map(|&j| {
-                    let (x, r) = self.pair(i, j as usize);
-                    mass[j as usize] * self.kernel.value(&x, r, self.h)
-                })
+            src.value_pairs(i)
+                .map(|p| terms::summation(mass[p.j], &p))
                 .sum()
         })
     }
@@ -104,41 +60,38 @@ impl<K: Kernel<D>, const D: usize> Sph<'_, K, D> {
 
     /// Function approximation (4.19): f_i = Σ_j V_j f_j W_ij.
     pub fn interpolate(&self, f: &[f64], volume: &[f64]) -> Vec<f64> {
+        let src = self.source();
         self.map(|i| {
-            self.neighbours
-                .of(i)
-                .iter()
-                .map(|&j| {
-                    let j = j as usize;
-                    let (x, r) = self.pair(i, j);
-                    volume[j] * f[j] * self.kernel.value(&x, r, self.h)
-                })
+            src.value_pairs(i)
+                .map(|p| terms::summation(volume[p.j] * f[p.j], &p))
                 .sum()
         })
     }
 
-    /// Bonet & Lok (1999) correction matrices `L_i = M_i⁻¹`, `M_i = −Σ_j V_j ∇_i W_ij ⊗ x_ij`,
-    /// so that the corrected difference gradient with `L_i ∇_i W_ij` is exact for linear
-    /// fields on any particle set. A singular `M_i` (too few neighbours) gives the identity.
+    /// Bonet & Lok (1999) correction matrices `L_i = M_i⁻¹`, `M_i = −Σ_j V_j ∇_i W_ij ⊗ x_ij`
+    /// ([`terms::correction_moment`], [`terms::correction_matrix`] with the exact
+    /// regularisation: a singular `M_i` gives the identity).
     pub fn bonet_lok(&self, volume: &[f64]) -> Vec<Mat<D>> {
+        self.correction(volume, Regularisation::Exact)
+            .into_iter()
+            .map(|l| Mat::<D>::from_fn(|a, b| l[a][b]))
+            .collect()
+    }
+
+    /// The correction matrices with the given regularisation.
+    pub fn correction(&self, volume: &[f64], reg: Regularisation) -> Vec<[[f64; D]; D]> {
+        let src = self.source();
         self.map(|i| {
-            let mut m = Mat::<D>::zeros();
-            for &j in self.neighbours.of(i) {
-                let j = j as usize;
-                let (x, r) = self.pair(i, j);
-                let g = self.kernel.grad(&x, r, self.h);
-                for a in 0..D {
-                    for b in 0..D {
-                        m[(a, b)] -= volume[j] * g[a] * x[b];
-                    }
-                }
+            let mut m = [[0.0; D]; D];
+            for p in src.pairs(i) {
+                terms::correction_moment(volume[p.j], &p, &mut m);
             }
-            m.try_inverse().unwrap_or_else(Mat::<D>::identity)
+            terms::correction_matrix(m, reg)
         })
     }
 
-    /// Gradient of a scalar field in the chosen form, optionally with Bonet–Lok matrices
-    /// (applied to every ∇_i W_ij of particle i).
+    /// Gradient of a scalar field in the chosen form ([`terms::gradient`]), optionally with
+    /// correction matrices L_i applied to the sum (Bonet–Lok).
     pub fn gradient(
         &self,
         f: &[f64],
@@ -147,34 +100,29 @@ impl<K: Kernel<D>, const D: usize> Sph<'_, K, D> {
         form: GradientForm,
         correction: Option<&[Mat<D>]>,
     ) -> Vec<[f64; D]> {
+        let src = self.source();
         self.map(|i| {
             let mut acc = [0.0; D];
-            for &j in self.neighbours.of(i) {
-                let j = j as usize;
-                let (x, r) = self.pair(i, j);
-                let mut g = self.kernel.grad(&x, r, self.h);
-                if let Some(l) = correction {
-                    let v = l[i] * nalgebra::SVector::<f64, D>::from(g);
-                    g = std::array::from_fn(|a| v[a]);
-                }
-                let s = match form {
-                    GradientForm::Plain => mass[j] / density[j] * f[j],
-                    GradientForm::Difference => mass[j] / density[j] * (f[j] - f[i]),
-                    GradientForm::Symmetric => {
-                        density[i]
-                            * mass[j]
-                            * (f[i] / (density[i] * density[i]) + f[j] / (density[j] * density[j]))
-                    }
-                };
+            // j = i adds f_i ∇W(0) = 0 in every form; it is skipped as in the solver's loops.
+            for p in src.pairs(i) {
+                let j = p.j;
+                let s = terms::gradient(form, mass[j], density[i], density[j], f[i], f[j]);
                 for a in 0..D {
-                    acc[a] += s * g[a];
+                    acc[a] += s * p.grad_w_ij[a];
                 }
             }
-            acc
+            match correction {
+                Some(l) => {
+                    let l: [[f64; D]; D] =
+                        std::array::from_fn(|a| std::array::from_fn(|b| l[i][(a, b)]));
+                    terms::apply(&l, &acc)
+                }
+                None => acc,
+            }
         })
     }
 
-    /// Divergence of a vector field (4.36), correct or as printed.
+    /// Divergence of a vector field (4.36), correct or as printed ([`terms::divergence`]).
     pub fn divergence(
         &self,
         field: &[[f64; D]],
@@ -182,25 +130,18 @@ impl<K: Kernel<D>, const D: usize> Sph<'_, K, D> {
         density: &[f64],
         form: DivergenceForm,
     ) -> Vec<f64> {
-        let sign = match form {
-            DivergenceForm::Correct => 1.0,
-            DivergenceForm::Printed => -1.0,
-        };
+        let src = self.source();
         self.map(|i| {
-            let mut acc = 0.0;
-            for &j in self.neighbours.of(i) {
-                let j = j as usize;
-                let (x, r) = self.pair(i, j);
-                let g = self.kernel.grad(&x, r, self.h);
-                let d: [f64; D] = std::array::from_fn(|a| field[j][a] - field[i][a]);
-                acc += mass[j] / density[j] * dot(&d, &g);
-            }
-            sign * acc
+            src.pairs(i)
+                .map(|p| {
+                    let a_ij = crate::pairs::sub(&field[i], &field[p.j]);
+                    terms::divergence(form, mass[p.j] / density[p.j], &a_ij, &p.grad_w_ij)
+                })
+                .sum()
         })
     }
 
-    /// Naive kernel Laplacian (4.37): Σ_j V_j f_j ∇²W_ij. Sensitive to particle disorder,
-    /// because ∇²W changes sign inside the support.
+    /// Naive kernel Laplacian (4.37): Σ_j V_j f_j ∇²W_ij ([`terms::laplacian_naive`]).
     pub fn laplacian_naive(&self, f: &[f64], mass: &[f64], density: &[f64]) -> Vec<f64> {
         self.map(|i| {
             self.neighbours
@@ -208,15 +149,19 @@ impl<K: Kernel<D>, const D: usize> Sph<'_, K, D> {
                 .iter()
                 .map(|&j| {
                     let j = j as usize;
-                    let (x, r) = self.pair(i, j);
-                    mass[j] / density[j] * f[j] * self.kernel.laplacian(&x, r, self.h)
+                    let x = self
+                        .domain
+                        .separation(&self.positions[i], &self.positions[j]);
+                    let r = crate::pairs::dot(&x, &x).sqrt();
+                    let lap = self.kernel.laplacian(&x, r, self.h);
+                    terms::laplacian_naive(mass[j] / density[j], f[j], lap)
                 })
                 .sum()
         })
     }
 
-    /// Cleary–Monaghan Laplacian (4.42): `c Σ_j V_j (f_i − f_j)(x_ij·∇_i W_ij)/(r² + η²)` with
-    /// c = 2 (correct) or 1 (printed), η² = 0.01h².
+    /// Cleary–Monaghan Laplacian (4.42): `Σ_j c_ij (f_i − f_j)` with the pair coefficient
+    /// [`terms::cleary_monaghan`] (factor 2 correct, 1 as printed), η² = 0.01h².
     pub fn laplacian_cm(
         &self,
         f: &[f64],
@@ -225,16 +170,14 @@ impl<K: Kernel<D>, const D: usize> Sph<'_, K, D> {
         variant: ClearyMonaghan,
     ) -> Vec<f64> {
         let eta2 = ETA2_FACTOR * self.h * self.h;
-        let c = variant.factor();
+        let src = self.source();
         self.map(|i| {
-            let mut acc = 0.0;
-            for &j in self.neighbours.of(i) {
-                let j = j as usize;
-                let (x, r) = self.pair(i, j);
-                let g = self.kernel.grad(&x, r, self.h);
-                acc += mass[j] / density[j] * (f[i] - f[j]) * dot(&x, &g) / (r * r + eta2);
-            }
-            c * acc
+            src.pairs(i)
+                .map(|p| {
+                    terms::cleary_monaghan(variant, mass[p.j] / density[p.j], &p, eta2)
+                        * (f[i] - f[p.j])
+                })
+                .sum()
         })
     }
 }

@@ -83,6 +83,13 @@ impl Recorder {
         self.writer.flush().map_err(|e| err(&self.path, e))
     }
 
+    /// Leave the file as an interrupted process leaves it: the complete chunks written by
+    /// [`Recorder::record`], no summary or footer ([`read`] recovers it). The writer would
+    /// finish the file when dropped, so it is forgotten (its buffers are already flushed).
+    pub fn abandon(self) {
+        std::mem::forget(self.writer);
+    }
+
     pub fn finish(mut self) -> Result<()> {
         self.writer.finish().map_err(|e| err(&self.path, e))?;
         Ok(())

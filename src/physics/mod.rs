@@ -6,7 +6,7 @@
 //! artificial viscosity, laminar viscosity and the continuity equation are const-generic
 //! switches, so a term a scene does not enable is compiled out of its loop.
 
-pub mod pairs;
+pub mod rates;
 
 use serde::{Deserialize, Serialize};
 
@@ -90,48 +90,9 @@ pub enum PressureFormName {
     PrintedD2,
 }
 
-/// A pressure form as a static type: the coefficient of ∇_i W_ij in dv_i/dt per unit m_j.
-pub trait PressureForm: Copy + Default + Send + Sync + 'static {
-    fn coeff(p_i: f64, rho_i: f64, p_j: f64, rho_j: f64) -> f64;
-}
-
-#[derive(Clone, Copy, Debug, Default)]
-pub struct Symmetric;
-impl PressureForm for Symmetric {
-    #[inline(always)]
-    fn coeff(p_i: f64, rho_i: f64, p_j: f64, rho_j: f64) -> f64 {
-        -(p_i / (rho_i * rho_i) + p_j / (rho_j * rho_j))
-    }
-}
-
-#[derive(Clone, Copy, Debug, Default)]
-pub struct Printed242;
-impl PressureForm for Printed242 {
-    #[inline(always)]
-    fn coeff(p_i: f64, rho_i: f64, p_j: f64, rho_j: f64) -> f64 {
-        -(p_i / rho_i - p_j / rho_j)
-    }
-}
-
-#[derive(Clone, Copy, Debug, Default)]
-pub struct PrintedD2;
-impl PressureForm for PrintedD2 {
-    #[inline(always)]
-    fn coeff(p_i: f64, rho_i: f64, p_j: f64, rho_j: f64) -> f64 {
-        p_i / (rho_i * rho_i) + p_j / (rho_j * rho_j)
-    }
-}
-
-/// Sign convention of the α term of Monaghan's artificial viscosity (2.44).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum ViscositySign {
-    /// Π = (−α c̄ φ + β φ²)/ρ̄ with φ < 0 on approach: dissipative (Monaghan 1992).
-    #[default]
-    Dissipative,
-    /// (2.44) as printed, +α c̄ φ: anti-dissipative. Verification only.
-    Printed,
-}
+pub use crate::pairs::terms::{
+    ArtificialViscosity, PressureForm, Printed242, PrintedD2, Symmetric, ViscositySign,
+};
 
 /// Parameters the pair loop reads.
 #[derive(Clone, Copy, Debug)]
@@ -139,9 +100,8 @@ pub struct PairParams {
     pub h: f64,
     /// η² = 0.01 h² (2.45, 4.42).
     pub eta2: f64,
-    /// Signed α of the artificial viscosity (−α for the dissipative form, +α for the printed).
-    pub av_alpha: f64,
-    pub av_beta: f64,
+    /// Artificial viscosity (α, β, sign); read only where the scene enables it.
+    pub av: ArtificialViscosity,
     /// Kinematic viscosity of the laminar (Cleary–Monaghan) term.
     pub nu: f64,
 }

@@ -346,15 +346,7 @@ impl CatenarySpec {
     }
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum LjForm {
-    /// f = D[(r0/r)^p1 − (r0/r)^p2] r⃗/r² (Monaghan 1994).
-    #[default]
-    RSquared,
-    /// The dissertation's (5.4) as printed, with the unit vector r⃗/r.
-    PrintedUnit,
-}
+pub use crate::boundary::lennard_jones::LjForm;
 
 #[derive(Clone, Debug, Deserialize, Serialize, Default)]
 #[serde(deny_unknown_fields)]

@@ -5,7 +5,6 @@
 //! is chosen once at set-up as a monomorphised function for the scene's kernel, pressure form
 //! and enabled terms ([`select_rates`]); the step loop calls it through one function pointer.
 
-pub mod isph;
 mod setup;
 
 pub use setup::build_particles;
@@ -17,14 +16,14 @@ use crate::kernel::{Kernel, RadialKernel};
 use crate::neighbours::{find_neighbours, Domain, NeighbourList};
 use crate::output::{self, Frame};
 use crate::particles::Particles;
-use crate::physics::pairs::{
+use crate::physics::rates::{
     continuity_rate, pair_rates, pair_rates_gradh, solve_h, summation_density, xsph, Rates,
 };
 use crate::physics::{
     PairParams, PressureForm, PressureFormName, Printed242, PrintedD2, Symmetric, Tait,
 };
 use crate::scene::{DensityMode, Scene, Scheme};
-use std::fmt;
+
 use std::path::{Path, PathBuf};
 
 type RatesFn = fn(&mut Simulation) -> Result<()>;
@@ -53,43 +52,7 @@ impl Limiter {
     }
 }
 
-/// What the stability guard reports when it stops a run.
-#[derive(Clone, Debug)]
-pub struct Instability {
-    pub step: u64,
-    pub t: f64,
-    pub particles: Vec<usize>,
-    pub quantity: String,
-    pub value: String,
-    pub cause: String,
-}
-
-impl fmt::Display for Instability {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let shown: Vec<String> = self
-            .particles
-            .iter()
-            .take(5)
-            .map(|p| p.to_string())
-            .collect();
-        write!(
-            f,
-            "at step {}, t = {:.6e} s: {} = {} (particle{} {}{}); likely cause: {}",
-            self.step,
-            self.t,
-            self.quantity,
-            self.value,
-            if self.particles.len() == 1 { "" } else { "s" },
-            shown.join(", "),
-            if self.particles.len() > 5 {
-                format!(" and {} more", self.particles.len() - 5)
-            } else {
-                String::new()
-            },
-            self.cause
-        )
-    }
-}
+pub use crate::error::Instability;
 
 /// A simulation in progress.
 pub struct Simulation {
@@ -112,7 +75,7 @@ pub struct Simulation {
     pub boundary: Box<dyn Boundary>,
     rates_fn: RatesFn,
     continuity_fn: ContinuityFn,
-    rates_valid: bool,
+    pub(crate) rates_valid: bool,
     half: Vec<[f64; 2]>,
     dt_first: Option<f64>,
     /// Ratio of the step taken to the adaptive CFL limit, for the instability report.
@@ -127,8 +90,8 @@ pub struct Simulation {
     /// Fluid particles that have crossed a wall at least once (counting mode of the guard).
     pub crossed: Vec<bool>,
     /// The implicit mode's state (`integrator.scheme = "isph"`).
-    pub isph: Option<isph::IsphState>,
-    isph_fn: Option<isph::IsphFn>,
+    pub isph: Option<crate::implicit::IsphState>,
+    isph_fn: Option<crate::implicit::IsphFn>,
 }
 
 fn rates_impl<K, P, const AV: bool, const LV: bool, const SUM: bool>(
@@ -287,7 +250,7 @@ fn pick_continuity<K: RadialKernel>(_k: K) -> ContinuityFn {
     continuity_impl::<K>
 }
 
-fn unstable_from(sim: &Simulation, e: Error) -> Error {
+pub(crate) fn unstable_from(sim: &Simulation, e: Error) -> Error {
     match e {
         Error::OutsideDomain { particle, position, domain } => Error::Unstable(Box::new(Instability {
             step: sim.step,
@@ -421,9 +384,10 @@ impl Simulation {
             let spec = sc.integrator.isph.clone().unwrap_or_default();
             let lv = sc.physics.laminar_viscosity.is_some();
             let av = sc.physics.artificial_viscosity.is_some();
-            sim.isph_fn =
-                Some(crate::with_kernel!(sc.particles.kernel, k => isph::pick(k, av, lv)));
-            sim.isph = Some(isph::IsphState::new(spec, mirror));
+            sim.isph_fn = Some(
+                crate::with_kernel!(sc.particles.kernel, k => crate::implicit::pick(k, av, lv)),
+            );
+            sim.isph = Some(crate::implicit::IsphState::new(spec, mirror));
             for i in 0..sim.parts.n_fluid {
                 sim.parts.density[i] = sim.eos.rho0;
             }
@@ -648,7 +612,7 @@ impl Simulation {
     }
 
     /// Stop on NaN/∞, a fluid particle outside the tank, or a density outside the band.
-    fn guard(&mut self) -> Result<()> {
+    pub(crate) fn guard(&mut self) -> Result<()> {
         if !self.scene.guard.stop_on_crossing {
             self.put_back_crossed();
         }
@@ -739,7 +703,7 @@ impl Simulation {
     }
 
     /// Counting mode: mark fluid particles behind a wall and reflect them back inside.
-    fn put_back_crossed(&mut self) {
+    pub(crate) fn put_back_crossed(&mut self) {
         let (lo, hi) = self.tank;
         for i in 0..self.parts.n_fluid {
             let x = self.parts.position[i];
@@ -802,12 +766,24 @@ pub struct RunOptions {
     pub out_dir: Option<PathBuf>,
     /// Override of the scene's end time.
     pub until: Option<f64>,
-    /// Progress bar (on a terminal) or log lines.
-    pub progress: bool,
-    /// Stop after this many frames (used to test interrupted runs): the process exits without
-    /// finishing the MCAP file.
+    /// Stop after this many frames (used to test interrupted runs): the run returns
+    /// [`Error::Aborted`] and leaves the MCAP recording unfinished, as a killed process would.
     pub abort_after_frames: Option<usize>,
 }
+
+/// What a run tells its caller while it goes (the library prints nothing): the CLI shows a
+/// progress bar and the warnings, a study may log or ignore them. Called once per output
+/// frame, not per step.
+pub trait Observer {
+    /// A frame was written (or would be, without an output folder): its diagnostics row.
+    fn frame(&mut self, _t: f64, _end: f64, _row: &Row) {}
+    /// A warning, also kept in [`RunSummary::warnings`].
+    fn warning(&mut self, _message: &str) {}
+}
+
+/// An observer that ignores everything.
+pub struct Silent;
+impl Observer for Silent {}
 
 /// What a finished run returns (the library entry point for studies).
 #[derive(Clone, Debug)]
@@ -822,7 +798,7 @@ pub struct RunSummary {
     pub final_state: Particles<2>,
     pub warnings: Vec<String>,
     /// The implicit mode's counters and timers.
-    pub isph: Option<isph::IsphStats>,
+    pub isph: Option<crate::implicit::IsphStats>,
 }
 
 struct Writers {
@@ -870,6 +846,13 @@ impl Writers {
         Ok(())
     }
 
+    /// Drop the writers without finishing the MCAP file (an interrupted run).
+    fn abandon(self) {
+        if let Some(m) = self.mcap {
+            m.abandon();
+        }
+    }
+
     fn finish(self) -> Result<()> {
         if let Some(m) = self.mcap {
             m.finish()?;
@@ -880,10 +863,22 @@ impl Writers {
 
 /// Run a scene to its end time (or `opts.until`), writing outputs when asked.
 pub fn run(scene: Scene, opts: &RunOptions) -> Result<RunSummary> {
+    run_observed(scene, opts, &mut Silent)
+}
+
+/// [`run`], reporting frames and warnings to `observer`.
+pub fn run_observed(
+    scene: Scene,
+    opts: &RunOptions,
+    observer: &mut dyn Observer,
+) -> Result<RunSummary> {
     let start = std::time::Instant::now();
     let end = opts.until.unwrap_or(scene.time.end);
     let every = scene.output.every.unwrap_or(end / 20.0);
     let mut sim = Simulation::new(scene)?;
+    for w in &sim.warnings {
+        observer.warning(w);
+    }
     let mut writers = match &opts.out_dir {
         Some(d) => Some(Writers::open(d, &sim.scene)?),
         None => None,
@@ -893,7 +888,6 @@ pub fn run(scene: Scene, opts: &RunOptions) -> Result<RunSummary> {
     if let Some(w) = writers.as_mut() {
         w.frame(&sim, &rows)?;
     }
-    let progress = opts.progress.then(|| crate::progress::Progress::new(end));
     let mut next = every;
     let mut dt_min = f64::INFINITY;
     let mut counts: std::collections::BTreeMap<Limiter, u64> = Default::default();
@@ -919,7 +913,7 @@ pub fn run(scene: Scene, opts: &RunOptions) -> Result<RunSummary> {
                         "t = {:.4}: max|v| = {:.3} m/s exceeds c0/10 = {:.3} m/s; density errors grow as (v/c0)² — consider raising fluid.c0",
                         sim.t, row.speed_max, 0.1 * sim.eos.c0
                     );
-                    eprintln!("warning: {w}");
+                    observer.warning(&w);
                     sim.warnings.push(w);
                 }
                 rows.push(row);
@@ -929,24 +923,24 @@ pub fn run(scene: Scene, opts: &RunOptions) -> Result<RunSummary> {
                 if let Some(w) = writers.as_mut() {
                     w.frame(&sim, &rows)?;
                 }
-                if let Some(p) = &progress {
-                    p.update(sim.t, rows.last());
+                if let Some(row) = rows.last() {
+                    observer.frame(sim.t, end, row);
                 }
                 if opts.abort_after_frames.is_some_and(|n| rows.len() >= n) {
-                    eprintln!(
-                        "aborting after {} frames (as asked), leaving the recording unfinished",
-                        rows.len()
-                    );
-                    std::process::exit(3);
+                    return Err(Error::Aborted { frames: rows.len() });
                 }
             }
         }
         Ok(())
     })();
-    if let Some(p) = &progress {
-        p.finish();
-    }
     if let Err(e) = result {
+        if let Error::Aborted { .. } = e {
+            // As a killed process leaves it: the recording's last chunk written, no footer.
+            if let Some(w) = writers {
+                w.abandon();
+            }
+            return Err(e);
+        }
         // Keep everything written so far: frames and CSV are complete files; close the MCAP.
         if let Some(w) = writers {
             w.finish()?;

@@ -4,7 +4,7 @@ use crate::boundary::{box_wall_points, dynamic, lennard_jones::LennardJones, Bou
 use crate::error::{Error, Result};
 use crate::neighbours::Domain;
 use crate::particles::{Kind, Particles};
-use crate::physics::{PairParams, Tait, ViscositySign};
+use crate::physics::{ArtificialViscosity, PairParams, Tait, ViscositySign};
 use crate::scene::{expr::Expr, BoundaryModel, Scene, Shape};
 
 pub struct Built {
@@ -19,18 +19,20 @@ fn bad(scene: &Scene, msg: String) -> Error {
     Error::Invalid(format!("scene {}: {msg}", scene.name))
 }
 
-/// The pair-loop parameters of a scene (h, η², signed α, β, ν).
+/// The pair-loop parameters of a scene (h, η², artificial viscosity, ν).
 pub fn pair_params(scene: &Scene) -> PairParams {
     let h = scene.h();
-    let (av_alpha, av_beta) = match &scene.physics.artificial_viscosity {
-        Some(av) => (
-            match av.sign {
-                ViscositySign::Dissipative => -av.alpha,
-                ViscositySign::Printed => av.alpha,
-            },
-            av.beta,
-        ),
-        None => (0.0, 0.0),
+    let av = match &scene.physics.artificial_viscosity {
+        Some(av) => ArtificialViscosity {
+            alpha: av.alpha,
+            beta: av.beta,
+            sign: av.sign,
+        },
+        None => ArtificialViscosity {
+            alpha: 0.0,
+            beta: 0.0,
+            sign: ViscositySign::Dissipative,
+        },
     };
     let nu = scene
         .physics
@@ -40,9 +42,8 @@ pub fn pair_params(scene: &Scene) -> PairParams {
         .unwrap_or(0.0);
     PairParams {
         h,
-        eta2: crate::ops::ETA2_FACTOR * h * h,
-        av_alpha,
-        av_beta,
+        eta2: crate::pairs::ETA2_FACTOR * h * h,
+        av,
         nu,
     }
 }
@@ -312,7 +313,6 @@ pub fn build_particles(scene: &Scene) -> Result<Built> {
             "fluid.c0 = {} m/s is below 10 × the expected max speed {:.3} m/s (initial |v| or √(2gH)); density errors scale as (v/c0)²",
             scene.fluid.c0, vest
         );
-        eprintln!("warning: {w}");
         warnings.push(w);
     }
     Ok(Built {

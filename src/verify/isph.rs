@@ -1,12 +1,19 @@
 //! Implicit-mode cases (SPEC §6, App. C): the (C.1) operator on a manufactured solution, the
 //! projection's divergence reduction and the sign of its source, the dam break's volume.
+//!
+//! The lattice cases run the implicit step's own functions ([`Ppe::moments`],
+//! [`ppe::source_term`], [`Ppe::fluid_row`], [`Ppe::corrected_gradients`]) on a lattice
+//! whose outer layer holds known values: no copy of the assembly lives here.
 
 use super::solver::run_case_scene;
 use super::{Check, Ctx, Outcome};
 use crate::error::{Error, Result};
+use crate::implicit::ppe::{self, Ppe};
+use crate::implicit::residual;
 use crate::kernel::{CubicSpline, Kernel};
-use crate::neighbours::{find_neighbours, Domain};
-use crate::sim::isph::{corrected, ppe_coeff, residual};
+use crate::neighbours::{find_neighbours, Domain, NeighbourList};
+use crate::pairs::terms::DivergenceForm;
+use crate::scene::{Laplacian, PpeSource};
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::{SparseColMat, Triplet};
 use std::f64::consts::PI;
@@ -82,9 +89,42 @@ fn lu_solve(m: usize, trips: &[Triplet<usize, usize, f64>], b: &[f64]) -> Result
     Ok(x)
 }
 
-/// Solve Σ_j c_ij (P_i − P_j) = f_i for the inside particles, the layer holding `exact`;
-/// returns max |P − exact| over the inside.
-fn manufactured_error(n: usize, h_dx: f64) -> Result<f64> {
+/// The implicit step's PPE on a lattice: every particle a fluid particle of density ρ0 = 1
+/// and volume dx², no walls, no images, no gravity.
+fn lattice_ppe<'a>(
+    lat: &'a Lattice,
+    domain: &'a Domain<2>,
+    nl: &'a NeighbourList,
+    mass: &'a [f64],
+) -> Ppe<'a, CubicSpline> {
+    Ppe {
+        kernel: CubicSpline,
+        h: lat.h,
+        eta2: crate::pairs::ETA2_FACTOR * lat.h * lat.h,
+        rho0: 1.0,
+        gravity: [0.0; 2],
+        domain,
+        positions: &lat.pos,
+        mass,
+        list: nl,
+        n_fluid: lat.pos.len(),
+        images: &[],
+    }
+}
+
+fn parse_laplacian(ctx: &Ctx) -> Result<Laplacian> {
+    match ctx.str("laplacian").unwrap_or("cleary-monaghan") {
+        "cleary-monaghan" => Ok(Laplacian::ClearyMonaghan),
+        "corrected" => Ok(Laplacian::Corrected),
+        other => Err(Error::Invalid(format!(
+            "laplacian = {other:?}: expected \"cleary-monaghan\" or \"corrected\""
+        ))),
+    }
+}
+
+/// Solve the implicit step's rows ∇·(∇P)_i = f_i for the inside particles, the layer holding
+/// `exact`; returns max |P − exact| over the inside.
+fn manufactured_error(n: usize, h_dx: f64, laplacian: Laplacian) -> Result<f64> {
     let lat = lattice(n, h_dx);
     let k = CubicSpline;
     let radius = Kernel::<2>::support_radius(&k, lat.h);
@@ -93,33 +133,28 @@ fn manufactured_error(n: usize, h_dx: f64) -> Result<f64> {
     let exact = |x: [f64; 2]| (PI * x[0]).sin() * (PI * x[1]).sin();
     let lap = |x: [f64; 2]| -2.0 * PI * PI * exact(x);
     let (idx, m) = lat.unknowns();
-    let eta2 = crate::ops::ETA2_FACTOR * lat.h * lat.h;
+    let mass = vec![lat.vol; lat.pos.len()];
+    let ppe = lattice_ppe(&lat, &domain, &nl, &mass);
+    let known: Vec<f64> = lat.pos.iter().map(|&x| exact(x)).collect();
+    let rest = vec![[0.0; 2]; lat.pos.len()];
     let mut trips = Vec::new();
     let mut b = vec![0.0; m];
     for i in 0..lat.pos.len() {
         if idx[i] == usize::MAX {
             continue;
         }
-        let r = idx[i];
-        let mut diag = 0.0;
-        // Σ c (P_i − P_j) = ∇²P with ρ0 = 1.
-        b[r] = lap(lat.pos[i]);
-        for &j in nl.of(i) {
-            let j = j as usize;
-            if j == i {
-                continue;
-            }
-            let x = [lat.pos[i][0] - lat.pos[j][0], lat.pos[i][1] - lat.pos[j][1]];
-            let gw = Kernel::<2>::grad(&k, &x, (x[0] * x[0] + x[1] * x[1]).sqrt(), lat.h);
-            let c = ppe_coeff(x, gw, lat.vol, 1.0, eta2);
-            diag += c;
-            if idx[j] != usize::MAX {
-                trips.push(Triplet::new(r, idx[j], -c));
-            } else {
-                b[r] += c * exact(lat.pos[j]);
-            }
-        }
-        trips.push(Triplet::new(r, r, diag));
+        let mom = ppe.moments(i, &rest, DivergenceForm::Correct);
+        let (t, rhs) = ppe.fluid_row(
+            i,
+            idx[i],
+            &idx,
+            &mom,
+            laplacian,
+            lap(lat.pos[i]),
+            Some(&known),
+        );
+        trips.extend(t);
+        b[idx[i]] = rhs;
     }
     let p = lu_solve(m, &trips, &b)?;
     let mut worst: f64 = 0.0;
@@ -134,16 +169,17 @@ fn manufactured_error(n: usize, h_dx: f64) -> Result<f64> {
 fn manufactured(ctx: &Ctx) -> Result<Outcome> {
     let ns: Vec<usize> = ctx.f64_list("n")?.iter().map(|v| *v as usize).collect();
     let h_dx = ctx.f64("h_dx")?;
+    let laplacian = parse_laplacian(ctx)?;
     let errs: Vec<f64> = ns
         .iter()
-        .map(|&n| manufactured_error(n, h_dx))
+        .map(|&n| manufactured_error(n, h_dx, laplacian))
         .collect::<Result<_>>()?;
     let (e0, e1) = (errs[errs.len() - 2], errs[errs.len() - 1]);
     let (n0, n1) = (ns[ns.len() - 2] as f64, ns[ns.len() - 1] as f64);
     let order = (e0 / e1).ln() / (n1 / n0).ln();
     let band = ctx.f64_list("order")?;
     let detail = format!(
-        "max |P − sin πx sin πy| at n = {:?}: {}; observed order {order:.3} (band {band:?})",
+        "max |P − sin πx sin πy| at n = {:?}: {}; observed order {order:.3} (band {band:?}); laplacian {laplacian:?}",
         ns,
         errs.iter()
             .map(|e| format!("{e:.3e}"))
@@ -158,8 +194,14 @@ fn manufactured(ctx: &Ctx) -> Result<Outcome> {
     ))
 }
 
-/// rms of the SPH divergence −Σ V u_ij·∇W over particles at least one support from the edge.
-fn projection_ratio(n: usize, h_dx: f64, printed: bool) -> Result<(f64, f64)> {
+/// rms of the SPH divergence −Σ V u_ij·∇W over particles at least two supports from the edge,
+/// before and after one projection by the implicit step's functions (Δt = 1, ρ0 = 1).
+fn projection_ratio(
+    n: usize,
+    h_dx: f64,
+    source: PpeSource,
+    laplacian: Laplacian,
+) -> Result<(f64, f64)> {
     let lat = lattice(n, h_dx);
     let k = CubicSpline;
     let radius = Kernel::<2>::support_radius(&k, lat.h);
@@ -177,75 +219,39 @@ fn projection_ratio(n: usize, h_dx: f64, printed: bool) -> Result<(f64, f64)> {
             ]
         })
         .collect();
-    let eta2 = crate::ops::ETA2_FACTOR * lat.h * lat.h;
-    let grad = |i: usize, j: usize| {
-        let x = [lat.pos[i][0] - lat.pos[j][0], lat.pos[i][1] - lat.pos[j][1]];
-        let g = Kernel::<2>::grad(&k, &x, (x[0] * x[0] + x[1] * x[1]).sqrt(), lat.h);
-        (x, g)
-    };
-    let div = |u: &[[f64; 2]], i: usize| -> f64 {
-        let mut s = 0.0;
-        for &j in nl.of(i) {
-            let j = j as usize;
-            if j != i {
-                let (_, g) = grad(i, j);
-                s -= lat.vol * ((u[i][0] - u[j][0]) * g[0] + (u[i][1] - u[j][1]) * g[1]);
-            }
-        }
-        s
-    };
+    let mass = vec![lat.vol; lat.pos.len()];
+    let ppe = lattice_ppe(&lat, &domain, &nl, &mass);
+    let form = ppe::source_divergence(source);
     let (idx, m) = lat.unknowns();
     let mut trips = Vec::new();
     let mut b = vec![0.0; m];
+    let mut moments = Vec::with_capacity(lat.pos.len());
     for i in 0..lat.pos.len() {
+        let mom = ppe.moments(i, &u, form);
+        moments.push(mom);
         if idx[i] == usize::MAX {
             continue;
         }
-        let r = idx[i];
-        let d = div(&u, i);
-        // Δt = 1, ρ0 = 1: Σ c (P_i − P_j) = ±∇·u*.
-        b[r] = if printed { -d } else { d };
-        let mut diag = 0.0;
-        for &j in nl.of(i) {
-            let j = j as usize;
-            if j == i {
-                continue;
-            }
-            let (x, g) = grad(i, j);
-            let c = ppe_coeff(x, g, lat.vol, 1.0, eta2);
-            diag += c;
-            if idx[j] != usize::MAX {
-                trips.push(Triplet::new(r, idx[j], -c));
-            }
-        }
-        trips.push(Triplet::new(r, r, diag));
+        let s = ppe::source_term(source, &mom, 1.0, 0.0, 0.0, false, 1.0);
+        let (t, rhs) = ppe.fluid_row(i, idx[i], &idx, &mom, laplacian, s, None);
+        trips.extend(t);
+        b[idx[i]] = rhs;
     }
-    let p = lu_solve(m, &trips, &b)?;
-    let pr = |i: usize| if idx[i] == usize::MAX { 0.0 } else { p[idx[i]] };
-    // u = u* − ∇P with the solver's corrected gradient.
+    let x = lu_solve(m, &trips, &b)?;
+    let p: Vec<f64> = (0..lat.pos.len())
+        .map(|i| if idx[i] == usize::MAX { 0.0 } else { x[idx[i]] })
+        .collect();
+    let q = vec![0.0; lat.pos.len()];
+    // u = u* − Δt ∇P/ρ0 with the step's corrected gradient.
     let mut un = u.clone();
     for i in 0..lat.pos.len() {
         if idx[i] == usize::MAX {
             continue;
         }
-        let mut lm = [[0.0; 2]; 2];
-        let mut gp = [0.0; 2];
-        for &j in nl.of(i) {
-            let j = j as usize;
-            if j == i {
-                continue;
-            }
-            let (x, g) = grad(i, j);
-            for a in 0..2 {
-                for c in 0..2 {
-                    lm[a][c] -= lat.vol * x[a] * g[c];
-                }
-                gp[a] += lat.vol * (pr(j) - pr(i)) * g[a];
-            }
-        }
-        let g2 = corrected(lm, gp);
+        let (g2, _) = ppe.corrected_gradients(i, &moments[i].l, &p, &q);
         un[i] = [u[i][0] - g2[0], u[i][1] - g2[1]];
     }
+    let div = |v: &[[f64; 2]], i: usize| ppe.moments(i, v, DivergenceForm::Correct).divu;
     let margin = 2.0 * radius;
     let (mut s0, mut s1, mut c) = (0.0, 0.0, 0);
     for i in 0..lat.pos.len() {
@@ -262,11 +268,20 @@ fn projection_ratio(n: usize, h_dx: f64, printed: bool) -> Result<(f64, f64)> {
 fn projection(ctx: &Ctx) -> Result<Outcome> {
     let n = ctx.f64("n")? as usize;
     let h_dx = ctx.f64("h_dx")?;
-    let printed = ctx.str("source")? == "divergence-printed";
-    let (before, after) = projection_ratio(n, h_dx, printed)?;
+    let source = match ctx.str("source")? {
+        "divergence" => PpeSource::Divergence,
+        "divergence-printed" => PpeSource::DivergencePrinted,
+        other => {
+            return Err(Error::Invalid(format!(
+                "source = {other:?}: expected \"divergence\" or \"divergence-printed\""
+            )))
+        }
+    };
+    let laplacian = parse_laplacian(ctx)?;
+    let (before, after) = projection_ratio(n, h_dx, source, laplacian)?;
     let ratio = after / before;
     let detail = format!(
-        "rms ∇·u over the interior: before {before:.3e}, after {after:.3e} (after/before {ratio:.3e}), source {}",
+        "rms ∇·u over the interior: before {before:.3e}, after {after:.3e} (after/before {ratio:.3e}), source {}, laplacian {laplacian:?}",
         ctx.str("source")?
     );
     Ok(match ctx.str("expect")? {

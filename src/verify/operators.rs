@@ -588,9 +588,9 @@ fn pair_antisymmetry(ctx: &Ctx) -> Result<Outcome> {
             let h = rng.range(0.3, 1.0);
             let xij = domain.separation(&xi, &xj);
             let xji = domain.separation(&xj, &xi);
-            let r = xij.iter().map(|v| v * v).sum::<f64>().sqrt();
-            let gi = Kernel::<D>::grad(&kk, &xij, r, h);
-            let gj = Kernel::<D>::grad(&kk, &xji, r, h);
+            // The pair layer's constructor, as every loop of the solver makes its pairs.
+            let gi = crate::pairs::Pair::new(&kk, h, 1, xij).grad_w_ij;
+            let gj = crate::pairs::Pair::new(&kk, h, 0, xji).grad_w_ij;
             for a in 0..D {
                 worst = worst.max((gi[a] + gj[a]).abs());
             }

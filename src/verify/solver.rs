@@ -113,40 +113,12 @@ fn energy_order(ctx: &Ctx) -> Result<Outcome> {
     })
 }
 
-/// The settled pressure against ρ0 g (H − y) over the fluid below H − (support radius): the
-/// worst and rms error relative to ρ0 g H, and the particle count.
-pub fn hydrostatic_error(
-    scene: &Scene,
-    p: &crate::particles::Particles<2>,
-    depth: f64,
-) -> (f64, f64, usize) {
-    let g = scene.gravity_magnitude();
-    let rho0 = scene.fluid.rho0;
-    let support = scene.particles.kernel.support() * scene.h();
-    // Interior: away from the free surface by one support radius (the pressure there is set by
-    // the surface condition, not by the hydrostatic balance).
-    let mut worst: f64 = 0.0;
-    let mut sum2 = 0.0;
-    let mut n = 0;
-    for i in 0..p.n_fluid {
-        let y = p.position[i][1];
-        if y < depth - support {
-            let exact = rho0 * g * (depth - y);
-            let e = (p.pressure[i] - exact).abs() / (rho0 * g * depth);
-            worst = worst.max(e);
-            sum2 += e * e;
-            n += 1;
-        }
-    }
-    (worst, (sum2 / n.max(1) as f64).sqrt(), n)
-}
-
 fn hydrostatic(ctx: &Ctx) -> Result<Outcome> {
     let (scene, s) = run_case_scene(ctx, &[])?;
     let depth = scene
         .reference_number("depth")
         .ok_or_else(|| Error::Invalid("scene has no reference.depth".into()))?;
-    let (worst, rms, n) = hydrostatic_error(&scene, &s.final_state, depth);
+    let (worst, rms, n) = crate::reference::hydrostatic_error(&scene, &s.final_state, depth);
     let ke = s.rows.last().map(|r| r.kinetic_energy).unwrap_or(0.0);
     Ok(Outcome::at_most(
         worst,
@@ -244,52 +216,6 @@ fn elliptical_drop(ctx: &Ctx) -> Result<Outcome> {
     ))
 }
 
-/// Published data, copied verbatim (with their provenance headers) from ../shared/reference/.
-const REFERENCE: &[(&str, &str)] = &[
-    (
-        "dambreak_front_martin_moyce_1952_n2-2_table2_ocellaris.csv",
-        include_str!("../../verification/reference/dambreak_front_martin_moyce_1952_n2-2_table2_ocellaris.csv"),
-    ),
-    (
-        "dambreak_front_martin_moyce_1952_n2-1_jaxsph.csv",
-        include_str!("../../verification/reference/dambreak_front_martin_moyce_1952_n2-1_jaxsph.csv"),
-    ),
-];
-
-/// The (T, Z) pairs of an embedded reference file.
-pub fn reference_data(file: &str) -> Result<Vec<(f64, f64)>> {
-    read_reference(file)
-}
-
-fn read_reference(file: &str) -> Result<Vec<(f64, f64)>> {
-    let path = std::path::PathBuf::from("verification/reference").join(file);
-    let text = REFERENCE
-        .iter()
-        .find(|(n, _)| *n == file)
-        .map(|(_, t)| t.to_string())
-        .ok_or_else(|| Error::Invalid(format!("no embedded reference file {file}")))?;
-    let mut out = Vec::new();
-    for (n, line) in text.lines().enumerate() {
-        let l = line.trim();
-        if l.is_empty() || l.starts_with('#') || l.chars().next().is_some_and(|c| c.is_alphabetic())
-        {
-            continue;
-        }
-        let v: Vec<f64> = l
-            .split(',')
-            .map(|x| x.trim().parse::<f64>())
-            .collect::<std::result::Result<_, _>>()
-            .map_err(|e| Error::Parse {
-                file: format!("{}:{}", path.display(), n + 1),
-                message: format!("not a number pair: {e}"),
-            })?;
-        if v.len() >= 2 {
-            out.push((v[0], v[1]));
-        }
-    }
-    Ok(out)
-}
-
 fn dam_break_front(ctx: &Ctx) -> Result<Outcome> {
     let (scene, s) = run_case_scene(ctx, &[])?;
     front_outcome(ctx, &scene, &s)
@@ -302,7 +228,7 @@ pub fn front_outcome(ctx: &Ctx, scene: &Scene, s: &RunSummary) -> Result<Outcome
         .ok_or_else(|| Error::Invalid("scene has no reference.a".into()))?;
     let n2 = scene.reference_number("n2").unwrap_or(1.0);
     let g = scene.gravity_magnitude();
-    let data = read_reference(ctx.str("reference_file")?)?;
+    let data = crate::reference::reference_data(ctx.str("reference_file")?)?;
     let window = ctx.f64_list("window")?;
     let shift = ctx.f64("time_shift")?;
     // SPH front: T = n t √(g/a) + shift, Z = x_front/a (Martin & Moyce's scaling, analytic.md

@@ -1,8 +1,9 @@
-//! A progress bar with ETA on a terminal (indicatif), plain log lines otherwise.
+//! The CLI's observer of a run: a progress bar with ETA on a terminal (indicatif), plain log
+//! lines otherwise, and the run's warnings on stderr.
 
-use crate::diagnostics::Row;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
+use verisph::diagnostics::Row;
 
 pub struct Progress {
     bar: Option<ProgressBar>,
@@ -24,7 +25,7 @@ impl Progress {
         Progress { bar, end }
     }
 
-    pub fn update(&self, t: f64, row: Option<&Row>) {
+    fn update(&self, t: f64, row: Option<&Row>) {
         let end = self.end;
         match (&self.bar, row) {
             (Some(b), Some(r)) => {
@@ -45,6 +46,19 @@ impl Progress {
     pub fn finish(&self) {
         if let Some(b) = &self.bar {
             b.finish_and_clear();
+        }
+    }
+}
+
+impl verisph::sim::Observer for Progress {
+    fn frame(&mut self, t: f64, _end: f64, row: &Row) {
+        self.update(t, Some(row));
+    }
+
+    fn warning(&mut self, message: &str) {
+        match &self.bar {
+            Some(b) => b.suspend(|| eprintln!("warning: {message}")),
+            None => eprintln!("warning: {message}"),
         }
     }
 }

@@ -50,15 +50,24 @@
 //! CFL on the velocity, Δt ≤ C h/|u|_max, by the force criterion C_f √(h/|a|_max) and the
 //! viscous one, never by the sound speed.
 
-use super::{unstable_from, Limiter, Simulation};
+pub mod ppe;
+mod solve;
+
+pub use ppe::{Moments, Ppe};
+pub use solve::{residual, HISTORY_EVERY};
+
 use crate::boundary::mirror::{Image, Mirror};
 use crate::error::{Error, Result};
 use crate::kernel::{Kernel, RadialKernel};
 use crate::neighbours::find_neighbours;
-use crate::scene::{IsphSpec, Laplacian, PpeSolver, PpeSource, Shifting};
+use crate::pairs::terms::{self, ArtificialViscosity};
+use crate::pairs::{dot, Pair};
+use crate::scene::{IsphSpec, Shifting};
+use crate::sim::{unstable_from, Limiter, Simulation};
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
-use faer::sparse::{SparseColMat, Triplet};
+use faer::sparse::SparseColMat;
 use rayon::prelude::*;
+use solve::solve;
 use std::time::Instant;
 
 /// Counters and timers of the implicit mode.
@@ -140,239 +149,6 @@ pub fn pick<K: RadialKernel>(_k: K, artificial: bool, laminar: bool) -> IsphFn {
     }
 }
 
-#[inline(always)]
-fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
-    a[0] * b[0] + a[1] * b[1]
-}
-
-/// The (C.1) coefficient of (P_i − P_j): 2V_j/ρ0 · x_ij·∇_iW_ij/(r² + η²) (negative).
-#[inline(always)]
-pub fn ppe_coeff(x: [f64; 2], gw: [f64; 2], vol_j: f64, rho0: f64, eta2: f64) -> f64 {
-    2.0 * vol_j / rho0 * dot(x, gw) / (dot(x, x) + eta2)
-}
-
-/// The correction matrix L of the corrected gradient from the moment matrix `lm` (lm[a][c] =
-/// Σ V (x_j − x_i)_a ∂_cW): M⁻¹ where M is well conditioned (smaller eigenvalue above 0.25),
-/// else I / max(tr M/2, ½).
-#[inline]
-pub fn correction_matrix(lm: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
-    let m = [[lm[0][0], lm[1][0]], [lm[0][1], lm[1][1]]];
-    let det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
-    let tr = m[0][0] + m[1][1];
-    let disc = (0.25 * (m[0][0] - m[1][1]).powi(2) + m[0][1] * m[1][0])
-        .max(0.0)
-        .sqrt();
-    if 0.5 * tr - disc > 0.25 && det != 0.0 {
-        [
-            [m[1][1] / det, -m[0][1] / det],
-            [-m[1][0] / det, m[0][0] / det],
-        ]
-    } else {
-        let f = 1.0 / (0.5 * tr).max(0.5);
-        [[f, 0.0], [0.0, f]]
-    }
-}
-
-/// The corrected gradient L·gp from the moment matrix `lm` and the raw sum `gp` =
-/// Σ V (P_j − P_i) ∇W (see [`correction_matrix`]).
-#[inline]
-pub fn corrected(lm: [[f64; 2]; 2], gp: [f64; 2]) -> [f64; 2] {
-    apply(correction_matrix(lm), gp)
-}
-
-#[inline(always)]
-fn apply(l: [[f64; 2]; 2], v: [f64; 2]) -> [f64; 2] {
-    [
-        l[0][0] * v[0] + l[0][1] * v[1],
-        l[1][0] * v[0] + l[1][1] * v[1],
-    ]
-}
-
-/// The iterative solvers log the true residual at every this many iterations.
-pub const HISTORY_EVERY: usize = 10;
-
-/// The PPE solution for the matrix `a` and right side `b`, with the true residual checked.
-/// `refactor`: factorise `a` (LU) rather than reuse the factors of the previous call (the
-/// volume correction solves a second right side with the same matrix).
-fn solve(
-    st: &mut IsphState,
-    a: &SparseColMat<usize, f64>,
-    b: &[f64],
-    guess: &[f64],
-    refactor: bool,
-) -> Result<Vec<f64>> {
-    use faer::linalg::solvers::Solve;
-    let n = b.len();
-    let bn = b.iter().map(|x| x * x).sum::<f64>().sqrt();
-    if !bn.is_finite() {
-        return Err(Error::Solver(format!(
-            "the right-hand side of the {n}-unknown pressure equation is not finite (the predicted velocities blew up)"
-        )));
-    }
-    if bn == 0.0 {
-        return Ok(vec![0.0; n]);
-    }
-    let spec = st.spec.clone();
-    let (x, iters) = match spec.solver {
-        PpeSolver::Lu => {
-            if refactor || st.lu.is_none() {
-                let pattern = (
-                    a.symbolic().col_ptr().to_vec(),
-                    a.symbolic().row_idx().to_vec(),
-                );
-                let reuse = st.pattern.as_ref() == Some(&pattern) && st.symbolic.is_some();
-                let symbolic = match (&st.symbolic, reuse) {
-                    (Some(s), true) => {
-                        st.stats.symbolic_reused += 1;
-                        s.clone()
-                    }
-                    _ => SymbolicLu::try_new(a.symbolic())
-                        .map_err(|e| Error::Solver(format!("symbolic LU failed: {e:?}")))?,
-                };
-                let lu = Lu::try_new_with_symbolic(symbolic.clone(), a.as_ref()).map_err(|e| {
-                    Error::Solver(format!(
-                        "sparse LU of the {n}×{n} pressure matrix failed: {e:?} (a fluid region with no free-surface particle makes the matrix singular)"
-                    ))
-                })?;
-                st.symbolic = Some(symbolic);
-                st.pattern = Some(pattern);
-                st.lu = Some(lu);
-            }
-            let lu = st.lu.as_ref().expect("factors");
-            let x = lu.solve(&faer::Col::<f64>::from_fn(n, |i| b[i]));
-            ((0..n).map(|i| x[i]).collect::<Vec<f64>>(), 1usize)
-        }
-        PpeSolver::Bicgstab | PpeSolver::Cg => {
-            use faer::dyn_stack::{MemBuffer, MemStack};
-            use faer::matrix_free::{bicgstab, conjugate_gradient, IdentityPrecond};
-            let mut diag = vec![0.0; n];
-            for j in 0..n {
-                for (i, v) in a.as_ref().row_idx_of_col(j).zip(a.as_ref().val_of_col(j)) {
-                    if i == j {
-                        diag[j] = *v;
-                    }
-                }
-            }
-            let dinv =
-                faer::Col::<f64>::from_fn(n, |i| if diag[i] != 0.0 { 1.0 / diag[i] } else { 1.0 });
-            let pre = dinv.as_diagonal();
-            let rhs = faer::Mat::<f64>::from_fn(n, 1, |i, _| b[i]);
-            // The previous solution as the initial guess (never InitialGuessStatus::Zero: see
-            // DEPENDENCIES.md, faer 0.24.4 returns wrong solutions with it).
-            let mut x =
-                faer::Mat::<f64>::from_fn(n, 1, |i, _| guess.get(i).copied().unwrap_or(0.0));
-            // The true relative residual ‖b − A x‖/‖b‖ at every HISTORY_EVERY-th iteration
-            // (an extra product with A each time: every iteration would add ~60 % to the solve).
-            let mut history = Vec::new();
-            let mut it = 0usize;
-            let mut log = |x: faer::MatRef<'_, f64>| {
-                if it % HISTORY_EVERY == 0 {
-                    let xs: Vec<f64> = (0..n).map(|i| x[(i, 0)]).collect();
-                    history.push(residual(a, &xs, b) / bn);
-                }
-                it += 1;
-            };
-            let par = faer::Par::Seq;
-            let res = if spec.solver == PpeSolver::Bicgstab {
-                let params = bicgstab::BicgParams {
-                    rel_tolerance: spec.tolerance,
-                    max_iters: spec.max_iterations,
-                    ..Default::default()
-                };
-                let mut mem = MemBuffer::new(bicgstab::bicgstab_scratch(
-                    pre,
-                    IdentityPrecond { dim: n },
-                    a.as_ref(),
-                    1,
-                    par,
-                ));
-                bicgstab::bicgstab(
-                    x.as_mut(),
-                    pre,
-                    IdentityPrecond { dim: n },
-                    a.as_ref(),
-                    rhs.as_ref(),
-                    params,
-                    &mut log,
-                    par,
-                    MemStack::new(&mut mem),
-                )
-                .map(|i| i.iter_count)
-                .map_err(|e| format!("{e:?}"))
-            } else {
-                let params = conjugate_gradient::CgParams {
-                    rel_tolerance: spec.tolerance,
-                    max_iters: spec.max_iterations,
-                    ..Default::default()
-                };
-                let mut mem = MemBuffer::new(conjugate_gradient::conjugate_gradient_scratch(
-                    pre,
-                    a.as_ref(),
-                    1,
-                    par,
-                ));
-                conjugate_gradient::conjugate_gradient(
-                    x.as_mut(),
-                    pre,
-                    a.as_ref(),
-                    rhs.as_ref(),
-                    params,
-                    &mut log,
-                    par,
-                    MemStack::new(&mut mem),
-                )
-                .map(|i| i.iter_count)
-                .map_err(|e| format!("{e:?}"))
-            };
-            let xs: Vec<f64> = (0..n).map(|i| x[(i, 0)]).collect();
-            let iters = match res {
-                Ok(k) => k,
-                Err(e) => {
-                    let r = residual(a, &xs, b) / bn;
-                    return Err(Error::Solver(format!(
-                        "{:?} did not converge within {} iterations: true relative residual {r:.3e} (tolerance {:.1e}); {e}",
-                        spec.solver, spec.max_iterations, spec.tolerance
-                    )));
-                }
-            };
-            if refactor {
-                // The pressure solve's history (not the volume correction's).
-                st.stats.last_history = history;
-            }
-            (xs, iters)
-        }
-    };
-    let r = residual(a, &x, b) / bn;
-    // The true residual must meet the tolerance (LU: round-off; iterative: its stopping test
-    // on the preconditioned residual, with a factor 10 of slack for the unpreconditioned norm).
-    let limit = match spec.solver {
-        PpeSolver::Lu => 1e-8,
-        _ => 10.0 * spec.tolerance,
-    };
-    if r.is_nan() || r > limit {
-        return Err(Error::Solver(format!(
-            "{:?}: true relative residual ‖b − AP‖/‖b‖ = {r:.3e} above {limit:.1e} after {iters} iterations",
-            spec.solver
-        )));
-    }
-    st.stats.iterations += iters as u64;
-    st.stats.max_residual = st.stats.max_residual.max(r);
-    st.stats.solves += 1;
-    Ok(x)
-}
-
-/// ‖b − A x‖.
-pub fn residual(a: &SparseColMat<usize, f64>, x: &[f64], b: &[f64]) -> f64 {
-    let mut r = b.to_vec();
-    let a = a.as_ref();
-    for j in 0..x.len() {
-        for (i, v) in a.row_idx_of_col(j).zip(a.val_of_col(j)) {
-            r[i] -= v * x[j];
-        }
-    }
-    r.iter().map(|x| x * x).sum::<f64>().sqrt()
-}
-
 fn step_impl<K: RadialKernel, const AV: bool, const LV: bool>(
     sim: &mut Simulation,
     dt_cap: f64,
@@ -404,6 +180,7 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
     let g = sim.gravity;
     let nu = sim.prm.nu;
     let c0 = sim.eos.c0;
+    let av: &ArtificialViscosity = &sim.prm.av;
     let (pos, vel, mass) = (&sim.parts.position, &sim.parts.velocity, &sim.parts.mass);
     let nl = &sim.nl;
     let dom = &sim.domain;
@@ -417,25 +194,28 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
                 if j == i {
                     continue;
                 }
-                let x = dom.separation(&pos[i], &pos[j]);
-                let r2 = dot(x, x);
-                let gw = Kernel::<2>::grad(&k, &x, r2.sqrt(), h);
+                let p = Pair::new(&k, h, j, dom.separation(&pos[i], &pos[j]));
                 let v = [vel[i][0] - vel[j][0], vel[i][1] - vel[j][1]];
                 if LV {
-                    let f = mass[j] * nu * (2.0 / rho0) * dot(x, gw) / (r2 + eta2);
-                    s[0] += f * v[0];
-                    s[1] += f * v[1];
+                    let f = terms::laminar_viscosity(
+                        nu,
+                        eta2,
+                        mass[j],
+                        rho0,
+                        rho0,
+                        &v,
+                        &p.x_ij,
+                        &p.grad_w_ij,
+                        p.r2,
+                    );
+                    s[0] += f[0];
+                    s[1] += f[1];
                 }
                 if AV {
                     // Monaghan's α term with c0 and ρ0: a numerical viscosity ν ≈ α c0 h/8.
-                    let vx = dot(v, x);
-                    if vx < 0.0 {
-                        let phi = h * vx / (r2 + eta2);
-                        let pij =
-                            (sim.prm.av_alpha * c0 * phi + sim.prm.av_beta * phi * phi) / rho0;
-                        s[0] -= mass[j] * pij * gw[0];
-                        s[1] -= mass[j] * pij * gw[1];
-                    }
+                    let f = terms::artificial_viscosity(av, h, eta2, mass[j], &v, c0, rho0, &p);
+                    s[0] += f[0];
+                    s[1] += f[1];
                 }
             }
         }
@@ -455,11 +235,11 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
     // Δt: CFL on the velocity, force and viscous limits.
     let vmax = vel[..nf]
         .iter()
-        .map(|v| dot(*v, *v).sqrt())
+        .map(|v| dot(v, v).sqrt())
         .fold(0.0, f64::max);
     let amax = acc[..nf]
         .iter()
-        .map(|a| dot(*a, *a).sqrt())
+        .map(|a| dot(a, a).sqrt())
         .fold(0.0, f64::max);
     let ts = &sim.scene.time;
     let (mut dt, mut lim) = (f64::INFINITY, Limiter::Cfl);
@@ -521,64 +301,26 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
             .collect(),
         None => vec![Vec::new(); nf],
     };
-    // Free surface (∇·r), divergence of u*, summation density, Shepard sums.
-    let vol = |j: usize| mass[j] / rho0;
-    // With them, per particle, the correction matrix L_i of the corrected gradient (step 4) and
-    // m_i = Σ_j c_ij x_ij of the corrected Laplacian (step 3), both from the moments at x^n.
-    struct Per {
-        divr: f64,
-        divu: f64,
-        rho: f64,
-        l: [[f64; 2]; 2],
-        m: [f64; 2],
-    }
-    let per: Vec<Per> = (0..nf)
+    // Free surface (∇·r), divergence of u*, summation density, and per particle the correction
+    // matrix L_i of the corrected gradient (step 4) and m_i = Σ_j c_ij x_ij of the corrected
+    // Laplacian (step 3), all from one pass over the pairs at x^n.
+    let ppe = Ppe {
+        kernel: k,
+        h,
+        eta2,
+        rho0,
+        gravity: g,
+        domain: dom,
+        positions: pos,
+        mass,
+        list: nl,
+        n_fluid: nf,
+        images: &images,
+    };
+    let form = ppe::source_divergence(st.spec.source);
+    let per: Vec<Moments> = (0..nf)
         .into_par_iter()
-        .map(|i| {
-            let (mut divr, mut divu, mut rho) = (0.0, 0.0, 0.0);
-            let (mut lm, mut mv) = ([[0.0; 2]; 2], [0.0; 2]);
-            let mut moments = |x: [f64; 2], gw: [f64; 2], vj: f64| {
-                let c = ppe_coeff(x, gw, vj, rho0, eta2);
-                // x = x_i − x_j, so x_j − x_i = −x.
-                for a in 0..2 {
-                    for b in 0..2 {
-                        lm[a][b] -= vj * x[a] * gw[b];
-                    }
-                    mv[a] += c * x[a];
-                }
-            };
-            for &j in nl.of(i) {
-                let j = j as usize;
-                let x = dom.separation(&pos[i], &pos[j]);
-                let r = dot(x, x).sqrt();
-                rho += mass[j] * Kernel::<2>::value(&k, &x, r, h);
-                if j == i {
-                    continue;
-                }
-                let gw = Kernel::<2>::grad(&k, &x, r, h);
-                divr -= vol(j) * dot(x, gw);
-                let u = [us[i][0] - us[j][0], us[i][1] - us[j][1]];
-                divu -= vol(j) * dot(u, gw);
-                moments(x, gw, vol(j));
-            }
-            for im in &images[i] {
-                let x = [pos[i][0] - im.x[0], pos[i][1] - im.x[1]];
-                let r = dot(x, x).sqrt();
-                rho += mass[im.j] * Kernel::<2>::value(&k, &x, r, h);
-                let gw = Kernel::<2>::grad(&k, &x, r, h);
-                divr -= vol(im.j) * dot(x, gw);
-                let u = [us[i][0] - im.v[0], us[i][1] - im.v[1]];
-                divu -= vol(im.j) * dot(u, gw);
-                moments(x, gw, vol(im.j));
-            }
-            Per {
-                divr,
-                divu,
-                rho,
-                l: correction_matrix(lm),
-                m: mv,
-            }
-        })
+        .map(|i| ppe.moments(i, &us, form))
         .collect();
     let mut surface: Vec<bool> = per.iter().map(|p| p.divr < st.spec.free_surface).collect();
     // Every group of interior particles must reach a free-surface particle through the
@@ -680,7 +422,7 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
                 .filter(|&&j| (j as usize) < nf)
                 .map(|&j| {
                     let x = dom.separation(&pos[w], &pos[j as usize]);
-                    Kernel::<2>::value(&k, &x, dot(x, x).sqrt(), h)
+                    Pair::value(&k, h, j as usize, x).w_ij
                 })
                 .sum();
             sw > 1e-6 * w0
@@ -696,97 +438,25 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
     // 3. Assembly, row by row in parallel: −Σ_j c_ij (P_i − P_j) = −s_i (diagonal > 0).
     let source = st.spec.source;
     let alpha = st.spec.density_relaxation;
-    let corrected_lap = st.spec.laplacian == Laplacian::Corrected;
-    type Row = (Vec<Triplet<usize, usize, f64>>, f64, f64);
-    let rows: Vec<Row> = (0..n)
+    let laplacian = st.spec.laplacian;
+    let rows: Vec<ppe::Row> = (0..n)
         .into_par_iter()
         .filter(|&i| idx[i] != usize::MAX)
         .map(|i| {
-            let row = idx[i];
-            let mut t = Vec::new();
-            let mut diag = 0.0;
-            let mut rhs = 0.0;
-            let mut rhs_q = 0.0;
             if i < nf {
-                let divu = per[i].divu;
                 let err = if inner[i] {
                     (rho_ref - per[i].rho) / rho_ref
                 } else {
                     0.0
                 };
-                let s = match source {
-                    PpeSource::Divergence => divu / dt + alpha * err / (dt * dt),
-                    PpeSource::DivergencePrinted => -divu / dt,
-                    PpeSource::DensityInvariant if inner[i] => {
-                        let rs = per[i].rho * (1.0 - dt * divu);
-                        (rho_ref - rs) / (rho_ref * dt * dt)
-                    }
-                    PpeSource::DensityInvariant => divu / dt,
-                };
-                rhs = -s;
-                // The volume correction: L q = (ρ_i − ρ0)/ρ0 on the complete supports.
-                rhs_q = err;
-                // The corrected Laplacian (`laplacian = "corrected"`): c_ij + V_j (Lᵀm_i)·∇W_ij
-                // with m_i = Σ_j c_ij x_ij, exact for a linear pressure on a truncated support.
-                let lt_m = if corrected_lap {
-                    let (l, mv) = (per[i].l, per[i].m);
-                    [
-                        l[0][0] * mv[0] + l[1][0] * mv[1],
-                        l[0][1] * mv[0] + l[1][1] * mv[1],
-                    ]
-                } else {
-                    [0.0; 2]
-                };
-                let coeff = |x: [f64; 2], gw: [f64; 2], vj: f64| {
-                    ppe_coeff(x, gw, vj, rho0, eta2) + vj * dot(lt_m, gw)
-                };
-                let mut add =
-                    |j: usize, c: f64, shift: f64, t: &mut Vec<Triplet<usize, usize, f64>>| {
-                        // Term −c (P_i − P_j − shift), c < 0.
-                        diag -= c;
-                        if idx[j] != usize::MAX {
-                            t.push(Triplet::new(row, idx[j], c));
-                        }
-                        rhs += -c * shift;
-                    };
-                for &j in nl.of(i) {
-                    let j = j as usize;
-                    if j == i {
-                        continue;
-                    }
-                    let x = dom.separation(&pos[i], &pos[j]);
-                    let r2 = dot(x, x);
-                    let gw = Kernel::<2>::grad(&k, &x, r2.sqrt(), h);
-                    add(j, coeff(x, gw, vol(j)), 0.0, &mut t);
-                }
-                for im in &images[i] {
-                    let x = [pos[i][0] - im.x[0], pos[i][1] - im.x[1]];
-                    let r2 = dot(x, x);
-                    let gw = Kernel::<2>::grad(&k, &x, r2.sqrt(), h);
-                    // P' = P_j + ρ0 g·(x' − x_j): hydrostatic below a floor.
-                    let d = [im.x[0] - pos[im.j][0], im.x[1] - pos[im.j][1]];
-                    add(im.j, coeff(x, gw, vol(im.j)), rho0 * dot(g, d), &mut t);
-                }
-                // The P_i coefficient of a surface neighbour is in diag; its P_j = 0 drops out.
-                t.push(Triplet::new(row, row, diag));
+                let s = ppe::source_term(source, &per[i], dt, alpha, err, inner[i], rho_ref);
+                // The volume correction: L q = (ρ_i − ρ_ref)/ρ_ref on the complete supports.
+                let (t, rhs) = ppe.fluid_row(i, idx[i], &idx, &per[i], laplacian, s, None);
+                (t, rhs, err)
             } else {
-                // Wall row: P_w Σ W − Σ_f W P_f = −Σ_f W ρ0 g·(x_f − x_w).
-                for &j in nl.of(i) {
-                    let j = j as usize;
-                    if j >= nf {
-                        continue;
-                    }
-                    let x = dom.separation(&pos[i], &pos[j]);
-                    let w = Kernel::<2>::value(&k, &x, dot(x, x).sqrt(), h);
-                    diag += w;
-                    if idx[j] != usize::MAX {
-                        t.push(Triplet::new(row, idx[j], -w));
-                    }
-                    rhs -= w * rho0 * dot(g, [-x[0], -x[1]]);
-                }
-                t.push(Triplet::new(row, row, diag));
+                let (t, rhs) = ppe.wall_row(i, idx[i], &idx);
+                (t, rhs, 0.0)
             }
-            (t, rhs, rhs_q)
         })
         .collect();
     let mut trips = Vec::with_capacity(rows.iter().map(|r| r.0.len()).sum());
@@ -843,33 +513,9 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
     let (unew, dr): (Vec<[f64; 2]>, Vec<[f64; 2]>) = (0..nf)
         .into_par_iter()
         .map(|i| {
-            let mut gp = [0.0; 2];
-            let mut gq = [0.0; 2];
-            let mut acc = |x: [f64; 2], vj: f64, dp: f64, dq: f64| {
-                let gw = Kernel::<2>::grad(&k, &x, dot(x, x).sqrt(), h);
-                for a in 0..2 {
-                    gp[a] += vj * dp * gw[a];
-                    gq[a] += vj * dq * gw[a];
-                }
-            };
-            for &j in nl.of(i) {
-                let j = j as usize;
-                if j == i {
-                    continue;
-                }
-                let x = dom.separation(&pos[i], &pos[j]);
-                acc(x, vol(j), p[j] - p[i], q[j] - q[i]);
-            }
-            for im in &images[i] {
-                let x = [pos[i][0] - im.x[0], pos[i][1] - im.x[1]];
-                let d = [im.x[0] - pos[im.j][0], im.x[1] - pos[im.j][1]];
-                let pj = p[im.j] + rho0 * dot(g, d);
-                acc(x, vol(im.j), pj - p[i], q[im.j] - q[i]);
-            }
-            let g2 = apply(per[i].l, gp);
+            let (g2, q2) = ppe.corrected_gradients(i, &per[i].l, &p, &q);
             let u = [us[i][0] - dt * g2[0] / rho0, us[i][1] - dt * g2[1] / rho0];
             if beta > 0.0 {
-                let q2 = apply(per[i].l, gq);
                 (u, [beta * q2[0] / rho0, beta * q2[1] / rho0])
             } else {
                 (u, [0.0; 2])
@@ -954,12 +600,10 @@ fn shift<K: RadialKernel>(sim: &mut Simulation, st: &mut IsphState, dt: f64, inn
             |(buf, tmp), i| {
                 let mut g = [0.0; 2];
                 let mut add = |x: [f64; 2], vj: f64| {
-                    let r = dot(x, x).sqrt();
-                    let w = Kernel::<2>::value(&k, &x, r, h);
-                    let gw = Kernel::<2>::grad(&k, &x, r, h);
-                    let f = vj * (1.0 + R * (w / wdx).powi(4));
-                    g[0] += f * gw[0];
-                    g[1] += f * gw[1];
+                    let p = Pair::full(&k, h, 0, x);
+                    let d = terms::concentration_gradient(vj, R, wdx, &p);
+                    g[0] += d[0];
+                    g[1] += d[1];
                 };
                 for &j in nl.of(i) {
                     let j = j as usize;
@@ -991,20 +635,20 @@ fn shift<K: RadialKernel>(sim: &mut Simulation, st: &mut IsphState, dt: f64, inn
                     let j = j as usize;
                     if j < nf {
                         let x = dom.separation(&pos[i], &pos[j]);
-                        let w = Kernel::<2>::value(&k, &x, dot(x, x).sqrt(), h);
+                        let w = Kernel::<2>::value(&k, &x, dot(&x, &x).sqrt(), h);
                         nn[0] += w * grad[j][0];
                         nn[1] += w * grad[j][1];
                     }
                 }
-                let l = dot(nn, nn).sqrt();
+                let l = dot(&nn, &nn).sqrt();
                 if l > 0.0 {
-                    let gn = dot(g, nn) / (l * l);
+                    let gn = dot(&g, &nn) / (l * l);
                     g = [g[0] - gn * nn[0], g[1] - gn * nn[1]];
                 }
             }
-            let d = coef * h * dot(vel[i], vel[i]).sqrt() * dt;
+            let d = coef * h * dot(&vel[i], &vel[i]).sqrt() * dt;
             let mut dr = [-d * g[0], -d * g[1]];
-            let len = dot(dr, dr).sqrt();
+            let len = dot(&dr, &dr).sqrt();
             let capped = len > CAP * h;
             if capped {
                 dr = [dr[0] * CAP * h / len, dr[1] * CAP * h / len];
@@ -1017,7 +661,7 @@ fn shift<K: RadialKernel>(sim: &mut Simulation, st: &mut IsphState, dt: f64, inn
         let x = &mut sim.parts.position[i];
         x[0] += dr[0];
         x[1] += dr[1];
-        worst = worst.max(dot(dr, dr).sqrt() / h);
+        worst = worst.max(dot(&dr, &dr).sqrt() / h);
         st.stats.shift_capped += capped as u64;
     }
     st.stats.max_shift = st.stats.max_shift.max(worst);

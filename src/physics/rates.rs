@@ -1,12 +1,9 @@
-//! The pair loops of the explicit solver.
+//! The rate loops of the explicit solver: sums over the neighbour pairs of the pair terms of
+//! [`crate::pairs::terms`] (the functions the verification cases run).
 //!
-//! Momentum (2.55, E.4–E.9): dv_i/dt = Σ_j m_j (c_ij − Π_ij) ∇_i W_ij + ν-term + g, with c_ij
-//! from the [`PressureForm`]; continuity: dρ_i/dt = Σ_j m_j v_ij·∇_i W_ij; artificial viscosity
-//! (Monaghan 1992, 2.44–2.49): Π_ij = (s·α c̄_ij φ_ij + β φ_ij²)/ρ̄_ij for v_ij·x_ij < 0,
-//! φ_ij = h v_ij·x_ij/(r_ij² + η²), s = −1 (dissipative) or +1 (as printed); laminar viscosity
-//! (Cleary & Monaghan 1999, 3.31, in Morris' symmetric weighting):
-//! ν Σ_j m_j (1/ρ_i + 1/ρ_j) v_ij (x_ij·∇_i W_ij)/(r_ij² + η²), which is ν∇²v with the
-//! factor 2 of the correct (4.42) when ρ_i = ρ_j.
+//! Momentum (2.55, E.4–E.9): dv_i/dt = Σ_j [pressure term + artificial viscosity + laminar
+//! viscosity] + g, with the pressure coefficient from the [`PressureForm`]; continuity:
+//! dρ_i/dt = Σ_j m_j v_ij·∇_i W_ij.
 //!
 //! Every pair term is antisymmetric under i ↔ j (times m_i), so linear momentum is conserved
 //! to round-off. The viscous part of the acceleration is returned separately: the integrators
@@ -15,6 +12,8 @@
 use super::{PairParams, PressureForm, Tait};
 use crate::kernel::Kernel;
 use crate::neighbours::{Domain, NeighbourList};
+use crate::pairs::terms;
+use crate::pairs::{dot, sub, Neighbours, Pair};
 use crate::particles::Particles;
 use rayon::prelude::*;
 
@@ -34,15 +33,6 @@ impl<const D: usize> Rates<D> {
         self.drho.resize(n, 0.0);
         self.visc.resize(n, [0.0; D]);
     }
-}
-
-#[inline(always)]
-fn dot<const D: usize>(a: &[f64; D], b: &[f64; D]) -> f64 {
-    let mut s = 0.0;
-    for k in 0..D {
-        s += a[k] * b[k];
-    }
-    s
 }
 
 /// The momentum pair loop with the chosen terms compiled in (fluid particles only; walls get
@@ -67,12 +57,19 @@ pub fn pair_rates<K, P, const AV: bool, const LV: bool, const D: usize>(
     let rho = &parts.density;
     let prs = &parts.pressure;
     let mass = &parts.mass;
+    let src = Neighbours {
+        kernel,
+        h: prm.h,
+        domain,
+        positions: pos,
+        list: nl,
+    };
     out.accel
         .par_iter_mut()
         .zip(out.visc.par_iter_mut())
         .enumerate()
         .for_each(|(i, (acc_i, visc_i))| {
-            let (xi, vi, rhoi, pi) = (&pos[i], &vel[i], rho[i], prs[i]);
+            let (vi, rhoi, pi) = (&vel[i], rho[i], prs[i]);
             let fluid = i < n_fluid;
             let ci = if AV { eos.sound_speed(rhoi) } else { 0.0 };
             let mut acc = [0.0; D];
@@ -82,38 +79,38 @@ pub fn pair_rates<K, P, const AV: bool, const LV: bool, const D: usize>(
                 *visc_i = visc;
                 return;
             }
-            for &j in nl.of(i) {
-                let j = j as usize;
-                if j == i {
-                    continue;
-                }
-                let x = domain.separation(xi, &pos[j]);
-                let r2 = dot(&x, &x);
-                let r = r2.sqrt();
-                let g = kernel.grad(&x, r, prm.h);
+            for p in src.pairs(i) {
+                let j = p.j;
                 let mj = mass[j];
-                let vij: [f64; D] = std::array::from_fn(|k| vi[k] - vel[j][k]);
-                let c = P::coeff(pi, rhoi, prs[j], rho[j]);
+                let vij = sub(vi, &vel[j]);
+                let dp = terms::pressure_acceleration::<P, D>(mj, pi, rhoi, prs[j], rho[j], &p);
                 for k in 0..D {
-                    acc[k] += mj * c * g[k];
+                    acc[k] += dp[k];
                 }
                 if AV {
-                    let vx = dot(&vij, &x);
-                    if vx < 0.0 {
-                        let phi = prm.h * vx / (r2 + prm.eta2);
-                        let cbar = 0.5 * (ci + eos.sound_speed(rho[j]));
-                        let rhobar = 0.5 * (rhoi + rho[j]);
-                        let pij = (prm.av_alpha * cbar * phi + prm.av_beta * phi * phi) / rhobar;
-                        for k in 0..D {
-                            visc[k] -= mj * pij * g[k];
-                        }
+                    let cbar = 0.5 * (ci + eos.sound_speed(rho[j]));
+                    let rhobar = 0.5 * (rhoi + rho[j]);
+                    let dv = terms::artificial_viscosity(
+                        &prm.av, prm.h, prm.eta2, mj, &vij, cbar, rhobar, &p,
+                    );
+                    for k in 0..D {
+                        visc[k] += dv[k];
                     }
                 }
                 if LV {
-                    let f =
-                        mj * prm.nu * (1.0 / rhoi + 1.0 / rho[j]) * dot(&x, &g) / (r2 + prm.eta2);
+                    let dv = terms::laminar_viscosity(
+                        prm.nu,
+                        prm.eta2,
+                        mj,
+                        rhoi,
+                        rho[j],
+                        &vij,
+                        &p.x_ij,
+                        &p.grad_w_ij,
+                        p.r2,
+                    );
                     for k in 0..D {
-                        visc[k] += f * vij[k];
+                        visc[k] += dv[k];
                     }
                 }
             }
@@ -140,17 +137,17 @@ pub fn continuity_rate<K: Kernel<D>, const D: usize>(
     h: f64,
     out: &mut [f64],
 ) {
+    let src = Neighbours {
+        kernel,
+        h,
+        domain,
+        positions: pos,
+        list: nl,
+    };
     out.par_iter_mut().enumerate().for_each(|(i, d)| {
         let mut s = 0.0;
-        for &j in nl.of(i) {
-            let j = j as usize;
-            if j == i {
-                continue;
-            }
-            let x = domain.separation(&pos[i], &pos[j]);
-            let g = kernel.grad(&x, dot(&x, &x).sqrt(), h);
-            let vij: [f64; D] = std::array::from_fn(|k| vel[i][k] - vel[j][k]);
-            s += mass[j] * dot(&vij, &g);
+        for p in src.pairs(i) {
+            s += terms::continuity(mass[p.j], &sub(&vel[i], &vel[p.j]), &p);
         }
         *d = s;
     });
@@ -165,13 +162,17 @@ pub fn summation_density<K: Kernel<D>, const D: usize>(
     h: f64,
     out: &mut [f64],
 ) {
-    let pos = &parts.position;
+    let src = Neighbours {
+        kernel,
+        h,
+        domain,
+        positions: &parts.position,
+        list: nl,
+    };
     out.par_iter_mut().enumerate().for_each(|(i, rho)| {
         let mut s = 0.0;
-        for &j in nl.of(i) {
-            let j = j as usize;
-            let x = domain.separation(&pos[i], &pos[j]);
-            s += parts.mass[j] * kernel.value(&x, dot(&x, &x).sqrt(), h);
+        for p in src.value_pairs(i) {
+            s += terms::summation(parts.mass[p.j], &p);
         }
         *rho = s;
     });
@@ -188,6 +189,13 @@ pub fn xsph<K: Kernel<D>, const D: usize>(
     out: &mut [[f64; D]],
 ) {
     let n_fluid = parts.n_fluid;
+    let src = Neighbours {
+        kernel,
+        h,
+        domain,
+        positions: &parts.position,
+        list: nl,
+    };
     out.par_iter_mut().enumerate().for_each(|(i, dv)| {
         let mut s = [0.0; D];
         if i < n_fluid {
@@ -197,10 +205,18 @@ pub fn xsph<K: Kernel<D>, const D: usize>(
                     continue;
                 }
                 let x = domain.separation(&parts.position[i], &parts.position[j]);
-                let w = kernel.value(&x, dot(&x, &x).sqrt(), h);
-                let f = eps * parts.mass[j] / (0.5 * (parts.density[i] + parts.density[j])) * w;
+                let p = Pair::value(src.kernel, h, j, x);
+                let d = terms::xsph(
+                    eps,
+                    parts.mass[j],
+                    parts.density[i],
+                    parts.density[j],
+                    &parts.velocity[i],
+                    &parts.velocity[j],
+                    &p,
+                );
                 for k in 0..D {
-                    s[k] += f * (parts.velocity[j][k] - parts.velocity[i][k]);
+                    s[k] += d[k];
                 }
             }
         }
@@ -320,31 +336,47 @@ pub fn pair_rates_gradh<K, const AV: bool, const LV: bool, const D: usize>(
                     let gj = kernel.grad(&x, r, h[j]);
                     let fj = prs[j] / (omega[j] * rho[j] * rho[j]);
                     let mj = mass[j];
+                    let dp = terms::pressure_acceleration_gradh(mj, fi, fj, &gi, &gj);
                     for k in 0..D {
-                        acc[k] -= mj * (fi * gi[k] + fj * gj[k]);
+                        acc[k] += dp[k];
                     }
                     if AV || LV {
-                        let g: [f64; D] = std::array::from_fn(|k| 0.5 * (gi[k] + gj[k]));
+                        // The viscous terms with h̄_ij and the mean gradient.
                         let hb = 0.5 * (h[i] + h[j]);
-                        let eta2 = crate::ops::ETA2_FACTOR * hb * hb;
-                        let vij: [f64; D] = std::array::from_fn(|k| vel[i][k] - vel[j][k]);
+                        let p = Pair {
+                            j,
+                            x_ij: x,
+                            r2,
+                            r_ij: r,
+                            w_ij: f64::NAN,
+                            grad_w_ij: std::array::from_fn(|k| 0.5 * (gi[k] + gj[k])),
+                        };
+                        let eta2 = crate::pairs::ETA2_FACTOR * hb * hb;
+                        let vij = sub(&vel[i], &vel[j]);
                         if AV {
-                            let vx = dot(&vij, &x);
-                            if vx < 0.0 {
-                                let phi = hb * vx / (r2 + eta2);
-                                let cbar = 0.5 * (ci + eos.sound_speed(rho[j]));
-                                let pij = (prm.av_alpha * cbar * phi + prm.av_beta * phi * phi)
-                                    / (0.5 * (rho[i] + rho[j]));
-                                for k in 0..D {
-                                    visc[k] -= mj * pij * g[k];
-                                }
+                            let cbar = 0.5 * (ci + eos.sound_speed(rho[j]));
+                            let rhobar = 0.5 * (rho[i] + rho[j]);
+                            let dv = terms::artificial_viscosity(
+                                &prm.av, hb, eta2, mj, &vij, cbar, rhobar, &p,
+                            );
+                            for k in 0..D {
+                                visc[k] += dv[k];
                             }
                         }
                         if LV {
-                            let f = mj * prm.nu * (1.0 / rho[i] + 1.0 / rho[j]) * dot(&x, &g)
-                                / (r2 + eta2);
+                            let dv = terms::laminar_viscosity(
+                                prm.nu,
+                                eta2,
+                                mj,
+                                rho[i],
+                                rho[j],
+                                &vij,
+                                &x,
+                                &p.grad_w_ij,
+                                r2,
+                            );
                             for k in 0..D {
-                                visc[k] += f * vij[k];
+                                visc[k] += dv[k];
                             }
                         }
                     }

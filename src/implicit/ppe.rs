@@ -1,0 +1,280 @@
+//! The pressure Poisson equation of the projection (dissertation App. C, SPEC §6) on the pair
+//! layer: per-particle moments, the source, the matrix rows and the corrected gradients.
+//!
+//! These are the functions the implicit step runs *and* the functions the verification cases
+//! `isph.ppe.*` and `isph.projection.*` run on their lattices (with no images and a boundary
+//! layer of known values): a planted error in any of them fails those cases.
+
+use crate::boundary::mirror::Image;
+use crate::kernel::Kernel;
+use crate::neighbours::{Domain, NeighbourList};
+use crate::pairs::terms::{self, ClearyMonaghan, DivergenceForm, GradientForm, Regularisation};
+use crate::pairs::{dot, sub, Pair};
+use crate::scene::{Laplacian, PpeSource};
+use faer::sparse::Triplet;
+
+/// The smaller eigenvalue of the moment matrix below which the corrected gradient falls back to
+/// a scaled identity (a particle with a nearly empty support).
+pub const CORRECTION_FLOOR: f64 = 0.25;
+
+/// What the PPE reads: the kernel, the particles, their neighbour pairs and mirror images.
+pub struct Ppe<'a, K> {
+    pub kernel: K,
+    pub h: f64,
+    /// η² = 0.01 h².
+    pub eta2: f64,
+    pub rho0: f64,
+    pub gravity: [f64; 2],
+    pub domain: &'a Domain<2>,
+    pub positions: &'a [[f64; 2]],
+    pub mass: &'a [f64],
+    pub list: &'a NeighbourList,
+    /// Particles `0..n_fluid` are fluid; the rest are wall particles (rows of [`Ppe::wall_row`]).
+    pub n_fluid: usize,
+    /// The mirror images of each fluid particle's neighbours (empty without mirror walls).
+    pub images: &'a [Vec<Image>],
+}
+
+/// Per fluid particle, from one pass over its pairs at x^n.
+#[derive(Clone, Copy, Debug)]
+pub struct Moments {
+    /// ∇·r_i = −Σ_j V_j x_ij·∇_iW_ij (the free-surface detector; 2 in a full 2D support).
+    pub divr: f64,
+    /// ∇·u*_i (4.36) in the form the source asks for.
+    pub divu: f64,
+    /// Summation density Σ_j m_j W_ij (images included).
+    pub rho: f64,
+    /// The correction matrix L_i of the corrected gradient ([`terms::correction_matrix`]).
+    pub l: [[f64; 2]; 2],
+    /// m_i = Σ_j c_ij x_ij of the corrected Laplacian.
+    pub m: [f64; 2],
+}
+
+/// One assembled row: its entries (the diagonal last), the right side of the pressure
+/// equation and of the volume correction.
+pub type Row = (Vec<Triplet<usize, usize, f64>>, f64, f64);
+
+/// The divergence form of ∇·u* in the source: (C.1) as printed is the printed (4.36).
+pub fn source_divergence(source: PpeSource) -> DivergenceForm {
+    match source {
+        PpeSource::DivergencePrinted => DivergenceForm::Printed,
+        PpeSource::Divergence | PpeSource::DensityInvariant => DivergenceForm::Correct,
+    }
+}
+
+/// The PPE source s_i of ∇·(∇P/ρ0)_i = s_i: ∇·u*/Δt (+ α(ρ_ref − ρ_i)/(ρ_ref Δt²) on the complete
+/// supports), the printed sign through the printed divergence, or the density-invariant
+/// (ρ_ref − ρ*)/(ρ_ref Δt²), ρ* = ρ_i(1 − Δt ∇·u*) (Shao & Lo 2003) on the complete supports.
+/// `err` = (ρ_ref − ρ_i)/ρ_ref on a complete support, else 0.
+pub fn source_term(
+    source: PpeSource,
+    mom: &Moments,
+    dt: f64,
+    alpha: f64,
+    err: f64,
+    inner: bool,
+    rho_ref: f64,
+) -> f64 {
+    let divu = mom.divu;
+    match source {
+        PpeSource::Divergence => divu / dt + alpha * err / (dt * dt),
+        PpeSource::DivergencePrinted => divu / dt,
+        PpeSource::DensityInvariant if inner => {
+            let rs = mom.rho * (1.0 - dt * divu);
+            (rho_ref - rs) / (rho_ref * dt * dt)
+        }
+        PpeSource::DensityInvariant => divu / dt,
+    }
+}
+
+impl<K: Kernel<2>> Ppe<'_, K> {
+    #[inline(always)]
+    fn vol(&self, j: usize) -> f64 {
+        self.mass[j] / self.rho0
+    }
+
+    /// The (C.1) coefficient c_ij of (P_i − P_j) in ∇·(∇P/ρ0)_i ([`terms::cleary_monaghan`]
+    /// with weight V_j/ρ0), plus V_j (Lᵀm_i)·∇_iW_ij for the corrected Laplacian (`lt_m` = 0
+    /// for Cleary–Monaghan as printed).
+    #[inline(always)]
+    pub fn coefficient(&self, vol_j: f64, pair: &Pair<2>, lt_m: &[f64; 2]) -> f64 {
+        terms::cleary_monaghan(ClearyMonaghan::Correct, vol_j / self.rho0, pair, self.eta2)
+            + vol_j * dot(lt_m, &pair.grad_w_ij)
+    }
+
+    /// The moments of fluid particle i with the predicted velocities `us` (images carry theirs
+    /// in `v`), ∇·u* in the form `form`.
+    pub fn moments(&self, i: usize, us: &[[f64; 2]], form: DivergenceForm) -> Moments {
+        let (k, h) = (&self.kernel, self.h);
+        let (mut divr, mut divu, mut rho) = (0.0, 0.0, 0.0);
+        let (mut mm, mut mv) = ([[0.0; 2]; 2], [0.0; 2]);
+        let mut add = |p: &Pair<2>, vol_j: f64, u_ij: [f64; 2]| {
+            divr += terms::divergence(DivergenceForm::Correct, vol_j, &p.x_ij, &p.grad_w_ij);
+            divu += terms::divergence(form, vol_j, &u_ij, &p.grad_w_ij);
+            terms::correction_moment(vol_j, p, &mut mm);
+            let c = self.coefficient(vol_j, p, &[0.0; 2]);
+            for a in 0..2 {
+                mv[a] += c * p.x_ij[a];
+            }
+        };
+        let pos = self.positions;
+        for &j in self.list.of(i) {
+            let j = j as usize;
+            let x = self.domain.separation(&pos[i], &pos[j]);
+            let p = Pair::full(k, h, j, x);
+            rho += terms::summation(self.mass[j], &p);
+            if j == i {
+                continue;
+            }
+            add(&p, self.vol(j), sub(&us[i], &us[j]));
+        }
+        if let Some(images) = self.images.get(i) {
+            for im in images {
+                let p = im.full_pair(k, h, &pos[i]);
+                rho += terms::summation(self.mass[im.j], &p);
+                add(&p, self.vol(im.j), sub(&us[i], &im.v));
+            }
+        }
+        Moments {
+            divr,
+            divu,
+            rho,
+            l: terms::correction_matrix(mm, Regularisation::Floor(CORRECTION_FLOOR)),
+            m: mv,
+        }
+    }
+
+    /// The row of fluid unknown i (`row`): −Σ_j c_ij (P_i − P_j − s_j) = −s_i, with s_j the
+    /// hydrostatic extension ρ0 g·(x' − x_j) of an image (a Neumann condition at the wall).
+    /// A neighbour with no unknown (`idx[j] = usize::MAX`) has a known pressure: 0 (the free
+    /// surface) or `known[j]` when given (the verification lattices' boundary layer).
+    #[allow(clippy::too_many_arguments)]
+    pub fn fluid_row(
+        &self,
+        i: usize,
+        row: usize,
+        idx: &[usize],
+        mom: &Moments,
+        laplacian: Laplacian,
+        source: f64,
+        known: Option<&[f64]>,
+    ) -> (Vec<Triplet<usize, usize, f64>>, f64) {
+        let (k, h, pos) = (&self.kernel, self.h, self.positions);
+        let mut t = Vec::new();
+        let mut diag = 0.0;
+        let mut rhs = -source;
+        // The corrected Laplacian: c_ij + V_j (Lᵀm_i)·∇W_ij, exact for a linear pressure on a
+        // truncated support.
+        let lt_m = match laplacian {
+            Laplacian::Corrected => {
+                let (l, mv) = (mom.l, mom.m);
+                [
+                    l[0][0] * mv[0] + l[1][0] * mv[1],
+                    l[0][1] * mv[0] + l[1][1] * mv[1],
+                ]
+            }
+            Laplacian::ClearyMonaghan => [0.0; 2],
+        };
+        let mut add = |j: usize, c: f64, shift: f64, t: &mut Vec<Triplet<usize, usize, f64>>| {
+            // Term −c (P_i − P_j − shift), c < 0.
+            diag -= c;
+            if idx[j] != usize::MAX {
+                t.push(Triplet::new(row, idx[j], c));
+            } else if let Some(known) = known {
+                rhs += -c * known[j];
+            }
+            rhs += -c * shift;
+        };
+        for &j in self.list.of(i) {
+            let j = j as usize;
+            if j == i {
+                continue;
+            }
+            let p = Pair::new(k, h, j, self.domain.separation(&pos[i], &pos[j]));
+            add(j, self.coefficient(self.vol(j), &p, &lt_m), 0.0, &mut t);
+        }
+        if let Some(images) = self.images.get(i) {
+            let g = self.gravity;
+            for im in images {
+                let p = im.pair(k, h, &pos[i]);
+                // P' = P_j + ρ0 g·(x' − x_j): hydrostatic below a floor.
+                let d = [im.x[0] - pos[im.j][0], im.x[1] - pos[im.j][1]];
+                add(
+                    im.j,
+                    self.coefficient(self.vol(im.j), &p, &lt_m),
+                    self.rho0 * dot(&g, &d),
+                    &mut t,
+                );
+            }
+        }
+        // The P_i coefficient of a surface neighbour is in diag; its P_j = 0 drops out.
+        t.push(Triplet::new(row, row, diag));
+        (t, rhs)
+    }
+
+    /// The row of wall unknown w (Adami, Hu & Adams 2012): P_w Σ_f W_wf − Σ_f W_wf P_f =
+    /// Σ_f W_wf ρ0 g·(x_w − x_f) over the fluid neighbours f.
+    pub fn wall_row(
+        &self,
+        w: usize,
+        row: usize,
+        idx: &[usize],
+    ) -> (Vec<Triplet<usize, usize, f64>>, f64) {
+        let (k, h, pos, g) = (&self.kernel, self.h, self.positions, self.gravity);
+        let mut t = Vec::new();
+        let (mut diag, mut rhs) = (0.0, 0.0);
+        for &j in self.list.of(w) {
+            let j = j as usize;
+            if j >= self.n_fluid {
+                continue;
+            }
+            let p = Pair::value(k, h, j, self.domain.separation(&pos[w], &pos[j]));
+            diag += p.w_ij;
+            if idx[j] != usize::MAX {
+                t.push(Triplet::new(row, idx[j], -p.w_ij));
+            }
+            rhs -= p.w_ij * self.rho0 * dot(&g, &[-p.x_ij[0], -p.x_ij[1]]);
+        }
+        t.push(Triplet::new(row, row, diag));
+        (t, rhs)
+    }
+
+    /// The corrected gradients L_i Σ_j V_j (f_j − f_i) ∇_iW_ij ([`terms::gradient`], difference
+    /// form, Bonet & Lok 1999) of the pressure `p` and of the volume-correction potential `q`
+    /// (images carry P_j + ρ0 g·(x' − x_j) and q_j: ∂q/∂n = 0 at the walls).
+    pub fn corrected_gradients(
+        &self,
+        i: usize,
+        l: &[[f64; 2]; 2],
+        p: &[f64],
+        q: &[f64],
+    ) -> ([f64; 2], [f64; 2]) {
+        let (k, h, pos, rho0) = (&self.kernel, self.h, self.positions, self.rho0);
+        let (mut gp, mut gq) = ([0.0; 2], [0.0; 2]);
+        let mut acc = |pair: &Pair<2>, m_j: f64, p_j: f64, q_j: f64| {
+            let sp = terms::gradient(GradientForm::Difference, m_j, rho0, rho0, p[i], p_j);
+            let sq = terms::gradient(GradientForm::Difference, m_j, rho0, rho0, q[i], q_j);
+            for a in 0..2 {
+                gp[a] += sp * pair.grad_w_ij[a];
+                gq[a] += sq * pair.grad_w_ij[a];
+            }
+        };
+        for &j in self.list.of(i) {
+            let j = j as usize;
+            if j == i {
+                continue;
+            }
+            let pair = Pair::new(k, h, j, self.domain.separation(&pos[i], &pos[j]));
+            acc(&pair, self.mass[j], p[j], q[j]);
+        }
+        if let Some(images) = self.images.get(i) {
+            for im in images {
+                let pair = im.pair(k, h, &pos[i]);
+                let d = [im.x[0] - pos[im.j][0], im.x[1] - pos[im.j][1]];
+                let pj = p[im.j] + rho0 * dot(&self.gravity, &d);
+                acc(&pair, self.mass[im.j], pj, q[im.j]);
+            }
+        }
+        (terms::apply(l, &gp), terms::apply(l, &gq))
+    }
+}

@@ -1,0 +1,135 @@
+//! The pair layer: one neighbour pair computed once, and every SPH pair term written once.
+//!
+//! A [`Pair`] holds what a pair term reads about the geometry of particles i and j —
+//! `x_ij = x_i − x_j`, `r_ij`, `r_ij²` and `∇_i W_ij` (4.22) — with PySPH's fixed short names.
+//! Its source does not matter to a term: a neighbour from the list (fluid or wall particle) and
+//! a mirror image behind a wall ([`crate::boundary::mirror`]) give the same `Pair`, and the
+//! explicit rates, the mirror walls, the implicit projection and the verification cases all
+//! call the functions of [`terms`]. A check of a term is therefore a check of the code that
+//! runs.
+
+pub mod terms;
+
+use crate::kernel::Kernel;
+use crate::neighbours::{Domain, NeighbourList};
+
+/// η² = `ETA2_FACTOR`·h², the regulariser of (2.45), (4.42) and (C.1).
+pub const ETA2_FACTOR: f64 = 0.01;
+
+/// The geometry of one pair (i, j): `x_ij = x_i − x_j`, `r_ij = |x_ij|`, `r2 = x_ij·x_ij` and
+/// `∇_i W_ij`. The kernel value `w_ij` is computed only where a term needs it ([`Pair::full`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Pair<const D: usize> {
+    /// The source particle (for a mirror image: the particle it images).
+    pub j: usize,
+    pub x_ij: [f64; D],
+    pub r2: f64,
+    pub r_ij: f64,
+    /// W_ij; NaN unless the pair was made by [`Pair::full`], so that a term that reads it by
+    /// mistake poisons its sum (and the stability guard stops the run) instead of reading 0.
+    pub w_ij: f64,
+    pub grad_w_ij: [f64; D],
+}
+
+impl<const D: usize> Pair<D> {
+    /// The pair with its kernel gradient.
+    #[inline(always)]
+    pub fn new<K: Kernel<D>>(kernel: &K, h: f64, j: usize, x_ij: [f64; D]) -> Self {
+        let r2 = dot(&x_ij, &x_ij);
+        let r_ij = r2.sqrt();
+        Pair {
+            j,
+            x_ij,
+            r2,
+            r_ij,
+            w_ij: f64::NAN,
+            grad_w_ij: kernel.grad(&x_ij, r_ij, h),
+        }
+    }
+
+    /// The pair with its kernel value and gradient.
+    #[inline(always)]
+    pub fn full<K: Kernel<D>>(kernel: &K, h: f64, j: usize, x_ij: [f64; D]) -> Self {
+        let mut p = Self::new(kernel, h, j, x_ij);
+        p.w_ij = kernel.value(&x_ij, p.r_ij, h);
+        p
+    }
+
+    /// The pair with its kernel value only (summation sums, Shepard sums, wall weights).
+    #[inline(always)]
+    pub fn value<K: Kernel<D>>(kernel: &K, h: f64, j: usize, x_ij: [f64; D]) -> Self {
+        let r2 = dot(&x_ij, &x_ij);
+        let r_ij = r2.sqrt();
+        Pair {
+            j,
+            x_ij,
+            r2,
+            r_ij,
+            w_ij: kernel.value(&x_ij, r_ij, h),
+            grad_w_ij: [f64::NAN; D],
+        }
+    }
+}
+
+/// The neighbour source of pairs: particle i and its neighbours in the list, through the
+/// domain's (periodic) separation.
+pub struct Neighbours<'a, K, const D: usize> {
+    pub kernel: &'a K,
+    pub h: f64,
+    pub domain: &'a Domain<D>,
+    pub positions: &'a [[f64; D]],
+    pub list: &'a NeighbourList,
+}
+
+impl<K: Kernel<D>, const D: usize> Neighbours<'_, K, D> {
+    #[inline(always)]
+    fn x_ij(&self, i: usize, j: usize) -> [f64; D] {
+        self.domain
+            .separation(&self.positions[i], &self.positions[j])
+    }
+
+    /// The pairs (i, j ≠ i) with their gradients.
+    #[inline(always)]
+    pub fn pairs(&self, i: usize) -> impl Iterator<Item = Pair<D>> + '_ {
+        self.list
+            .of(i)
+            .iter()
+            .map(|&j| j as usize)
+            .filter(move |&j| j != i)
+            .map(move |j| Pair::new(self.kernel, self.h, j, self.x_ij(i, j)))
+    }
+
+    /// The pairs (i, j ≠ i) with kernel values and gradients.
+    #[inline(always)]
+    pub fn full_pairs(&self, i: usize) -> impl Iterator<Item = Pair<D>> + '_ {
+        self.list
+            .of(i)
+            .iter()
+            .map(|&j| j as usize)
+            .filter(move |&j| j != i)
+            .map(move |j| Pair::full(self.kernel, self.h, j, self.x_ij(i, j)))
+    }
+
+    /// The pairs (i, j), j = i included, with kernel values (summation sums).
+    #[inline(always)]
+    pub fn value_pairs(&self, i: usize) -> impl Iterator<Item = Pair<D>> + '_ {
+        self.list
+            .of(i)
+            .iter()
+            .map(move |&j| Pair::value(self.kernel, self.h, j as usize, self.x_ij(i, j as usize)))
+    }
+}
+
+#[inline(always)]
+pub fn dot<const D: usize>(a: &[f64; D], b: &[f64; D]) -> f64 {
+    let mut s = 0.0;
+    for k in 0..D {
+        s += a[k] * b[k];
+    }
+    s
+}
+
+#[inline(always)]
+pub fn sub<const D: usize>(a: &[f64; D], b: &[f64; D]) -> [f64; D] {
+    std::array::from_fn(|k| a[k] - b[k])
+}
