@@ -23,3 +23,8 @@ lint:
 
 fmt:
     cargo fmt
+
+# Mutation test of the pair layer and the PPE (cargo-mutants on the production code): every
+# mutant of the listed terms must fail one of the verification cases of `pair_layer_cases`.
+mutants:
+    cargo mutants -f src/pairs/terms.rs -f src/implicit/ppe.rs --re 'cleary_monaghan|divergence|continuity|pressure_acceleration |pressure_acceleration$|pressure_acceleration ->|Symmetric>::coeff|correction_moment|::coefficient|summation' -- --test verification -- --ignored pair_layer_cases

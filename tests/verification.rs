@@ -81,7 +81,6 @@ pub const PAIR_LAYER_CASES: &[&str] = &[
     "solver.angular-momentum",
     "solver.energy.leapfrog-order",
     "solver.energy.variable-h-order",
-    "solver.hydrostatic-tank",
     "isph.ppe.manufactured",
     "isph.projection",
     "isph.hydrostatic-tank.at-rest",
