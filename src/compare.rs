@@ -9,39 +9,7 @@ use crate::scene::{Scene, WallGeometry};
 use crate::sim::{run, RunOptions, RunSummary};
 use std::path::Path;
 
-/// The models a geometry supports (printed variants included: they are what the table
-/// measures them against).
-pub fn applicable(geometry: WallGeometry) -> Vec<&'static str> {
-    let mut v = vec![
-        "lennard-jones",
-        "monaghan-kos",
-        "monaghan-2005",
-        "dynamic",
-        "geometric",
-        "ferrari",
-        "monaghan-kos-printed",
-        "monaghan-2005-printed",
-    ];
-    match geometry {
-        WallGeometry::Catenary => v.insert(0, "catenary"),
-        WallGeometry::Box => v.insert(5, "ghost"),
-    }
-    v
-}
-
-/// Models that do not apply, and why (for the penetration matrix).
-pub fn not_applicable(geometry: WallGeometry) -> Vec<(&'static str, &'static str)> {
-    match geometry {
-        WallGeometry::Box => vec![(
-            "catenary",
-            "acts through the catenary's Frenet normals: needs the catenary geometry",
-        )],
-        WallGeometry::Catenary => vec![(
-            "ghost",
-            "mirrors across straight walls; the catenary is curved (ferrari mirrors locally)",
-        )],
-    }
-}
+pub use crate::boundary::registry::{applicable, not_applicable};
 
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct BoundaryRow {

@@ -15,6 +15,7 @@ pub mod error;
 pub mod exact;
 pub mod geometry;
 pub mod implicit;
+pub mod integrate;
 pub mod kernel;
 pub mod lattice;
 pub mod neighbours;

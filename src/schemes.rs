@@ -8,7 +8,7 @@
 //! table). Negative pressures are clamped in the implicit run (README, *Implicit mode*).
 
 use crate::error::{Error, Result};
-use crate::scene::{BoundaryModel, Scene};
+use crate::scene::Scene;
 use crate::sim::{run, RunOptions, RunSummary};
 use std::path::Path;
 
@@ -44,14 +44,9 @@ pub fn compare(
     each: &mut dyn FnMut(&SchemeRow),
 ) -> Result<(Vec<SchemeRow>, String)> {
     let (base, _) = Scene::load(name, sets)?;
-    let supported = matches!(
-        base.boundary.model,
-        BoundaryModel::None
-            | BoundaryModel::Dynamic
-            | BoundaryModel::Ghost
-            | BoundaryModel::Ferrari
-            | BoundaryModel::Catenary
-    );
+    let supported = crate::boundary::registry::spec(base.boundary.model)
+        .implicit
+        .is_some();
     let mut common = sets.to_vec();
     let walls = if supported {
         base.boundary_name().to_string()

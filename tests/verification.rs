@@ -72,6 +72,7 @@ fn implicit_cases() {
 /// mutant of those files (cargo-mutants). Ignored in the plain suite, where the same cases run
 /// in their files' tests above.
 pub const PAIR_LAYER_CASES: &[&str] = &[
+    "kernel.lattice-sum",
     "ops.gradient.linear",
     "ops.divergence",
     "ops.laplacian.cleary-monaghan",

@@ -11,6 +11,7 @@ pub mod geometric;
 pub mod lennard_jones;
 pub mod mirror;
 pub mod monaghan_kos;
+pub mod registry;
 
 use crate::neighbours::NeighbourList;
 use crate::particles::Particles;

@@ -52,127 +52,126 @@
 
 pub mod ppe;
 mod solve;
+pub mod state;
 
 pub use ppe::{Moments, Ppe};
 pub use solve::{residual, HISTORY_EVERY};
+pub use state::{IsphState, IsphStats};
 
-use crate::boundary::mirror::{Image, Mirror};
+use crate::boundary::mirror::Image;
 use crate::error::{Error, Result};
 use crate::kernel::{Kernel, RadialKernel};
 use crate::neighbours::find_neighbours;
 use crate::pairs::terms::{self, ArtificialViscosity};
 use crate::pairs::{dot, Pair};
-use crate::scene::{IsphSpec, Shifting};
-use crate::sim::{unstable_from, Limiter, Simulation};
-use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
+use crate::scene::{BoundaryModel, Shifting};
+use crate::sim::state::{unstable_from, Limiter, Scheme, Simulation};
 use faer::sparse::SparseColMat;
 use rayon::prelude::*;
 use solve::solve;
 use std::time::Instant;
 
-/// Counters and timers of the implicit mode.
-#[derive(Clone, Debug, Default, serde::Serialize)]
-pub struct IsphStats {
-    pub solves: u64,
-    /// Iterations summed over the solves (iterative solvers; 1 per LU solve).
-    pub iterations: u64,
-    /// Worst true relative residual ‖b − AP‖/‖b‖ over the solves.
-    pub max_residual: f64,
-    /// LU factorisations that reused the previous symbolic factorisation.
-    pub symbolic_reused: u64,
-    pub assembly_seconds: f64,
-    pub solve_seconds: f64,
-    pub other_seconds: f64,
-    /// Largest |mean interior specific volume / initial − 1| so far.
-    pub max_volume_change: f64,
-    /// Largest |Σ_i m_i/ρ_sum,i / initial − 1| over all fluid particles (truncated supports
-    /// included: the near-surface layer's spreading shows here, not in the interior measure).
-    pub max_total_volume_change: f64,
-    /// Free-surface particles at the last step.
-    pub free_surface: usize,
-    /// Particles pinned to P = 0 because their group had no free-surface particle.
-    pub pinned: u64,
-    /// Particles the contact safeguard put back inside the walls.
-    pub reflected: u64,
-    /// Largest shifting displacement |δr|/h of a step (Fickian shifting).
-    pub max_shift: f64,
-    /// Shifts cut to the cap of 0.1 h.
-    pub shift_capped: u64,
-    /// True relative residuals of the last iterative solve, at iterations 0, 10, 20, … (the
-    /// final one is `max_residual`'s candidate, checked after the solve).
-    pub last_history: Vec<f64>,
-    #[serde(skip)]
-    pub v0: Option<f64>,
-    #[serde(skip)]
-    pub total0: Option<f64>,
+/// The projection as a [`Scheme`] for kernel `K` with the viscous terms `AV`, `LV` compiled in
+/// or out. Its Δt limit needs the prediction's accelerations (force criterion), so
+/// [`Scheme::dt_limit`] computes them and [`Scheme::advance`] uses them.
+pub struct Projection<K, const AV: bool, const LV: bool> {
+    prediction: Option<Prediction>,
+    _kernel: std::marker::PhantomData<K>,
 }
 
-pub struct IsphState {
-    pub spec: IsphSpec,
-    pub mirror: Option<Mirror>,
-    pub stats: IsphStats,
-    /// Summation density of the fluid at the last step.
-    pub rho_sum: Vec<f64>,
-    /// Free-surface flags of the last step.
-    pub surface: Vec<bool>,
-    pattern: Option<(Vec<usize>, Vec<usize>)>,
-    symbolic: Option<SymbolicLu<usize>>,
-    lu: Option<Lu<usize, f64>>,
-    /// The previous volume-correction potential (the iterative solvers' initial guess).
-    q: Vec<f64>,
-}
-
-impl IsphState {
-    pub fn new(spec: IsphSpec, mirror: Option<Mirror>) -> Self {
-        IsphState {
-            spec,
-            mirror,
-            stats: IsphStats::default(),
-            rho_sum: Vec::new(),
-            surface: Vec::new(),
-            pattern: None,
-            symbolic: None,
-            lu: None,
-            q: Vec::new(),
-        }
-    }
-}
-
-pub type IsphFn = fn(&mut Simulation, f64) -> Result<(f64, Limiter)>;
-
-pub fn pick<K: RadialKernel>(_k: K, artificial: bool, laminar: bool) -> IsphFn {
-    match (artificial, laminar) {
-        (false, false) => step_impl::<K, false, false>,
-        (false, true) => step_impl::<K, false, true>,
-        (true, false) => step_impl::<K, true, false>,
-        (true, true) => step_impl::<K, true, true>,
-    }
-}
-
-fn step_impl<K: RadialKernel, const AV: bool, const LV: bool>(
-    sim: &mut Simulation,
-    dt_cap: f64,
-) -> Result<(f64, Limiter)> {
-    let t_start = Instant::now();
-    let k = K::default();
-    let h = sim.h;
-    let radius = Kernel::<2>::support_radius(&k, h);
-    sim.nl = find_neighbours(&sim.domain, radius, &sim.parts.position)
-        .map_err(|e| unstable_from(sim, e))?;
-    let mut st = sim.isph.take().expect("isph state");
-    let out = step_body::<K, AV, LV>(sim, &mut st, dt_cap, t_start);
-    sim.isph = Some(st);
-    out
-}
-
-fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
-    sim: &mut Simulation,
-    st: &mut IsphState,
-    dt_cap: f64,
+/// What the Δt limit computed for the step: accelerations without pressure (with the wall
+/// forces), their viscous part, and when the step started (the timers).
+struct Prediction {
+    acc: Vec<[f64; 2]>,
+    visc: Vec<[f64; 2]>,
     t_start: Instant,
-) -> Result<(f64, Limiter)> {
+}
+
+/// The projection scheme for a scene's kernel and viscous terms.
+pub fn build<K: RadialKernel>(_k: K, artificial: bool, laminar: bool) -> Box<dyn Scheme> {
+    fn make<K: RadialKernel, const AV: bool, const LV: bool>() -> Box<dyn Scheme> {
+        Box::new(Projection::<K, AV, LV> {
+            prediction: None,
+            _kernel: std::marker::PhantomData,
+        })
+    }
+    match (artificial, laminar) {
+        (false, false) => make::<K, false, false>(),
+        (false, true) => make::<K, false, true>(),
+        (true, false) => make::<K, true, false>(),
+        (true, true) => make::<K, true, true>(),
+    }
+}
+
+impl<K: RadialKernel, const AV: bool, const LV: bool> Scheme for Projection<K, AV, LV> {
+    fn name(&self) -> &'static str {
+        "isph"
+    }
+
+    /// CFL on the velocity, Δt ≤ C h/|u|_max, the force criterion C_f √(h/|a|_max) and the
+    /// viscous one; never the sound speed.
+    fn dt_limit(&mut self, sim: &mut Simulation) -> Result<(f64, Limiter)> {
+        let t_start = Instant::now();
+        let k = K::default();
+        let h = sim.prm.h;
+        let radius = Kernel::<2>::support_radius(&k, h);
+        sim.nl = find_neighbours(&sim.domain, radius, &sim.parts.position)
+            .map_err(|e| unstable_from(sim, e))?;
+        let (acc, visc) = predict::<K, AV, LV>(sim);
+        let nf = sim.parts.n_fluid;
+        let vmax = sim.parts.velocity[..nf]
+            .iter()
+            .map(|v| dot(v, v).sqrt())
+            .fold(0.0, f64::max);
+        let amax = acc[..nf]
+            .iter()
+            .map(|a| dot(a, a).sqrt())
+            .fold(0.0, f64::max);
+        let (ts, nu) = (&sim.params, sim.prm.nu);
+        let (mut dt, mut lim) = (f64::INFINITY, Limiter::Cfl);
+        if vmax > 0.0 {
+            dt = ts.cfl * h / vmax;
+        }
+        if amax > 0.0 && ts.force * (h / amax).sqrt() < dt {
+            dt = ts.force * (h / amax).sqrt();
+            lim = Limiter::Force;
+        }
+        if nu > 0.0 && ts.viscous * h * h / nu < dt {
+            dt = ts.viscous * h * h / nu;
+            lim = Limiter::Viscous;
+        }
+        self.prediction = Some(Prediction { acc, visc, t_start });
+        Ok((dt, lim))
+    }
+
+    fn advance(&mut self, sim: &mut Simulation, dt: f64) -> Result<()> {
+        let pred = self.prediction.take().ok_or_else(|| {
+            Error::Invalid("implicit step advanced without its prediction".into())
+        })?;
+        let mut st = sim.isph.take().ok_or_else(|| {
+            Error::Invalid("integrator.scheme = \"isph\" without its implicit-mode state".into())
+        })?;
+        let out = project::<K, AV, LV>(sim, &mut st, dt, pred);
+        sim.isph = Some(st);
+        out
+    }
+
+    fn split_before_output(&self) -> bool {
+        true
+    }
+
+    fn stops_on_collapse(&self) -> bool {
+        false
+    }
+}
+
+/// Step 1: the accelerations without pressure, u* = u^n + Δt a (gravity and the viscous
+/// terms, then the wall forces); returns them and their viscous part (with gravity).
+fn predict<K: RadialKernel, const AV: bool, const LV: bool>(
+    sim: &Simulation,
+) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
     let k = K::default();
-    let h = sim.h;
+    let h = sim.prm.h;
     let eta2 = sim.prm.eta2;
     let n = sim.parts.len();
     let nf = sim.parts.n_fluid;
@@ -229,50 +228,30 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
     } else {
         Vec::new()
     };
-    if sim.scene.boundary.model != crate::scene::BoundaryModel::Catenary {
+    if sim.params.walls != BoundaryModel::Catenary {
         sim.boundary.add_forces(&sim.parts, &mut acc);
     }
-    // Δt: CFL on the velocity, force and viscous limits.
-    let vmax = vel[..nf]
-        .iter()
-        .map(|v| dot(v, v).sqrt())
-        .fold(0.0, f64::max);
-    let amax = acc[..nf]
-        .iter()
-        .map(|a| dot(a, a).sqrt())
-        .fold(0.0, f64::max);
-    let ts = &sim.scene.time;
-    let (mut dt, mut lim) = (f64::INFINITY, Limiter::Cfl);
-    if vmax > 0.0 {
-        dt = ts.cfl * h / vmax;
-    }
-    if amax > 0.0 && ts.force * (h / amax).sqrt() < dt {
-        dt = ts.force * (h / amax).sqrt();
-        lim = Limiter::Force;
-    }
-    if nu > 0.0 && ts.viscous * h * h / nu < dt {
-        dt = ts.viscous * h * h / nu;
-        lim = Limiter::Viscous;
-    }
-    if let Some(f) = ts.dt {
-        dt = f;
-        lim = Limiter::Fixed;
-    }
-    if !dt.is_finite() {
-        dt = dt_cap;
-        lim = Limiter::Output;
-    }
-    if dt > dt_cap {
-        dt = dt_cap;
-        lim = Limiter::Output;
-    } else if 2.0 * dt > dt_cap && ts.dt.is_none() {
-        // Two equal steps to the output time rather than a sliver: the projection removes the
-        // divergence left in u^n within one step, so its pressure scales as 1/Δt and a sliver
-        // step writes a pressure spike (measured: the hydrostatic tank's pressure error went
-        // from 0.3 % to 5 % when the frame fell after a short step).
-        dt = 0.5 * dt_cap;
-        lim = Limiter::Output;
-    }
+    (acc, visc)
+}
+
+/// Steps 2–6: the projection over `dt` with the prediction of [`predict`].
+fn project<K: RadialKernel, const AV: bool, const LV: bool>(
+    sim: &mut Simulation,
+    st: &mut IsphState,
+    dt: f64,
+    pred: Prediction,
+) -> Result<()> {
+    let Prediction { acc, visc, t_start } = pred;
+    let k = K::default();
+    let h = sim.prm.h;
+    let eta2 = sim.prm.eta2;
+    let n = sim.parts.len();
+    let nf = sim.parts.n_fluid;
+    let rho0 = sim.eos.rho0;
+    let g = sim.gravity;
+    let (pos, vel, mass) = (&sim.parts.position, &sim.parts.velocity, &sim.parts.mass);
+    let nl = &sim.nl;
+    let dom = &sim.domain;
     // 2. Prediction.
     // Walls and images: the part of u* beyond the gravity increment Δt g is mirrored (wall
     // particles: at rest), and Δt g is continued, so that a fluid at rest has ∇·u* = 0 and the
@@ -514,7 +493,7 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
         .into_par_iter()
         .map(|i| {
             let (g2, q2) = ppe.corrected_gradients(i, &per[i].l, &p, &q);
-            let u = [us[i][0] - dt * g2[0] / rho0, us[i][1] - dt * g2[1] / rho0];
+            let u = ppe.velocity(&us[i], &g2, dt);
             if beta > 0.0 {
                 (u, [beta * q2[0] / rho0, beta * q2[1] / rho0])
             } else {
@@ -556,7 +535,7 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
     // The projection makes no force on a free-surface particle (P = 0) meeting a wall: a
     // particle found behind a wall is reflected back (as the geometric model does) and counted
     // as a penetration.
-    if sim.scene.boundary.model != crate::scene::BoundaryModel::None {
+    if sim.params.walls != BoundaryModel::None {
         let before = sim.crossed.iter().filter(|c| **c).count();
         sim.put_back_crossed();
         st.stats.reflected += (sim.crossed.iter().filter(|c| **c).count() - before) as u64;
@@ -564,11 +543,8 @@ fn step_body<K: RadialKernel, const AV: bool, const LV: bool>(
     st.stats.assembly_seconds += (t_solve - t_asm).as_secs_f64();
     st.stats.solve_seconds += (t_rest - t_solve).as_secs_f64();
     st.stats.other_seconds += (t_asm - t_start).as_secs_f64() + t_rest.elapsed().as_secs_f64();
-    sim.t += dt;
-    sim.step += 1;
     sim.rates_valid = false;
-    sim.guard()?;
-    Ok((dt, lim))
+    Ok(())
 }
 
 /// Fickian particle shifting after the move (Lind et al. 2012): δr_i = −D ∇C_i with the
@@ -583,11 +559,11 @@ fn shift<K: RadialKernel>(sim: &mut Simulation, st: &mut IsphState, dt: f64, inn
     const R: f64 = 0.2;
     const CAP: f64 = 0.1;
     let k = K::default();
-    let h = sim.h;
+    let h = sim.prm.h;
     let nf = sim.parts.n_fluid;
     let rho0 = sim.eos.rho0;
     let coef = st.spec.shifting_coefficient;
-    let dx = sim.scene.particles.dx;
+    let dx = sim.params.dx;
     let wdx = Kernel::<2>::value(&k, &[dx, 0.0], dx, h);
     let (pos, vel, mass) = (&sim.parts.position, &sim.parts.velocity, &sim.parts.mass);
     let nl = &sim.nl;

@@ -102,6 +102,15 @@ impl<K: Kernel<2>> Ppe<'_, K> {
             + vol_j * dot(lt_m, &pair.grad_w_ij)
     }
 
+    /// The corrected velocity of step 4, u = u* − Δt ∇P/ρ0.
+    #[inline(always)]
+    pub fn velocity(&self, u_star: &[f64; 2], grad_p: &[f64; 2], dt: f64) -> [f64; 2] {
+        [
+            u_star[0] - dt * grad_p[0] / self.rho0,
+            u_star[1] - dt * grad_p[1] / self.rho0,
+        ]
+    }
+
     /// The moments of fluid particle i with the predicted velocities `us` (images carry theirs
     /// in `v`), ∇·u* in the form `form`.
     pub fn moments(&self, i: usize, us: &[[f64; 2]], form: DivergenceForm) -> Moments {

@@ -2,7 +2,7 @@
 //! Jacobi preconditioner, the true residual checked after every solve. faer's API changes
 //! between 0.x releases: every faer call of the implicit mode is in this file.
 
-use super::IsphState;
+use super::state::IsphState;
 use crate::error::{Error, Result};
 use crate::scene::PpeSolver;
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
@@ -58,7 +58,10 @@ pub(crate) fn solve(
                 st.pattern = Some(pattern);
                 st.lu = Some(lu);
             }
-            let lu = st.lu.as_ref().expect("factors");
+            let lu = st
+                .lu
+                .as_ref()
+                .ok_or_else(|| Error::Solver("no LU factors to solve with".into()))?;
             let x = lu.solve(&faer::Col::<f64>::from_fn(n, |i| b[i]));
             ((0..n).map(|i| x[i]).collect::<Vec<f64>>(), 1usize)
         }

@@ -243,36 +243,7 @@ pub struct LaminarViscositySpec {
     pub nu: f64,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum BoundaryModel {
-    /// No walls (free or periodic flows).
-    #[default]
-    None,
-    /// Lennard-Jones repulsive wall particles (5.4, Monaghan 1994).
-    LennardJones,
-    /// Dynamic boundary particles (5.1.4, Dalrymple & Knio 2000; Crespo et al. 2007).
-    Dynamic,
-    /// The dissertation's functional wall (5.1.6): wall points on the catenary, each pushing
-    /// fluid within r0 along its Frenet normal η with the Lennard-Jones magnitude.
-    Catenary,
-    /// Monaghan & Kos 2001 (5.1–5.2), the published form with SPEC §5's points settled.
-    MonaghanKos,
-    /// (5.1–5.2) as printed. Verification only.
-    MonaghanKosPrinted,
-    /// Monaghan 2005 (5.3), the published scaling.
-    #[serde(rename = "monaghan-2005")]
-    Monaghan2005,
-    /// (5.3) as printed (β∇W, β = 0.01c). Verification only.
-    #[serde(rename = "monaghan-2005-printed")]
-    Monaghan2005Printed,
-    /// Confinement by reflection (5.1.5).
-    Geometric,
-    /// Mirror (ghost) particles (5.1.2, Libersky): straight walls.
-    Ghost,
-    /// Local point-symmetric mirroring (5.1.3, Ferrari et al. 2009): straight or curved walls.
-    Ferrari,
-}
+pub use crate::boundary::registry::{BoundaryModel, WallGeometry};
 
 /// The velocity of ghost images.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default)]
@@ -290,17 +261,6 @@ pub enum GhostVelocity {
 pub struct GhostSpec {
     #[serde(default)]
     pub velocity: GhostVelocity,
-}
-
-/// The shape of the walls, separate from the model acting through them.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum WallGeometry {
-    /// The faces of the `[domain]` box.
-    #[default]
-    Box,
-    /// The 2nP-catenary well of `[boundary.catenary]`.
-    Catenary,
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize)]
@@ -981,17 +941,27 @@ impl Scene {
                 "variable_h = true is not combined with xsph yet",
             ));
         }
-        match (self.boundary.geometry, self.boundary.model) {
-            (WallGeometry::Box, BoundaryModel::Catenary) => {
-                return Err(src.error("boundary", "model", "boundary.model = \"catenary\" acts through the catenary's normals: it needs boundary.geometry = \"catenary\", got \"box\""));
-            }
-            (WallGeometry::Catenary, BoundaryModel::Ghost) => {
-                return Err(src.error("boundary", "model", "boundary.model = \"ghost\" mirrors particles across straight walls, but boundary.geometry = \"catenary\" is curved: use \"ferrari\" (local point symmetry) for mirror images on the catenary"));
-            }
-            (WallGeometry::Catenary, BoundaryModel::None) => {
-                return Err(src.error("boundary", "geometry", "boundary.geometry = \"catenary\" needs a wall model (catenary, lennard-jones, monaghan-kos, monaghan-2005, dynamic, geometric or ferrari), got boundary.model = \"none\""));
-            }
-            _ => {}
+        let model = crate::boundary::registry::spec(self.boundary.model);
+        if let Some(why) = model.refusal(self.boundary.geometry) {
+            let geometry = match self.boundary.geometry {
+                WallGeometry::Box => "box",
+                WallGeometry::Catenary => "catenary",
+            };
+            let field = if self.boundary.model == BoundaryModel::None {
+                "geometry"
+            } else {
+                "model"
+            };
+            let fits: Vec<&str> = crate::boundary::registry::applicable(self.boundary.geometry);
+            return Err(src.error(
+                "boundary",
+                field,
+                format!(
+                    "boundary.model = \"{}\" does not apply to boundary.geometry = \"{geometry}\": {why} (models for this geometry: {})",
+                    model.name,
+                    fits.join(", ")
+                ),
+            ));
         }
         if self.boundary.geometry == WallGeometry::Catenary {
             let spec = self.boundary.catenary.clone().ok_or_else(|| {
@@ -1050,11 +1020,7 @@ impl Scene {
         if any_periodic && self.boundary.model != BoundaryModel::None {
             return Err(src.error("boundary", "model", format!("boundary.model = \"{}\" puts walls on the domain faces, but domain.periodic makes some of them periodic", self.boundary_name())));
         }
-        if !matches!(
-            self.boundary.model,
-            BoundaryModel::LennardJones | BoundaryModel::Catenary
-        ) && self.boundary.lennard_jones.is_some()
-        {
+        if !model.lennard_jones_table && self.boundary.lennard_jones.is_some() {
             return Err(src.error(
                 "boundary",
                 "model",
@@ -1065,15 +1031,13 @@ impl Scene {
             ));
         }
         if self.integrator.scheme == Scheme::Isph {
-            if !matches!(
-                self.boundary.model,
-                BoundaryModel::None
-                    | BoundaryModel::Dynamic
-                    | BoundaryModel::Ghost
-                    | BoundaryModel::Ferrari
-                    | BoundaryModel::Catenary
-            ) {
-                return Err(src.error("integrator", "scheme", format!("integrator.scheme = \"isph\" supports the walls dynamic, ghost, ferrari and catenary; got boundary.model = \"{}\"", self.boundary_name())));
+            if model.implicit.is_none() {
+                let walls: Vec<&str> = crate::boundary::registry::MODELS
+                    .iter()
+                    .filter(|m| m.implicit.is_some() && m.model != BoundaryModel::None)
+                    .map(|m| m.name)
+                    .collect();
+                return Err(src.error("integrator", "scheme", format!("integrator.scheme = \"isph\" supports the walls {}; got boundary.model = \"{}\"", walls.join(", "), self.boundary_name())));
             }
             if self.physics.variable_h || self.physics.xsph.is_some() {
                 return Err(src.error(
@@ -1091,11 +1055,7 @@ impl Scene {
                 ));
             }
             if spec.solver == PpeSolver::Cg
-                && (spec.laplacian != Laplacian::ClearyMonaghan
-                    || !matches!(
-                        self.boundary.model,
-                        BoundaryModel::None | BoundaryModel::Ghost
-                    ))
+                && (spec.laplacian != Laplacian::ClearyMonaghan || !model.symmetric_ppe)
             {
                 return Err(src.error(
                     "integrator.isph",
@@ -1208,19 +1168,7 @@ impl Scene {
     }
 
     pub fn boundary_name(&self) -> &'static str {
-        match self.boundary.model {
-            BoundaryModel::None => "none",
-            BoundaryModel::LennardJones => "lennard-jones",
-            BoundaryModel::Dynamic => "dynamic",
-            BoundaryModel::Catenary => "catenary",
-            BoundaryModel::MonaghanKos => "monaghan-kos",
-            BoundaryModel::MonaghanKosPrinted => "monaghan-kos-printed",
-            BoundaryModel::Monaghan2005 => "monaghan-2005",
-            BoundaryModel::Monaghan2005Printed => "monaghan-2005-printed",
-            BoundaryModel::Geometric => "geometric",
-            BoundaryModel::Ghost => "ghost",
-            BoundaryModel::Ferrari => "ferrari",
-        }
+        crate::boundary::registry::spec(self.boundary.model).name
     }
 
     pub fn gravity_magnitude(&self) -> f64 {

@@ -89,19 +89,20 @@ fn lu_solve(m: usize, trips: &[Triplet<usize, usize, f64>], b: &[f64]) -> Result
     Ok(x)
 }
 
-/// The implicit step's PPE on a lattice: every particle a fluid particle of density ρ0 = 1
-/// and volume dx², no walls, no images, no gravity.
+/// The implicit step's PPE on a lattice: every particle a fluid particle of density ρ0 and
+/// mass ρ0 dx², no walls, no images, no gravity.
 fn lattice_ppe<'a>(
     lat: &'a Lattice,
     domain: &'a Domain<2>,
     nl: &'a NeighbourList,
     mass: &'a [f64],
+    rho0: f64,
 ) -> Ppe<'a, CubicSpline> {
     Ppe {
         kernel: CubicSpline,
         h: lat.h,
         eta2: crate::pairs::ETA2_FACTOR * lat.h * lat.h,
-        rho0: 1.0,
+        rho0,
         gravity: [0.0; 2],
         domain,
         positions: &lat.pos,
@@ -122,9 +123,9 @@ fn parse_laplacian(ctx: &Ctx) -> Result<Laplacian> {
     }
 }
 
-/// Solve the implicit step's rows ∇·(∇P)_i = f_i for the inside particles, the layer holding
-/// `exact`; returns max |P − exact| over the inside.
-fn manufactured_error(n: usize, h_dx: f64, laplacian: Laplacian) -> Result<f64> {
+/// Solve the implicit step's rows ∇·(∇P/ρ0)_i = ∇²P_exact/ρ0 for the inside particles, the
+/// layer holding `exact`; returns max |P − exact| over the inside.
+fn manufactured_error(n: usize, h_dx: f64, laplacian: Laplacian, rho0: f64) -> Result<f64> {
     let lat = lattice(n, h_dx);
     let k = CubicSpline;
     let radius = Kernel::<2>::support_radius(&k, lat.h);
@@ -133,8 +134,8 @@ fn manufactured_error(n: usize, h_dx: f64, laplacian: Laplacian) -> Result<f64> 
     let exact = |x: [f64; 2]| (PI * x[0]).sin() * (PI * x[1]).sin();
     let lap = |x: [f64; 2]| -2.0 * PI * PI * exact(x);
     let (idx, m) = lat.unknowns();
-    let mass = vec![lat.vol; lat.pos.len()];
-    let ppe = lattice_ppe(&lat, &domain, &nl, &mass);
+    let mass = vec![rho0 * lat.vol; lat.pos.len()];
+    let ppe = lattice_ppe(&lat, &domain, &nl, &mass, rho0);
     let known: Vec<f64> = lat.pos.iter().map(|&x| exact(x)).collect();
     let rest = vec![[0.0; 2]; lat.pos.len()];
     let mut trips = Vec::new();
@@ -150,7 +151,7 @@ fn manufactured_error(n: usize, h_dx: f64, laplacian: Laplacian) -> Result<f64> 
             &idx,
             &mom,
             laplacian,
-            lap(lat.pos[i]),
+            lap(lat.pos[i]) / rho0,
             Some(&known),
         );
         trips.extend(t);
@@ -170,16 +171,17 @@ fn manufactured(ctx: &Ctx) -> Result<Outcome> {
     let ns: Vec<usize> = ctx.f64_list("n")?.iter().map(|v| *v as usize).collect();
     let h_dx = ctx.f64("h_dx")?;
     let laplacian = parse_laplacian(ctx)?;
+    let rho0 = ctx.f64_or("rho0", 1.0)?;
     let errs: Vec<f64> = ns
         .iter()
-        .map(|&n| manufactured_error(n, h_dx, laplacian))
+        .map(|&n| manufactured_error(n, h_dx, laplacian, rho0))
         .collect::<Result<_>>()?;
     let (e0, e1) = (errs[errs.len() - 2], errs[errs.len() - 1]);
     let (n0, n1) = (ns[ns.len() - 2] as f64, ns[ns.len() - 1] as f64);
     let order = (e0 / e1).ln() / (n1 / n0).ln();
     let band = ctx.f64_list("order")?;
     let detail = format!(
-        "max |P − sin πx sin πy| at n = {:?}: {}; observed order {order:.3} (band {band:?}); laplacian {laplacian:?}",
+        "max |P − sin πx sin πy| at n = {:?}: {}; observed order {order:.3} (band {band:?}); laplacian {laplacian:?}, ρ0 = {rho0}",
         ns,
         errs.iter()
             .map(|e| format!("{e:.3e}"))
@@ -195,12 +197,13 @@ fn manufactured(ctx: &Ctx) -> Result<Outcome> {
 }
 
 /// rms of the SPH divergence −Σ V u_ij·∇W over particles at least two supports from the edge,
-/// before and after one projection by the implicit step's functions (Δt = 1, ρ0 = 1).
+/// before and after one projection by the implicit step's functions (Δt = 1).
 fn projection_ratio(
     n: usize,
     h_dx: f64,
     source: PpeSource,
     laplacian: Laplacian,
+    rho0: f64,
 ) -> Result<(f64, f64)> {
     let lat = lattice(n, h_dx);
     let k = CubicSpline;
@@ -219,8 +222,8 @@ fn projection_ratio(
             ]
         })
         .collect();
-    let mass = vec![lat.vol; lat.pos.len()];
-    let ppe = lattice_ppe(&lat, &domain, &nl, &mass);
+    let mass = vec![rho0 * lat.vol; lat.pos.len()];
+    let ppe = lattice_ppe(&lat, &domain, &nl, &mass, rho0);
     let form = ppe::source_divergence(source);
     let (idx, m) = lat.unknowns();
     let mut trips = Vec::new();
@@ -249,7 +252,7 @@ fn projection_ratio(
             continue;
         }
         let (g2, _) = ppe.corrected_gradients(i, &moments[i].l, &p, &q);
-        un[i] = [u[i][0] - g2[0], u[i][1] - g2[1]];
+        un[i] = ppe.velocity(&u[i], &g2, 1.0);
     }
     let div = |v: &[[f64; 2]], i: usize| ppe.moments(i, v, DivergenceForm::Correct).divu;
     let margin = 2.0 * radius;
@@ -278,10 +281,11 @@ fn projection(ctx: &Ctx) -> Result<Outcome> {
         }
     };
     let laplacian = parse_laplacian(ctx)?;
-    let (before, after) = projection_ratio(n, h_dx, source, laplacian)?;
+    let rho0 = ctx.f64_or("rho0", 1.0)?;
+    let (before, after) = projection_ratio(n, h_dx, source, laplacian, rho0)?;
     let ratio = after / before;
     let detail = format!(
-        "rms ∇·u over the interior: before {before:.3e}, after {after:.3e} (after/before {ratio:.3e}), source {}, laplacian {laplacian:?}",
+        "rms ∇·u over the interior: before {before:.3e}, after {after:.3e} (after/before {ratio:.3e}), source {}, laplacian {laplacian:?}, ρ0 = {rho0}",
         ctx.str("source")?
     );
     Ok(match ctx.str("expect")? {

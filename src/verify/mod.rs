@@ -178,6 +178,14 @@ impl Ctx<'_> {
         }
     }
 
+    /// A number that may be absent (then `default`); present with the wrong type is an error.
+    pub fn f64_or(&self, key: &str, default: f64) -> Result<f64> {
+        match self.param(key) {
+            None => Ok(default),
+            Some(_) => self.f64(key),
+        }
+    }
+
     pub fn usize(&self, key: &str) -> Result<usize> {
         match self.param(key) {
             Some(toml::Value::Integer(v)) if *v >= 0 => Ok(*v as usize),

@@ -1,0 +1,112 @@
+//! The implicit mode's state between steps: settings, mirror images, the LU factors and
+//! their pattern, counters.
+
+use crate::boundary::mirror::{Mirror, Rule, Shape};
+use crate::neighbours::Domain;
+use crate::scene::{BoundaryModel, IsphSpec, Scene};
+use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
+
+/// Counters and timers of the implicit mode.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct IsphStats {
+    pub solves: u64,
+    /// Iterations summed over the solves (iterative solvers; 1 per LU solve).
+    pub iterations: u64,
+    /// Worst true relative residual ‖b − AP‖/‖b‖ over the solves.
+    pub max_residual: f64,
+    /// LU factorisations that reused the previous symbolic factorisation.
+    pub symbolic_reused: u64,
+    pub assembly_seconds: f64,
+    pub solve_seconds: f64,
+    pub other_seconds: f64,
+    /// Largest |mean interior specific volume / initial − 1| so far.
+    pub max_volume_change: f64,
+    /// Largest |Σ_i m_i/ρ_sum,i / initial − 1| over all fluid particles (truncated supports
+    /// included: the near-surface layer's spreading shows here, not in the interior measure).
+    pub max_total_volume_change: f64,
+    /// Free-surface particles at the last step.
+    pub free_surface: usize,
+    /// Particles pinned to P = 0 because their group had no free-surface particle.
+    pub pinned: u64,
+    /// Particles the contact safeguard put back inside the walls.
+    pub reflected: u64,
+    /// Largest shifting displacement |δr|/h of a step (Fickian shifting).
+    pub max_shift: f64,
+    /// Shifts cut to the cap of 0.1 h.
+    pub shift_capped: u64,
+    /// True relative residuals of the last iterative solve, at iterations 0, 10, 20, … (the
+    /// final one is `max_residual`'s candidate, checked after the solve).
+    pub last_history: Vec<f64>,
+    #[serde(skip)]
+    pub v0: Option<f64>,
+    #[serde(skip)]
+    pub total0: Option<f64>,
+}
+
+pub struct IsphState {
+    pub spec: IsphSpec,
+    pub mirror: Option<Mirror>,
+    pub stats: IsphStats,
+    /// Summation density of the fluid at the last step.
+    pub rho_sum: Vec<f64>,
+    /// Free-surface flags of the last step.
+    pub surface: Vec<bool>,
+    pub(crate) pattern: Option<(Vec<usize>, Vec<usize>)>,
+    pub(crate) symbolic: Option<SymbolicLu<usize>>,
+    pub(crate) lu: Option<Lu<usize, f64>>,
+    /// The previous volume-correction potential (the iterative solvers' initial guess).
+    pub(crate) q: Vec<f64>,
+}
+
+impl IsphState {
+    /// The implicit state of a scene: its settings and, for mirror walls (ghost, Ferrari, the
+    /// catenary's Frenet frame), the image maker.
+    pub fn new(
+        scene: &Scene,
+        tank: ([f64; 2], [f64; 2]),
+        domain: &Domain<2>,
+    ) -> crate::Result<Self> {
+        let radius = scene.particles.kernel.support() * scene.h();
+        let rule = match scene.boundary.model {
+            BoundaryModel::Ghost => Some(Rule::Ghost { free_slip: true }),
+            BoundaryModel::Ferrari | BoundaryModel::Catenary => Some(Rule::Ferrari),
+            _ => None,
+        };
+        let mirror = match rule {
+            None => None,
+            Some(rule) => {
+                let (lo, hi) = tank;
+                let shape = match &scene.boundary.catenary {
+                    None => Shape::Box { lo, hi },
+                    Some(spec) => Shape::curve(
+                        spec.curve(),
+                        spec.spacing.unwrap_or(0.5 * scene.particles.dx),
+                        domain,
+                        radius,
+                    )?,
+                };
+                Some(Mirror {
+                    rule,
+                    shape,
+                    radius,
+                })
+            }
+        };
+        let spec = scene.integrator.isph.clone().unwrap_or_default();
+        Ok(IsphState::with(spec, mirror))
+    }
+
+    pub fn with(spec: IsphSpec, mirror: Option<Mirror>) -> Self {
+        IsphState {
+            spec,
+            mirror,
+            stats: IsphStats::default(),
+            rho_sum: Vec::new(),
+            surface: Vec::new(),
+            pattern: None,
+            symbolic: None,
+            lu: None,
+            q: Vec::new(),
+        }
+    }
+}

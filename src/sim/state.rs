@@ -1,0 +1,633 @@
+//! The state a scheme steps: particles, walls, the typed parameters of the scene, the rate
+//! evaluation chosen at load, the stability guard; and the [`Scheme`] trait.
+//!
+//! The rate evaluation (neighbours → density → pressure → pair loop → gravity → walls → XSPH)
+//! is chosen once at set-up as a monomorphised function for the scene's kernel, pressure form
+//! and enabled terms ([`select_rates`]); the step loop calls it through one function pointer.
+
+use crate::boundary::Boundary;
+use crate::diagnostics::{self, Row};
+use crate::error::{Error, Result};
+use crate::kernel::KernelName;
+use crate::kernel::{Kernel, RadialKernel};
+use crate::neighbours::{find_neighbours, Domain, NeighbourList};
+use crate::particles::Particles;
+use crate::physics::rates::{
+    continuity_rate, pair_rates, pair_rates_gradh, solve_h, summation_density, xsph, Rates,
+};
+use crate::physics::{
+    PairParams, PressureForm, PressureFormName, Printed242, PrintedD2, Symmetric, Tait,
+};
+use crate::scene::{BoundaryModel, DensityMode, Scene};
+
+type RatesFn = fn(&mut Simulation) -> Result<()>;
+/// dρ/dt at the given positions (None: the current ones) and the current velocities.
+type ContinuityFn = fn(&mut Simulation, Option<&[[f64; 2]]>);
+
+/// Which criterion set the time step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Limiter {
+    Fixed,
+    Cfl,
+    Force,
+    Viscous,
+    Output,
+}
+
+impl Limiter {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Limiter::Fixed => "fixed",
+            Limiter::Cfl => "cfl",
+            Limiter::Force => "force",
+            Limiter::Viscous => "viscous",
+            Limiter::Output => "output",
+        }
+    }
+}
+
+pub use crate::error::Instability;
+
+/// A simulation in progress.
+pub struct Simulation {
+    pub scene: Scene,
+    pub parts: Particles<2>,
+    /// The neighbour-search domain (the tank plus room for walls and the guard).
+    pub domain: Domain<2>,
+    /// The region the fluid must stay in (the tank), or the free-flow box.
+    pub tank: ([f64; 2], [f64; 2]),
+    pub eos: Tait,
+    pub prm: PairParams,
+    pub gravity: [f64; 2],
+    /// The scene as typed parameters of the step (read at step time instead of the scene).
+    pub params: StepParams,
+    pub t: f64,
+    pub step: u64,
+    pub rates: Rates<2>,
+    pub xsph: Vec<[f64; 2]>,
+    pub dissipated: f64,
+    pub nl: NeighbourList,
+    pub boundary: Box<dyn Boundary>,
+    pub(crate) rates_fn: RatesFn,
+    pub(crate) continuity_fn: ContinuityFn,
+    pub(crate) rates_valid: bool,
+    pub(crate) half: Vec<[f64; 2]>,
+    pub(crate) dt_first: Option<f64>,
+    /// Ratio of the step taken to the adaptive CFL limit, for the instability report.
+    pub(crate) last_cfl_ratio: f64,
+    pub(crate) scratch: Vec<f64>,
+    /// Per-particle smoothing lengths and grad-h factors Ω (variable h only).
+    pub hs: Vec<f64>,
+    pub omega: Vec<f64>,
+    pub warnings: Vec<String>,
+    /// The catenary well, when the walls are one: its crossing is a penetration.
+    pub catenary: Option<crate::geometry::catenary::Catenary>,
+    /// Fluid particles that have crossed a wall at least once (counting mode of the guard).
+    pub crossed: Vec<bool>,
+    /// The implicit mode's state (`integrator.scheme = "isph"`).
+    pub isph: Option<crate::implicit::state::IsphState>,
+    /// The scheme chosen at load (taken out while it steps this state).
+    pub(crate) scheme: Option<Box<dyn Scheme>>,
+}
+
+/// The scene's settings that the step reads, typed at load: the time-step criteria, the
+/// guard, the enabled terms outside the pair loop, and what the walls are.
+#[derive(Clone, Debug)]
+pub struct StepParams {
+    pub kernel: KernelName,
+    /// The initial particle spacing dx and h/dx (variable h: h_i = (h/dx)(m_i/ρ_i)^(1/d)).
+    pub dx: f64,
+    pub h_dx: f64,
+    /// A fixed Δt (`time.dt`), else the adaptive step.
+    pub fixed_dt: Option<f64>,
+    /// Courant, force and viscous coefficients of the adaptive step.
+    pub cfl: f64,
+    pub force: f64,
+    pub viscous: f64,
+    /// The guard: stop when the adaptive Δt falls below this fraction of the first step.
+    pub dt_collapse: f64,
+    pub density_band: [f64; 2],
+    pub stop_on_crossing: bool,
+    /// XSPH ε, when enabled.
+    pub xsph: Option<f64>,
+    /// Density by the continuity equation (else by summation).
+    pub continuity: bool,
+    pub walls: BoundaryModel,
+    pub boundary_name: String,
+}
+
+impl StepParams {
+    pub fn from_scene(scene: &Scene) -> Self {
+        let band = &scene.guard.density_band;
+        StepParams {
+            kernel: scene.particles.kernel,
+            dx: scene.particles.dx,
+            h_dx: scene.particles.h_dx,
+            fixed_dt: scene.time.dt,
+            cfl: scene.time.cfl,
+            force: scene.time.force,
+            viscous: scene.time.viscous,
+            dt_collapse: scene.guard.dt_collapse,
+            density_band: [band[0], band[1]],
+            stop_on_crossing: scene.guard.stop_on_crossing,
+            xsph: scene.physics.xsph,
+            continuity: scene.physics.density == DensityMode::Continuity,
+            walls: scene.boundary.model,
+            boundary_name: scene.boundary_name().to_string(),
+        }
+    }
+}
+
+/// A time-integration scheme: forward Euler, symplectic Euler, leapfrog
+/// ([`crate::integrate`]) or the implicit projection ([`crate::implicit::Projection`]), chosen
+/// once at load. The driver ([`Simulation::step`]) owns the step length: it asks the scheme for
+/// its limit, applies the scene's fixed Δt and the output times, and then advances.
+pub trait Scheme: Send + Sync {
+    fn name(&self) -> &'static str;
+    /// The scheme's Δt limit at the current state and the criterion that set it.
+    fn dt_limit(&mut self, sim: &mut Simulation) -> Result<(f64, Limiter)>;
+    /// Advance the state by `dt` (the driver then advances t and runs the guard).
+    fn advance(&mut self, sim: &mut Simulation, dt: f64) -> Result<()>;
+    /// Two equal steps to an output time rather than a sliver (the projection: its pressure
+    /// scales as 1/Δt, so a sliver step writes a pressure spike).
+    fn split_before_output(&self) -> bool {
+        false
+    }
+    /// Stop the run when the adaptive Δt collapses (explicit schemes: the sound speed or the
+    /// accelerations blew up).
+    fn stops_on_collapse(&self) -> bool {
+        true
+    }
+}
+
+fn rates_impl<K, P, const AV: bool, const LV: bool, const SUM: bool>(
+    sim: &mut Simulation,
+) -> Result<()>
+where
+    K: RadialKernel,
+    P: PressureForm,
+{
+    let k = K::default();
+    let radius = Kernel::<2>::support_radius(&k, sim.prm.h);
+    sim.nl = find_neighbours(&sim.domain, radius, &sim.parts.position)
+        .map_err(|e| unstable_from(sim, e))?;
+    if SUM {
+        summation_density(
+            &k,
+            &sim.parts,
+            &sim.nl,
+            &sim.domain,
+            sim.prm.h,
+            &mut sim.scratch,
+        );
+        sim.boundary
+            .add_density(&sim.parts, &sim.nl, &mut sim.scratch);
+        std::mem::swap(&mut sim.parts.density, &mut sim.scratch);
+    }
+    update_pressure(&mut sim.parts, &sim.eos);
+    pair_rates::<K, P, AV, LV, 2>(
+        &k,
+        &sim.parts,
+        &sim.nl,
+        &sim.domain,
+        &sim.eos,
+        &sim.prm,
+        &mut sim.rates,
+    );
+    sim.boundary
+        .add_rates(&sim.parts, &sim.nl, &sim.eos, &mut sim.rates);
+    add_gravity(sim);
+    sim.boundary.add_forces(&sim.parts, &mut sim.rates.accel);
+    if let Some(eps) = sim.params.xsph {
+        xsph(
+            &k,
+            &sim.parts,
+            &sim.nl,
+            &sim.domain,
+            sim.prm.h,
+            eps,
+            &mut sim.xsph,
+        );
+    }
+    Ok(())
+}
+
+/// Gravity on the fluid particles (skipped when there is none).
+fn add_gravity(sim: &mut Simulation) {
+    if sim.gravity != [0.0, 0.0] {
+        let g = sim.gravity;
+        for a in sim.rates.accel[..sim.parts.n_fluid].iter_mut() {
+            a[0] += g[0];
+            a[1] += g[1];
+        }
+    }
+}
+
+/// Fluid pressure from the EOS; wall particles with the non-negative wall pressure.
+pub(crate) fn update_pressure(parts: &mut Particles<2>, eos: &Tait) {
+    let n = parts.n_fluid;
+    for (i, (p, rho)) in parts.pressure.iter_mut().zip(&parts.density).enumerate() {
+        *p = if i < n {
+            eos.pressure(*rho)
+        } else {
+            eos.wall_pressure(*rho)
+        };
+    }
+}
+
+/// The variable-h rate evaluation: search at the largest h, solve (h_i, ρ_i, Ω_i), pressure,
+/// grad-h momentum, gravity.
+fn rates_gradh_impl<K: RadialKernel, const AV: bool, const LV: bool>(
+    sim: &mut Simulation,
+) -> Result<()> {
+    let k = K::default();
+    let eta = sim.params.h_dx;
+    let mut radius = 1.05 * K::SUPPORT * sim.hs.iter().copied().fold(0.0, f64::max);
+    for _ in 0..5 {
+        sim.nl = find_neighbours(&sim.domain, radius, &sim.parts.position)
+            .map_err(|e| unstable_from(sim, e))?;
+        let mut h = std::mem::take(&mut sim.hs);
+        let mut om = std::mem::take(&mut sim.omega);
+        solve_h(
+            &k,
+            &sim.parts,
+            &sim.nl,
+            &sim.domain,
+            eta,
+            &mut h,
+            &mut sim.scratch,
+            &mut om,
+        );
+        sim.hs = h;
+        sim.omega = om;
+        let need = K::SUPPORT * sim.hs.iter().copied().fold(0.0, f64::max);
+        if need <= radius {
+            break;
+        }
+        radius = 1.05 * need;
+    }
+    std::mem::swap(&mut sim.parts.density, &mut sim.scratch);
+    update_pressure(&mut sim.parts, &sim.eos);
+    pair_rates_gradh::<K, AV, LV, 2>(
+        &k,
+        &sim.parts,
+        &sim.nl,
+        &sim.domain,
+        &sim.eos,
+        &sim.prm,
+        &sim.hs,
+        &sim.omega,
+        &mut sim.rates,
+    );
+    add_gravity(sim);
+    Ok(())
+}
+
+fn pick_gradh<K: RadialKernel>(_k: K, s: &Scene) -> RatesFn {
+    match (
+        s.physics.artificial_viscosity.is_some(),
+        s.physics.laminar_viscosity.is_some(),
+    ) {
+        (false, false) => rates_gradh_impl::<K, false, false>,
+        (false, true) => rates_gradh_impl::<K, false, true>,
+        (true, false) => rates_gradh_impl::<K, true, false>,
+        (true, true) => rates_gradh_impl::<K, true, true>,
+    }
+}
+
+fn continuity_impl<K: RadialKernel>(sim: &mut Simulation, at: Option<&[[f64; 2]]>) {
+    let k = K::default();
+    let pos = at.unwrap_or(&sim.parts.position);
+    continuity_rate(
+        &k,
+        pos,
+        &sim.parts.velocity,
+        &sim.parts.mass,
+        &sim.nl,
+        &sim.domain,
+        sim.prm.h,
+        &mut sim.rates.drho,
+    );
+    sim.boundary
+        .add_continuity(pos, &sim.parts, &sim.nl, &mut sim.rates.drho);
+}
+
+pub(crate) fn pick_continuity<K: RadialKernel>(_k: K) -> ContinuityFn {
+    continuity_impl::<K>
+}
+
+pub(crate) fn unstable_from(sim: &Simulation, e: Error) -> Error {
+    match e {
+        Error::OutsideDomain { particle, position, domain } => Error::Unstable(Box::new(Instability {
+            step: sim.step,
+            t: sim.t,
+            particles: vec![particle],
+            quantity: "position".into(),
+            value: position,
+            cause: format!("the particle left the search domain {domain}: it crossed a wall or the flow blew up"),
+        })),
+        Error::NonFinitePosition { particle, position } => Error::Unstable(Box::new(Instability {
+            step: sim.step,
+            t: sim.t,
+            particles: vec![particle],
+            quantity: "position".into(),
+            value: position,
+            cause: sim.cause(),
+        })),
+        e => e,
+    }
+}
+
+fn pick_terms<K: RadialKernel, P: PressureForm>(s: &Scene) -> RatesFn {
+    let av = s.physics.artificial_viscosity.is_some();
+    let lv = s.physics.laminar_viscosity.is_some();
+    let sum = s.physics.density == DensityMode::Summation;
+    match (av, lv, sum) {
+        (false, false, false) => rates_impl::<K, P, false, false, false>,
+        (false, false, true) => rates_impl::<K, P, false, false, true>,
+        (false, true, false) => rates_impl::<K, P, false, true, false>,
+        (false, true, true) => rates_impl::<K, P, false, true, true>,
+        (true, false, false) => rates_impl::<K, P, true, false, false>,
+        (true, false, true) => rates_impl::<K, P, true, false, true>,
+        (true, true, false) => rates_impl::<K, P, true, true, false>,
+        (true, true, true) => rates_impl::<K, P, true, true, true>,
+    }
+}
+
+fn pick_pressure<K: RadialKernel>(_k: K, s: &Scene) -> RatesFn {
+    match s.physics.pressure {
+        PressureFormName::Symmetric => pick_terms::<K, Symmetric>(s),
+        PressureFormName::Printed242 => pick_terms::<K, Printed242>(s),
+        PressureFormName::PrintedD2 => pick_terms::<K, PrintedD2>(s),
+    }
+}
+
+/// The monomorphised rate evaluation for a scene's kernel, pressure form and terms.
+pub(crate) fn select_rates(s: &Scene) -> RatesFn {
+    if s.physics.variable_h {
+        return crate::with_kernel!(s.particles.kernel, k => pick_gradh(k, s));
+    }
+    crate::with_kernel!(s.particles.kernel, k => pick_pressure(k, s))
+}
+
+impl Simulation {
+    /// Evaluate the rates at the current state if they are stale.
+    pub fn ensure_rates(&mut self) -> Result<()> {
+        if !self.rates_valid {
+            (self.rates_fn)(self)?;
+            self.rates_valid = true;
+        }
+        Ok(())
+    }
+
+    /// The adaptive step and its limiter (from the current rates), ignoring a fixed dt.
+    pub fn adaptive_dt(&self) -> (f64, Limiter) {
+        let n = self.parts.n_fluid;
+        let c_max = self
+            .parts
+            .density
+            .iter()
+            .map(|&r| self.eos.sound_speed(r))
+            .fold(0.0, f64::max);
+        let v_max = self.parts.velocity[..n]
+            .iter()
+            .map(|v| (v[0] * v[0] + v[1] * v[1]).sqrt())
+            .fold(0.0, f64::max);
+        let a_max = self.rates.accel[..n]
+            .iter()
+            .map(|a| (a[0] * a[0] + a[1] * a[1]).sqrt())
+            .fold(0.0, f64::max);
+        let ts = &self.params;
+        let mut best = (ts.cfl * self.prm.h / (c_max + v_max), Limiter::Cfl);
+        if a_max > 0.0 {
+            let f = ts.force * (self.prm.h / a_max).sqrt();
+            if f < best.0 {
+                best = (f, Limiter::Force);
+            }
+        }
+        if self.prm.nu > 0.0 {
+            let v = ts.viscous * self.prm.h * self.prm.h / self.prm.nu;
+            if v < best.0 {
+                best = (v, Limiter::Viscous);
+            }
+        }
+        best
+    }
+
+    pub(crate) fn cause(&self) -> String {
+        let v_max = self.parts.velocity[..self.parts.n_fluid]
+            .iter()
+            .map(|v| (v[0] * v[0] + v[1] * v[1]).sqrt())
+            .filter(|v| v.is_finite())
+            .fold(0.0, f64::max);
+        if self.last_cfl_ratio > 1.0 {
+            format!(
+                "dt above the CFL limit by {:.1}× (reduce time.dt or use the adaptive step)",
+                self.last_cfl_ratio
+            )
+        } else if v_max > 0.1 * self.eos.c0 {
+            format!(
+                "flow speed {v_max:.3} m/s exceeds c0/10 = {:.3} m/s: raise fluid.c0",
+                0.1 * self.eos.c0
+            )
+        } else {
+            "not identified: inspect the last frames before the stop".into()
+        }
+    }
+
+    /// v += dt·a for the fluid; the work of the viscous part over the kick, evaluated at the
+    /// kick's mean velocity, −Σ m (v + ½Δv)·(dt a_visc), is added to the dissipated energy, so
+    /// that E_kin + E_pot + E_int + E_dissipated changes only through the integration error of
+    /// the conservative part.
+    pub(crate) fn kick(&mut self, dt: f64) {
+        let n = self.parts.n_fluid;
+        let mut work = 0.0;
+        for i in 0..n {
+            let a = self.rates.accel[i];
+            let av = self.rates.visc[i];
+            let v = &mut self.parts.velocity[i];
+            let dv = [dt * a[0], dt * a[1]];
+            let vm = [v[0] + 0.5 * dv[0], v[1] + 0.5 * dv[1]];
+            work += self.parts.mass[i] * (vm[0] * av[0] + vm[1] * av[1]) * dt;
+            v[0] += dv[0];
+            v[1] += dv[1];
+        }
+        self.dissipated -= work;
+    }
+
+    pub(crate) fn drift(&mut self, dt: f64) {
+        let n = self.parts.n_fluid;
+        let xs = self.params.xsph.is_some();
+        for i in 0..n {
+            let v = self.parts.velocity[i];
+            let c = if xs { self.xsph[i] } else { [0.0; 2] };
+            let x = &mut self.parts.position[i];
+            x[0] += dt * (v[0] + c[0]);
+            x[1] += dt * (v[1] + c[1]);
+        }
+        self.boundary.post_drift(&mut self.parts, &mut self.crossed);
+        for a in 0..2 {
+            if self.domain.periodic[a] {
+                let (lo, l) = (self.domain.lo[a], self.domain.length(a));
+                for x in self.parts.position[..n].iter_mut() {
+                    x[a] = lo + (x[a] - lo).rem_euclid(l);
+                }
+            }
+        }
+    }
+
+    pub(crate) fn evolve_density(&mut self, dt: f64) {
+        if self.params.continuity {
+            for (r, d) in self.parts.density.iter_mut().zip(&self.rates.drho) {
+                *r += dt * d;
+            }
+        }
+    }
+
+    /// Stop on NaN/∞, a fluid particle outside the tank, or a density outside the band.
+    pub(crate) fn guard(&mut self) -> Result<()> {
+        if !self.params.stop_on_crossing {
+            self.put_back_crossed();
+        }
+        let n = self.parts.n_fluid;
+        let bad = |quantity: &str, idx: Vec<usize>, value: String, cause: String| {
+            Err(Error::Unstable(Box::new(Instability {
+                step: self.step,
+                t: self.t,
+                particles: idx,
+                quantity: quantity.into(),
+                value,
+                cause,
+            })))
+        };
+        let nonfinite: Vec<usize> = (0..self.parts.len())
+            .filter(|&i| {
+                !(self.parts.position[i].iter().all(|v| v.is_finite())
+                    && self.parts.velocity[i].iter().all(|v| v.is_finite())
+                    && self.parts.density[i].is_finite())
+            })
+            .collect();
+        if let Some(&i) = nonfinite.first() {
+            return bad(
+                "position/velocity/density",
+                nonfinite.clone(),
+                format!(
+                    "x = {:?}, v = {:?}, ρ = {}",
+                    self.parts.position[i], self.parts.velocity[i], self.parts.density[i]
+                ),
+                self.cause(),
+            );
+        }
+        let (lo, hi) = self.tank;
+        let out: Vec<usize> = (0..n)
+            .filter(|&i| self.is_outside(self.parts.position[i]))
+            .collect();
+        if let Some(&i) = out.first() {
+            let mut cause = if self.params.walls == crate::scene::BoundaryModel::None {
+                "the fluid left the scene's domain (enlarge [domain] for a free flow)".to_string()
+            } else {
+                format!(
+                    "a fluid particle crossed the {} wall",
+                    self.params.boundary_name
+                )
+            };
+            if self.last_cfl_ratio > 1.0 {
+                cause = format!("{}; {cause}", self.cause());
+            }
+            return bad(
+                "position",
+                out.clone(),
+                format!(
+                    "{:?} outside the tank {lo:?}–{hi:?}",
+                    self.parts.position[i]
+                ),
+                cause,
+            );
+        }
+        let band = &self.params.density_band;
+        let off: Vec<usize> = (0..n)
+            .filter(|&i| {
+                let r = self.parts.density[i] / self.eos.rho0;
+                r < band[0] || r > band[1]
+            })
+            .collect();
+        if let Some(&i) = off.first() {
+            return bad(
+                "density",
+                off.clone(),
+                format!(
+                    "ρ/ρ0 = {:.4} outside [{}, {}]",
+                    self.parts.density[i] / self.eos.rho0,
+                    band[0],
+                    band[1]
+                ),
+                self.cause(),
+            );
+        }
+        Ok(())
+    }
+
+    fn is_outside(&self, x: [f64; 2]) -> bool {
+        let (lo, hi) = self.tank;
+        (0..2).any(|a| !self.domain.periodic[a] && (x[a] < lo[a] || x[a] > hi[a]))
+            || self
+                .catenary
+                .is_some_and(|c| x[0].abs() > c.half_width() || x[1] < c.f(x[0]))
+    }
+
+    /// Counting mode: mark fluid particles behind a wall and reflect them back inside.
+    pub(crate) fn put_back_crossed(&mut self) {
+        let (lo, hi) = self.tank;
+        for i in 0..self.parts.n_fluid {
+            let x = self.parts.position[i];
+            if !self.is_outside(x) {
+                continue;
+            }
+            self.crossed[i] = true;
+            let (p, v) = (&mut self.parts.position[i], &mut self.parts.velocity[i]);
+            match self.catenary {
+                // Beyond the ends of the capped wall: back to the wall's abscissa.
+                Some(c) if p[0].abs() >= c.half_width() => {
+                    let xw = c.half_width() * (1.0 - 1e-9);
+                    p[0] = p[0].clamp(-xw, xw);
+                    v[0] = 0.0;
+                    // Below the wall's top the clamped point is still behind the curve.
+                    crate::boundary::geometric::reflect(p, v, lo, hi, Some(&c));
+                }
+                c => {
+                    crate::boundary::geometric::reflect(p, v, lo, hi, c.as_ref());
+                }
+            }
+        }
+    }
+
+    /// Number of fluid particles that have crossed a wall (counting mode).
+    pub fn penetrations(&self) -> usize {
+        self.crossed.iter().filter(|c| **c).count()
+    }
+
+    /// Shepard sums Σ_j V_j W_ij at the current positions (fresh neighbour search).
+    pub fn shepard(&self) -> Result<Vec<f64>> {
+        crate::with_kernel!(self.params.kernel, k => {
+            let radius = Kernel::<2>::support_radius(&k, self.prm.h);
+            let nl = find_neighbours(&self.domain, radius, &self.parts.position)?;
+            let vol: Vec<f64> = self.parts.mass.iter().zip(&self.parts.density).map(|(m, r)| m / r).collect();
+            let sph = crate::ops::Sph { kernel: k, h: self.prm.h, domain: &self.domain, positions: &self.parts.position, neighbours: &nl };
+            Ok(sph.shepard(&vol))
+        })
+    }
+
+    pub fn diagnostics(&self, dt: f64) -> Result<Row> {
+        let shepard = self.shepard()?;
+        Ok(diagnostics::compute(
+            self.t,
+            self.step,
+            dt,
+            &self.parts,
+            &self.eos,
+            self.gravity,
+            self.dissipated,
+            &shepard,
+        ))
+    }
+}
