@@ -20,6 +20,7 @@ pub const CHECKS: &[(&str, Check)] = &[
     ("ops-divergence-identity", divergence_identity),
     ("ops-divergence-sign-jittered", divergence_sign_jittered),
     ("ops-laplacian-cm-quadratic", laplacian_cm_quadratic),
+    ("ops-laplacian-cm-printed-half", laplacian_cm_printed_half),
     ("ops-plane-wave", plane_wave),
     ("ops-gradient-jittered-floor", gradient_jittered_floor),
     ("ops-pair-antisymmetry", pair_antisymmetry),
@@ -321,6 +322,35 @@ fn laplacian_cm_quadratic(ctx: &Ctx) -> Result<Outcome> {
     };
     let fraction = ctx.f64("fraction")?;
     check_cm_quadratic(k, d, h_dx, variant, fraction)
+}
+
+/// The erratum's exact claim: (4.42) as printed is one half of the correct form, pair by pair
+/// (SPEC §2). Both variants of the production [`Sph::laplacian_cm`] on a ±`jitter`·dx disordered
+/// block and a quadratic-plus-linear field: the factor 2 is a power of two, so the correct sum
+/// is exactly twice the printed one in floating point. Measured: max_i |L_printed − L_correct/2|
+/// over every particle, relative to max_i |L_correct|; any other difference between the two
+/// formulas (a regulariser, a weight) shows.
+fn laplacian_cm_printed_half(ctx: &Ctx) -> Result<Outcome> {
+    let (k, d) = (ctx.kernel()?, ctx.dim()?);
+    let h_dx = ctx.f64("h_dx")?;
+    let jitter = ctx.f64("jitter")?;
+    let (worst, scale, n) = with_kernel!(k, kk => with_dim!(d, D => {
+        let h = 1.0;
+        let radius = kk.support_radius_h(h);
+        let b = Block::<D>::new(radius, h / h_dx, jitter, 11)?;
+        let sph = b.sph(kk, h);
+        let f: Vec<f64> = b.pos.iter().map(|x| x.iter().map(|v| v * v).sum::<f64>() + linear_field(x)).collect();
+        let correct = sph.laplacian_cm(&f, &b.mass, &b.rho, ClearyMonaghan::Correct);
+        let printed = sph.laplacian_cm(&f, &b.mass, &b.rho, ClearyMonaghan::Printed);
+        let worst = correct.iter().zip(&printed).map(|(c, p)| (p - 0.5 * c).abs()).fold(0.0, f64::max);
+        let scale = correct.iter().map(|c| c.abs()).fold(0.0, f64::max);
+        (worst, scale, correct.len())
+    }));
+    Ok(Outcome::at_most(
+        worst / scale.max(1e-300),
+        ctx.bound()?,
+        format!("max |L_printed − L_correct/2| / max |L_correct| over {n} particles (±{jitter}·dx disorder, h/dx = {h_dx}): exactly 0 expected"),
+    ))
 }
 
 // ---------------------------------------------------------------------------------------------
