@@ -30,13 +30,13 @@ pub struct Sph<'a, K, const D: usize> {
 
 impl<K: Kernel<D>, const D: usize> Sph<'_, K, D> {
     fn source(&self) -> Neighbours<'_, K, D> {
-        Neighbours {
-            kernel: &self.kernel,
-            h: self.h,
-            domain: self.domain,
-            positions: self.positions,
-            list: self.neighbours,
-        }
+        Neighbours::new(
+            &self.kernel,
+            self.h,
+            self.domain,
+            self.positions,
+            self.neighbours,
+        )
     }
 
     fn map<T: Send>(&self, f: impl Fn(usize) -> T + Sync + Send) -> Vec<T> {

@@ -81,7 +81,23 @@ pub struct Neighbours<'a, K, const D: usize> {
     pub list: &'a NeighbourList,
 }
 
-impl<K: Kernel<D>, const D: usize> Neighbours<'_, K, D> {
+impl<'a, K: Kernel<D>, const D: usize> Neighbours<'a, K, D> {
+    pub fn new(
+        kernel: &'a K,
+        h: f64,
+        domain: &'a Domain<D>,
+        positions: &'a [[f64; D]],
+        list: &'a NeighbourList,
+    ) -> Self {
+        Neighbours {
+            kernel,
+            h,
+            domain,
+            positions,
+            list,
+        }
+    }
+
     #[inline(always)]
     fn x_ij(&self, i: usize, j: usize) -> [f64; D] {
         self.domain
@@ -97,17 +113,6 @@ impl<K: Kernel<D>, const D: usize> Neighbours<'_, K, D> {
             .map(|&j| j as usize)
             .filter(move |&j| j != i)
             .map(move |j| Pair::new(self.kernel, self.h, j, self.x_ij(i, j)))
-    }
-
-    /// The pairs (i, j ≠ i) with kernel values and gradients.
-    #[inline(always)]
-    pub fn full_pairs(&self, i: usize) -> impl Iterator<Item = Pair<D>> + '_ {
-        self.list
-            .of(i)
-            .iter()
-            .map(|&j| j as usize)
-            .filter(move |&j| j != i)
-            .map(move |j| Pair::full(self.kernel, self.h, j, self.x_ij(i, j)))
     }
 
     /// The pairs (i, j), j = i included, with kernel values (summation sums).

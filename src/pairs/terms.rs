@@ -335,7 +335,6 @@ pub fn correction_matrix<const D: usize>(m: [[f64; D]; D], reg: Regularisation) 
         };
     }
     // The floor is defined in 2D (the implicit mode); other dimensions take the exact form.
-    let _ = reg;
     let mm = nalgebra::SMatrix::<f64, D, D>::from_fn(|a, b| m[a][b]);
     match mm.try_inverse() {
         Some(l) => std::array::from_fn(|a| std::array::from_fn(|b| l[(a, b)])),

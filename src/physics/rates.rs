@@ -57,13 +57,7 @@ pub fn pair_rates<K, P, const AV: bool, const LV: bool, const D: usize>(
     let rho = &parts.density;
     let prs = &parts.pressure;
     let mass = &parts.mass;
-    let src = Neighbours {
-        kernel,
-        h: prm.h,
-        domain,
-        positions: pos,
-        list: nl,
-    };
+    let src = Neighbours::new(kernel, prm.h, domain, pos, nl);
     out.accel
         .par_iter_mut()
         .zip(out.visc.par_iter_mut())
@@ -137,13 +131,7 @@ pub fn continuity_rate<K: Kernel<D>, const D: usize>(
     h: f64,
     out: &mut [f64],
 ) {
-    let src = Neighbours {
-        kernel,
-        h,
-        domain,
-        positions: pos,
-        list: nl,
-    };
+    let src = Neighbours::new(kernel, h, domain, pos, nl);
     out.par_iter_mut().enumerate().for_each(|(i, d)| {
         let mut s = 0.0;
         for p in src.pairs(i) {
@@ -162,13 +150,7 @@ pub fn summation_density<K: Kernel<D>, const D: usize>(
     h: f64,
     out: &mut [f64],
 ) {
-    let src = Neighbours {
-        kernel,
-        h,
-        domain,
-        positions: &parts.position,
-        list: nl,
-    };
+    let src = Neighbours::new(kernel, h, domain, &parts.position, nl);
     out.par_iter_mut().enumerate().for_each(|(i, rho)| {
         let mut s = 0.0;
         for p in src.value_pairs(i) {
@@ -189,13 +171,6 @@ pub fn xsph<K: Kernel<D>, const D: usize>(
     out: &mut [[f64; D]],
 ) {
     let n_fluid = parts.n_fluid;
-    let src = Neighbours {
-        kernel,
-        h,
-        domain,
-        positions: &parts.position,
-        list: nl,
-    };
     out.par_iter_mut().enumerate().for_each(|(i, dv)| {
         let mut s = [0.0; D];
         if i < n_fluid {
@@ -205,7 +180,7 @@ pub fn xsph<K: Kernel<D>, const D: usize>(
                     continue;
                 }
                 let x = domain.separation(&parts.position[i], &parts.position[j]);
-                let p = Pair::value(src.kernel, h, j, x);
+                let p = Pair::value(kernel, h, j, x);
                 let d = terms::xsph(
                     eps,
                     parts.mass[j],
