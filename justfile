@@ -34,7 +34,7 @@ mutant_dirs := "-f 'src/kernel/*.rs' -f 'src/ops/*.rs' -f 'src/pairs/*.rs' -f 's
 
 # The tests a mutant must fail: the library's unit tests of those modules and the mutation
 # profile of the verification cases (tests/verification.rs MUTATION_PROFILE).
-mutant_tests := "-- --lib --test verification -- --include-ignored mutation_profile boundary:: geometry:: kernel:: pairs:: implicit::"
+mutant_tests := "-- --lib --test verification -- --include-ignored mutation_profile boundary:: geometry:: kernel:: pairs:: implicit:: sim::"
 
 # A systematic sample of the production code's mutants: shard K of N, round-robin (every Nth
 # mutant, not a block of consecutive ones). Outcomes in mutants.out/; summarise with

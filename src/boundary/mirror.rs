@@ -579,6 +579,84 @@ mod tests {
         );
     }
 
+    /// No-slip ghost images continue a linear shear u = (γy, 0) across the wall y = 0 (the
+    /// image at −y carries −γy = γ(−y)), so a particle near the wall sees the infinite lattice
+    /// of that shear, on which the Morris laminar term Σ m_j (ν_i+ν_j)/(ρ_iρ_j) x_ij·∇W_ij
+    /// /(r²+η²) v_ij vanishes by symmetry (x·∇W is even in x_ij, v_ij = γ y_ij e_x is odd): the
+    /// fluid pairs plus the images' laminar term cancel to round-off; without the images the
+    /// rows at the wall are dragged (the truncated sum).
+    #[test]
+    fn ghost_images_continue_a_linear_shear_in_the_laminar_term() {
+        let dx = 0.1;
+        let h = 1.3 * dx;
+        let gamma = 3.0;
+        let (lo, hi) = ([0.0, 0.0], [2.0, 2.0]);
+        let mut parts = Particles::<2>::default();
+        for j in 0..20 {
+            for i in 0..20 {
+                let x = [(i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx];
+                parts.push(Kind::Fluid, x, [gamma * x[1], 0.0], 1.0, dx * dx);
+            }
+        }
+        let domain = Domain::bounded([-1.0, -1.0], [3.0, 3.0]);
+        let k = CubicSpline;
+        let radius = Kernel::<2>::support_radius(&k, h);
+        let nl = find_neighbours(&domain, radius, &parts.position).unwrap();
+        let prm = PairParams {
+            h,
+            eta2: 0.01 * h * h,
+            av: crate::physics::ArtificialViscosity {
+                alpha: 0.0,
+                beta: 0.0,
+                sign: crate::physics::ViscositySign::Dissipative,
+            },
+            nu: 0.1,
+        };
+        let eos = Tait::new(1.0, 10.0, 7.0);
+        let mut rates = Rates::<2>::default();
+        rates.resize(parts.len());
+        crate::physics::rates::pair_rates::<_, Symmetric, false, true, 2>(
+            &k, &parts, &nl, &domain, &eos, &prm, &mut rates,
+        );
+        // The particles within the support of the bottom wall only (x away from the side walls,
+        // y below the top wall's reach).
+        let near_bottom: Vec<usize> = (0..parts.len())
+            .filter(|&i| {
+                let x = parts.position[i];
+                x[1] < radius && x[0] > radius && x[0] < hi[0] - radius
+            })
+            .collect();
+        let worst = |a: &[[f64; 2]]| {
+            near_bottom
+                .iter()
+                .map(|&i| a[i][0].hypot(a[i][1]))
+                .fold(0.0, f64::max)
+        };
+        let bare = worst(&rates.accel);
+        let w = MirrorWall::<CubicSpline, false, true>::new(
+            Rule::Ghost { free_slip: false },
+            Shape::Box { lo, hi },
+            prm,
+        );
+        w.add_rates(&parts, &nl, &eos, &mut rates);
+        let with_images = worst(&rates.accel);
+        let visc = worst(&rates.visc);
+        assert!(
+            near_bottom.len() >= 2 * 14,
+            "{} particles tested",
+            near_bottom.len()
+        );
+        eprintln!("laminar shear at the wall: bare {bare:.3e}, with images {with_images:.3e}");
+        assert!(
+            bare > 1.0,
+            "the truncated shear is dragged at the wall: {bare:e}"
+        );
+        assert!(
+            with_images < 1e-12 * bare && visc < 1e-12 * bare,
+            "with images: {with_images:e} (viscous part {visc:e}, bare {bare:e})"
+        );
+    }
+
     /// Ferrari images on the catenary carry the particle's velocity reflected across the wall's
     /// tangent: near the bottom of the n = 4 well the tangent is horizontal (f′ ≈ 8x⁷ sinh x⁸),
     /// so u = (u_x, u_y) becomes (u_x, −u_y), and the viscous velocity is −u.

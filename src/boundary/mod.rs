@@ -87,7 +87,8 @@ pub struct WallContext<'a> {
     /// |g|.
     pub g: f64,
     pub eos: Tait,
-    /// The highest and lowest fluid node (the column height H = top − bottom + dx/2).
+    /// The highest fluid node and the column's floor (the lowest node less dx/2): the column
+    /// height is H = top − bottom + dx/2.
     pub top: f64,
     pub bottom: f64,
     /// The level of the highest hydrostatic block (−∞ without one).

@@ -245,3 +245,37 @@ impl CatenarySpec {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The printed (5.12) density is SPEC §5's erratum text, √(1 + 64β²/α² x¹⁴ sinh(βx⁸)), at
+    /// shapes where every factor matters (α, β ≠ 1), and it differs from the correct
+    /// √(1 + f′²) = √(1 + 64β²/α² x¹⁴ sinh²(βx⁸)) by the missing square.
+    #[test]
+    fn printed_density_is_the_printed_5_12() {
+        for (alpha, beta, x) in [(1.0, 1.0, 0.9), (1.7, 0.6, -0.8), (0.8, 1.3, 0.95)] {
+            let c = Catenary {
+                alpha,
+                beta,
+                n: 4,
+                height: 1.2818,
+            };
+            let s = (beta * f64::powi(x, 8)).sinh();
+            let printed = (1.0 + 64.0 * beta * beta / (alpha * alpha) * x.powi(14) * s).sqrt();
+            let correct = (1.0 + 64.0 * beta * beta / (alpha * alpha) * x.powi(14) * s * s).sqrt();
+            eprintln!(
+                "(α, β, x) = ({alpha}, {beta}, {x}): printed {:.6}, correct {:.6}",
+                c.root(x, true),
+                c.root(x, false)
+            );
+            assert!((c.root(x, true) - printed).abs() <= 1e-14 * printed);
+            assert!((c.root(x, false) - correct).abs() <= 1e-14 * correct);
+            assert!(
+                (printed - correct).abs() > 1e-3,
+                "the square must matter here"
+            );
+        }
+    }
+}

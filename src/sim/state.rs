@@ -652,3 +652,101 @@ impl Simulation {
         ))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Scene;
+
+    fn sim(sets: &[&str]) -> Simulation {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        let (scene, _) = Scene::load("elliptical-drop", &sets).unwrap();
+        let mut s = Simulation::new(scene).unwrap();
+        s.ensure_rates().unwrap();
+        s
+    }
+
+    /// The adaptive step is the smallest of the three criteria (Monaghan 1992; SPEC §D): the
+    /// CFL C h/(c + |v|), the force C_f √(h/|a|) and the viscous C_ν h²/ν. Each is made to bind
+    /// in turn by raising its input, and the step must be that criterion's value.
+    #[test]
+    fn adaptive_dt_takes_the_binding_criterion() {
+        let mut s = sim(&["particles.dx=0.1"]);
+        let (h, ts) = (s.prm.h, s.params.clone());
+        let c = s.eos.sound_speed(s.parts.density[0]);
+        let (dt, lim) = s.adaptive_dt();
+        assert_eq!(
+            lim,
+            Limiter::Cfl,
+            "the drop at rest-density starts CFL-limited"
+        );
+        let v_max = s.parts.velocity[..s.parts.n_fluid]
+            .iter()
+            .map(|v| v[0].hypot(v[1]))
+            .fold(0.0, f64::max);
+        let c_max = s
+            .parts
+            .density
+            .iter()
+            .map(|&r| s.eos.sound_speed(r))
+            .fold(0.0, f64::max);
+        assert!((dt - ts.cfl * h / (c_max + v_max)).abs() <= 1e-15 * dt);
+        // An acceleration at which the force criterion is 1/10 of the CFL step.
+        let a = (ts.force * 10.0 * (c + v_max) / ts.cfl).powi(2) / h;
+        s.rates.accel[3] = [0.6 * a, -0.8 * a];
+        let (dt, lim) = s.adaptive_dt();
+        eprintln!("force-limited: dt = {dt:.4e} s at |a| = {a:.3e} m/s²");
+        assert_eq!(lim, Limiter::Force);
+        assert!((dt - ts.force * (h / a).sqrt()).abs() <= 1e-12 * dt);
+        // A viscosity whose criterion is below both.
+        s.prm.nu = ts.viscous * h * h / (0.01 * dt);
+        let (dtv, lim) = s.adaptive_dt();
+        eprintln!(
+            "viscous-limited: dt = {dtv:.4e} s at ν = {:.3e} m²/s",
+            s.prm.nu
+        );
+        assert_eq!(lim, Limiter::Viscous);
+        assert!((dtv - ts.viscous * h * h / s.prm.nu).abs() <= 1e-12 * dtv);
+    }
+
+    /// The Lennard-Jones strength defaults to D = 5 g H (Monaghan 1994) with H the fluid column
+    /// of the scene (the dam break's block: 0.2 m). Read back from the built walls' force on one
+    /// particle at distance d < r0 straight above a bottom wall point (the next points, dx/2
+    /// along, lie beyond r0 = dx/2): a_y = D[(r0/d)^4 − (r0/d)^2]/d.
+    #[test]
+    fn lennard_jones_strength_defaults_to_five_g_h() {
+        let (scene, _) = Scene::load("dam-break", &[]).unwrap();
+        let column = scene.blocks[0].hi[1] - scene.blocks[0].lo[1];
+        let (dx, g) = (scene.particles.dx, scene.gravity_magnitude());
+        let s = Simulation::new(scene.clone()).unwrap();
+        let (lo, hi) = (
+            [scene.domain.lo[0], scene.domain.lo[1]],
+            [scene.domain.hi[0], scene.domain.hi[1]],
+        );
+        let wall = crate::boundary::box_wall_points(lo, hi, 0.5 * dx)
+            .into_iter()
+            .filter(|p| p[1] == lo[1])
+            .min_by(|a, b| (a[0] - 0.25).abs().total_cmp(&(b[0] - 0.25).abs()))
+            .unwrap();
+        let r0 = 0.5 * dx;
+        let d = 0.6 * r0;
+        let mut one = crate::particles::Particles::<2>::default();
+        one.push(
+            crate::particles::Kind::Fluid,
+            [wall[0], wall[1] + d],
+            [0.0; 2],
+            1000.0,
+            1.0,
+        );
+        let mut accel = vec![[0.0; 2]];
+        s.boundary.add_forces(&one, &mut accel);
+        let q = r0 / d;
+        let strength = accel[0][1] * d / (q.powi(4) - q.powi(2));
+        eprintln!(
+            "Lennard-Jones D = {strength:.6} m²/s² against 5 g H = {:.6}",
+            5.0 * g * column
+        );
+        assert!(accel[0][0].abs() <= 1e-9 * accel[0][1].abs());
+        assert!((strength - 5.0 * g * column).abs() <= 1e-12 * strength);
+    }
+}

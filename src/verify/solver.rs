@@ -88,7 +88,7 @@ fn angular_momentum(ctx: &Ctx) -> Result<Outcome> {
 pub(crate) struct Active {
     /// max |P| over the run.
     pub pressure: f64,
-    /// The artificial viscosity is on in the scene.
+    /// A viscosity (artificial or laminar) is on in the scene.
     pub viscosity_on: bool,
     /// The dissipated energy at the end.
     pub dissipated: f64,
@@ -114,7 +114,12 @@ impl Active {
                 .physics
                 .artificial_viscosity
                 .as_ref()
-                .is_some_and(|a| a.alpha > 0.0 || a.beta > 0.0),
+                .is_some_and(|a| a.alpha > 0.0 || a.beta > 0.0)
+                || scene
+                    .physics
+                    .laminar_viscosity
+                    .as_ref()
+                    .is_some_and(|l| l.nu > 0.0),
             dissipated: s.rows.last().map(|r| r.dissipated_energy).unwrap_or(0.0),
             dissipated_drop,
         }
@@ -126,8 +131,13 @@ impl Active {
         let drop_limit = 1e-12 * self.dissipated.abs().max(f64::MIN_POSITIVE);
         if self.pressure == 0.0 {
             Some("the pressure was 0 throughout: the pressure term never acted".into())
-        } else if self.viscosity_on && self.dissipated <= 0.0 {
-            Some("the artificial viscosity dissipated nothing: it never acted".into())
+        } else if self.viscosity_on && self.dissipated < 0.0 {
+            Some(format!(
+                "the viscosity fed {:.3e} J in (anti-dissipation)",
+                -self.dissipated
+            ))
+        } else if self.viscosity_on && self.dissipated == 0.0 {
+            Some("the viscosity dissipated nothing: it never acted".into())
         } else if self.dissipated_drop > drop_limit {
             Some(format!(
                 "the dissipated energy decreased by {:.3e} between two rows (anti-dissipation)",
@@ -144,7 +154,7 @@ impl Active {
             self.pressure,
             self.dissipated,
             if self.viscosity_on {
-                " (artificial viscosity on)"
+                " (viscosity on)"
             } else {
                 ""
             }
@@ -180,29 +190,37 @@ fn energy_order(ctx: &Ctx) -> Result<Outcome> {
     let range = ctx.f64_list("order")?;
     let mut drifts = Vec::new();
     let mut notes = Vec::new();
+    // The ledger balances only over terms that act: each run must show them (a viscosity
+    // that dissipated nothing, or fed energy in, would still balance).
+    let mut missing = None;
+    let mut active = String::new();
     for dt in &dts {
-        let (_, s) = run_case_scene(ctx, &[format!("time.dt={dt}")])?;
-        let e0 = s.rows[0].total_energy;
+        let (scene, s) = run_case_scene(ctx, &[format!("time.dt={dt}")])?;
         let scale = s.rows.iter().map(|r| r.kinetic_energy).fold(0.0, f64::max);
         let d = max_drift(&s.rows, |r| r.total_energy) / scale;
         notes.push(format!("dt={dt:e}: {d:.3e}"));
         drifts.push(d);
-        let _ = e0;
+        let a = Active::of(&scene, &s);
+        active = a.describe();
+        if missing.is_none() {
+            missing = a.missing().map(|m| format!("dt={dt:e}: {m}"));
+        }
     }
     let n = dts.len();
     let order = ((drifts[n - 2] / drifts[n - 1]).ln() / (dts[n - 2] / dts[n - 1]).ln()
         + (drifts[0] / drifts[1]).ln() / (dts[0] / dts[1]).ln())
         / 2.0;
-    let ok = order >= range[0] && order <= range[1];
+    let ok = order >= range[0] && order <= range[1] && missing.is_none();
     Ok(Outcome {
         measured: order,
         bound: range[1],
         passed: ok,
         detail: format!(
-            "max |E(t) − E(0)| / max E_kin: {}; observed order {order:.3}, required [{}, {}]",
+            "max |E(t) − E(0)| / max E_kin: {}; observed order {order:.3}, required [{}, {}]; {active} (smallest dt){}",
             notes.join(", "),
             range[0],
-            range[1]
+            range[1],
+            missing.map(|m| format!("; FAILS: {m}")).unwrap_or_default()
         ),
     })
 }
