@@ -165,6 +165,32 @@ impl LennardJones {
         };
         [f * x[0], f * x[1]]
     }
+
+    /// The potential per unit mass of one wall point at distance r, zero from r0 on (where the
+    /// force ends), so that −dU/dr is the magnitude of [`Self::accel`]: with q = r0/r,
+    /// U = D[(q^p1 − 1)/p1 − (q^p2 − 1)/p2] for Monaghan 1994's r⃗/r², and
+    /// U = D r0[(q^(p1−1) − 1)/(p1 − 1) − (q^(p2−1) − 1)/(p2 − 1)] for the printed r⃗/r.
+    #[inline(always)]
+    pub fn potential(&self, r: f64) -> f64 {
+        if r >= self.r0 || r <= 0.0 {
+            return 0.0;
+        }
+        let q = self.r0 / r;
+        let (p1, p2) = (self.p1, self.p2);
+        match self.form {
+            LjForm::RSquared => self.strength * ((q.powf(p1) - 1.0) / p1 - (q.powf(p2) - 1.0) / p2),
+            LjForm::PrintedUnit => {
+                let part = |p: f64| {
+                    if p == 1.0 {
+                        q.ln()
+                    } else {
+                        (q.powf(p - 1.0) - 1.0) / (p - 1.0)
+                    }
+                };
+                self.strength * self.r0 * (part(p1) - part(p2))
+            }
+        }
+    }
 }
 
 impl LennardJones {
@@ -203,5 +229,57 @@ impl Boundary for LennardJones {
 
     fn add_forces(&self, parts: &Particles<2>, accel: &mut [[f64; 2]]) {
         self.add_forces_with(parts, accel, |_, f| f);
+    }
+
+    /// Σ_i m_i Σ_w U(|x_i − x_w|), summed in particle order (bitwise independent of threads).
+    fn potential_energy(&self, parts: &Particles<2>) -> f64 {
+        let mut buf = Vec::new();
+        let mut total = 0.0;
+        for i in 0..parts.n_fluid {
+            buf.clear();
+            let xi = parts.position[i];
+            self.grid.neighbours_of_point(&xi, &self.walls, &mut buf);
+            let mut u = 0.0;
+            for &w in buf.iter() {
+                let wx = self.walls[w as usize];
+                u += self.potential((xi[0] - wx[0]).hypot(xi[1] - wx[1]));
+            }
+            total += parts.mass[i] * u;
+        }
+        total
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The wall potential is the force's: −dU/dr equals the radial component of `accel`
+    /// (a sixth-order central difference, error O(δ⁶) far below the 1e-9 asked), U(r0) = 0
+    /// where the force ends, for both forms and two exponent pairs.
+    #[test]
+    fn potential_is_the_force_potential() {
+        let domain = Domain::bounded([-1.0, -1.0], [1.0, 1.0]);
+        for form in [LjForm::RSquared, LjForm::PrintedUnit] {
+            for (p1, p2) in [(4.0, 2.0), (12.0, 6.0)] {
+                let lj =
+                    LennardJones::new(vec![[0.0, 0.0]], &domain, 0.01, 9.81, p1, p2, form).unwrap();
+                assert_eq!(lj.potential(lj.r0), 0.0);
+                let mut worst: f64 = 0.0;
+                for k in 0..10 {
+                    let r = lj.r0 * (0.5 + 0.05 * k as f64);
+                    let d = 1e-5 * r;
+                    let u = |s: f64| lj.potential(s);
+                    let du = (45.0 * (u(r + d) - u(r - d))
+                        - 9.0 * (u(r + 2.0 * d) - u(r - 2.0 * d))
+                        + (u(r + 3.0 * d) - u(r - 3.0 * d)))
+                        / (60.0 * d);
+                    let a = lj.accel([r, 0.0], r)[0];
+                    worst = worst.max((-du - a).abs() / a.abs());
+                }
+                eprintln!("{form:?} ({p1}, {p2}): max |−dU/dr − a|/|a| = {worst:.2e}");
+                assert!(worst < 1e-9, "{form:?} ({p1}, {p2}): {worst:e}");
+            }
+        }
     }
 }

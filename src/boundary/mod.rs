@@ -156,6 +156,15 @@ pub trait Boundary: Send + Sync {
     fn name(&self) -> &'static str;
     /// Add wall accelerations to the fluid particles.
     fn add_forces(&self, _parts: &Particles<2>, _accel: &mut [[f64; 2]]) {}
+    /// The energy stored in the wall's force field, Σ_i m_i U(x_i), for a model whose force is
+    /// conservative (the gradient of a potential U per unit mass): then the energy ledger
+    /// balances with it. 0 for the others — the mirror and dynamic walls act through pairs
+    /// already in the ledger; the normal-force walls (Monaghan & Kos 2001, Monaghan 2005) and
+    /// the catenary wall turn their force along a wall normal that varies along the wall, which
+    /// no potential has, so their ledger shows the work they did as a drift (documented).
+    fn potential_energy(&self, _parts: &Particles<2>) -> f64 {
+        0.0
+    }
     /// Correct positions and velocities after a drift (geometric confinement; the contact
     /// safeguard of the mirror models, which marks the particles it puts back in `crossed`).
     fn post_drift(&self, _parts: &mut Particles<2>, _crossed: &mut [bool]) {}

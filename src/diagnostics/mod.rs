@@ -2,8 +2,9 @@
 //!
 //! Sums run sequentially in particle order so that the figures are bitwise independent of the
 //! thread count. Energies: kinetic ½Σm|v|², potential −Σm g·x, internal Σm u(ρ) with u the
-//! Tait internal energy (so d(E_int)/dt = Σ m P/ρ² dρ/dt), dissipated = the time integral of the
-//! viscous power; all over fluid particles (walls do not move). `density_error_max` is
+//! Tait internal energy (so d(E_int)/dt = Σ m P/ρ² dρ/dt), wall = the energy stored in a
+//! conservative wall force (Lennard-Jones, [`crate::boundary::Boundary::potential_energy`]),
+//! dissipated = the time integral of the viscous power; all over fluid particles (walls do not move). `density_error_max` is
 //! max|ρ − ρ0|/ρ0 over interior fluid particles: those whose Shepard sum Σ_j V_j W_ij ≥ 0.97
 //! (a full kernel support, away from the free surface). In implicit mode the particles carry
 //! ρ = ρ0 (the projection works on volumes), so there it is the volume error max|Σ_j V_j W_ij − 1|
@@ -23,6 +24,7 @@ pub const COLUMNS: &[&str] = &[
     "angular_momentum",
     "kinetic_energy",
     "potential_energy",
+    "wall_energy",
     "internal_energy",
     "dissipated_energy",
     "total_energy",
@@ -48,6 +50,9 @@ pub struct Row {
     pub angular_momentum: f64,
     pub kinetic_energy: f64,
     pub potential_energy: f64,
+    /// The energy stored in a conservative wall force (Lennard-Jones), else 0.
+    #[serde(default)]
+    pub wall_energy: f64,
     pub internal_energy: f64,
     pub dissipated_energy: f64,
     pub total_energy: f64,
@@ -83,6 +88,7 @@ impl Row {
             self.angular_momentum,
             self.kinetic_energy,
             self.potential_energy,
+            self.wall_energy,
             self.internal_energy,
             self.dissipated_energy,
             self.total_energy,
@@ -121,6 +127,7 @@ pub fn compute(
     parts: &Particles<2>,
     eos: &Tait,
     gravity: [f64; 2],
+    wall_energy: f64,
     dissipated: f64,
     shepard: &[f64],
     density_error: DensityError,
@@ -168,7 +175,9 @@ pub fn compute(
     r.centroid_x = cx / r.mass;
     r.centroid_y = cy / r.mass;
     r.dissipated_energy = dissipated;
-    r.total_energy = r.kinetic_energy + r.potential_energy + r.internal_energy + dissipated;
+    r.wall_energy = wall_energy;
+    r.total_energy =
+        r.kinetic_energy + r.potential_energy + wall_energy + r.internal_energy + dissipated;
     r
 }
 

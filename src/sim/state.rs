@@ -642,6 +642,7 @@ impl Simulation {
             &self.parts,
             &self.eos,
             self.gravity,
+            self.boundary.potential_energy(&self.parts),
             self.dissipated,
             &shepard,
             if self.isph.is_some() {
