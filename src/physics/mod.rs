@@ -73,6 +73,29 @@ impl Tait {
     }
 }
 
+/// The grad-h correction Ω_i = 1 − (∂h_i/∂ρ_i) Σ_j m_j ∂W_ij/∂h_i of variable smoothing length.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum GradHForm {
+    /// ∂h/∂ρ = −h/(dρ), from h = η(m/ρ)^(1/d) (Springel & Hernquist 2002; Price 2012).
+    #[default]
+    Correct,
+    /// (2.38) as printed: ∂h/∂ρ = −h/ρ (the 1/d missing), so Ω − 1 is d times too large.
+    /// Verification only.
+    #[serde(rename = "printed-2.38")]
+    Printed238,
+}
+
+impl GradHForm {
+    /// The divisor c of ∂h/∂ρ = −h/(cρ): d, or 1 as printed.
+    pub fn divisor(self, d: usize) -> f64 {
+        match self {
+            GradHForm::Correct => d as f64,
+            GradHForm::Printed238 => 1.0,
+        }
+    }
+}
+
 /// Which pressure-gradient form the momentum equation uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]

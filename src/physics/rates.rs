@@ -202,8 +202,8 @@ pub fn xsph<K: Kernel<D>, const D: usize>(
 /// Variable smoothing length (dissertation 2.36–2.40; Springel & Hernquist 2002, Price 2012):
 /// h_i = η (m_i/ρ_i)^(1/d) with ρ_i = Σ_j m_j W(r_ij, h_i), solved together by Newton
 /// iterations per particle, and Ω_i = 1 − (∂h_i/∂ρ_i) Σ_j m_j ∂W_ij(h_i)/∂h_i with
-/// ∂h/∂ρ = −h/(dρ) (the printed (2.38) lacks the 1/d). Returns the iterations used (max over
-/// particles); `h` holds the previous values on entry (the initial guess).
+/// ∂h/∂ρ = −h/(dρ) (`form`: the printed (2.38) lacks the 1/d). Returns the iterations used
+/// (max over particles); `h` holds the previous values on entry (the initial guess).
 #[allow(clippy::too_many_arguments)]
 pub fn solve_h<K: Kernel<D>, const D: usize>(
     kernel: &K,
@@ -211,6 +211,7 @@ pub fn solve_h<K: Kernel<D>, const D: usize>(
     nl: &NeighbourList,
     domain: &Domain<D>,
     eta: f64,
+    form: super::GradHForm,
     h: &mut [f64],
     rho: &mut [f64],
     omega: &mut [f64],
@@ -218,6 +219,7 @@ pub fn solve_h<K: Kernel<D>, const D: usize>(
     let pos = &parts.position;
     let mass = &parts.mass;
     let d = D as f64;
+    let c = form.divisor(D);
     let its: Vec<usize> = h
         .par_iter_mut()
         .zip(rho.par_iter_mut())
@@ -253,7 +255,7 @@ pub fn solve_h<K: Kernel<D>, const D: usize>(
                         dsum += mass[j] * kernel.dw_dh(&x, dot(&x, &x).sqrt(), hh);
                     }
                     *ri = rho_i;
-                    *oi = 1.0 + hh / (d * rho_i) * dsum;
+                    *oi = 1.0 + hh / (c * rho_i) * dsum;
                     *hi = hh;
                     return it;
                 }

@@ -192,6 +192,9 @@ pub struct PhysicsSpec {
     /// Variable smoothing length with grad-h terms (2.36–2.40); off by default.
     #[serde(default)]
     pub variable_h: bool,
+    /// The grad-h term's ∂h/∂ρ: `correct` (−h/(dρ)) or `printed-2.38` (−h/ρ; verification).
+    #[serde(default)]
+    pub grad_h: crate::physics::GradHForm,
     /// Negative fluid pressure: `allow` (plain Tait) or `clamp` (P evaluated at max(ρ, ρ0),
     /// Hughes & Graham 2010; PySPH's `hg_correction`), which keeps free surfaces from tensile
     /// blow-up when the continuity equation's truncated-support error lowers their density.
@@ -221,6 +224,7 @@ impl Default for PhysicsSpec {
             laminar_viscosity: None,
             xsph: None,
             variable_h: false,
+            grad_h: Default::default(),
             negative_pressure: NegativePressure::Allow,
         }
     }
@@ -979,6 +983,13 @@ impl Scene {
                     ),
                 ));
             }
+        }
+        if !self.physics.variable_h && self.physics.grad_h != crate::physics::GradHForm::Correct {
+            return Err(src.error(
+                "physics",
+                "grad_h",
+                "grad_h selects the form of the variable-h correction: it needs variable_h = true",
+            ));
         }
         if self.physics.variable_h && self.physics.xsph.is_some() {
             return Err(src.error(

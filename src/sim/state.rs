@@ -254,6 +254,7 @@ fn rates_gradh_impl<K: RadialKernel, const AV: bool, const LV: bool>(
             &sim.nl,
             &sim.domain,
             eta,
+            sim.scene.physics.grad_h,
             &mut h,
             &mut sim.scratch,
             &mut om,

@@ -264,17 +264,28 @@ fn taylor_green(ctx: &Ctx) -> Result<Outcome> {
     let t_end = s.rows.last().map(|r| r.t).unwrap_or(0.0);
     let late = rate_in(fit[1], t_end);
     let rel = (rate - expected) / expected;
-    Ok(Outcome::at_most(
+    let bound = ctx.bound()?;
+    // The later phase has no two-sided bound (the disorder-driven excess decay of standard
+    // WCSPH, Adami, Hu & Adams 2013, depends on the particle noise, not on a known error), but
+    // it is one-sided: disorder adds dissipation, so a later rate below the viscous rate by
+    // more than the early window's bound means the viscous term weakened as the flow evolved.
+    let late_rel = (late - expected) / expected;
+    let late_ok = late_rel >= -bound;
+    let mut o = Outcome::at_most(
         rel.abs(),
-        ctx.bound()?,
+        bound,
         format!(
-            "velocity decay rate {rate:.5} 1/s (E_kin fit, t in [{}, {}]) against 8π²ν/L² = {expected:.5}: relative {rel:+.4}; later, t in [{}, {t_end}]: {late:.4} 1/s ({:+.1} %, standard WCSPH's disorder-driven decay)",
+            "velocity decay rate {rate:.5} 1/s (E_kin fit, t in [{}, {}]) against 8π²ν/L² = {expected:.5}: relative {rel:+.4}; later, t in [{}, {t_end}]: {late:.4} 1/s ({:+.1} %, standard WCSPH's disorder-driven decay; required ≥ {:+.0} %{})",
             fit[0],
             fit[1],
             fit[1],
-            100.0 * (late - expected) / expected
+            100.0 * late_rel,
+            -100.0 * bound,
+            if late_ok { "" } else { ": FAILS, the later decay is slower than viscous" }
         ),
-    ))
+    );
+    o.passed &= late_ok;
+    Ok(o)
 }
 
 /// Monaghan's elliptical-drop ODE (analytic.md §6) by RK4: returns a(t) (x semi-axis factor).
