@@ -208,3 +208,37 @@ pub fn box_wall_points(lo: [f64; 2], hi: [f64; 2], spacing: f64) -> Vec<[f64; 2]
     edge([lo[0], hi[1]], [lo[0], lo[1]]);
     pts
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The wall points of a box off the origin (every coordinate of the corners matters) walk
+    /// its perimeter at the asked spacing when the faces are multiples of it: 2(W + H)/Δ points,
+    /// each corner once, consecutive points Δ apart, all on a face.
+    #[test]
+    fn box_wall_points_walk_the_perimeter_at_the_spacing() {
+        let (lo, hi, d) = ([0.1, 0.2], [0.7, 0.5], 0.05);
+        let pts = box_wall_points(lo, hi, d);
+        let expected = (2.0 * ((hi[0] - lo[0]) + (hi[1] - lo[1])) / d).round() as usize;
+        assert_eq!(pts.len(), expected);
+        let mut worst: f64 = 0.0;
+        for k in 0..pts.len() {
+            let (a, b) = (pts[k], pts[(k + 1) % pts.len()]);
+            worst = worst.max(((b[0] - a[0]).hypot(b[1] - a[1]) - d).abs());
+            let on_face = [a[0] - lo[0], hi[0] - a[0], a[1] - lo[1], hi[1] - a[1]]
+                .iter()
+                .any(|e| e.abs() < 1e-12);
+            assert!(on_face, "{a:?} is off the box");
+        }
+        eprintln!("{} wall points, max |gap − Δ| = {worst:.2e}", pts.len());
+        assert!(worst < 1e-12);
+        for c in [lo, [hi[0], lo[1]], hi, [lo[0], hi[1]]] {
+            let n = pts
+                .iter()
+                .filter(|p| (p[0] - c[0]).abs() < 1e-12 && (p[1] - c[1]).abs() < 1e-12)
+                .count();
+            assert_eq!(n, 1, "corner {c:?}");
+        }
+    }
+}
