@@ -471,6 +471,55 @@ fn still_water(ctx: &Ctx) -> Result<Outcome> {
 ///   printed one must generate energy (E_dissipated < 0): measured E_diss,printed / E_diss,correct;
 /// - `compare = "crossings"`: in counting mode, the correct run lets no fluid particle
 ///   through its walls and the printed one lets at least one: measured, the printed count.
+/// `compare = "breaks"` (`model` and `printed_model` name the two walls, switched on the
+/// scene through the typed API): the correct wall must hold the run (it finishes, no fluid
+/// particle crosses) and the printed one must break it: the guard stops it with an instability
+/// report, or particles cross. Which of the two, where and when, is printed.
+fn printed_breaks(ctx: &Ctx) -> Result<Outcome> {
+    let mut all = sets(ctx, "set");
+    all.push("guard.stop_on_crossing=false".to_string());
+    let (base, _) = Scene::load(ctx.str("scene")?, &all)?;
+    let with_model = |key: &'static str| -> Result<(String, Scene)> {
+        let name = ctx.str(key)?;
+        let spec = crate::boundary::registry::by_name(name)
+            .ok_or_else(|| Error::UnknownModel(name.to_string()))?;
+        let mut scene = base.clone();
+        scene.boundary.choice = base.boundary.choice.switched(spec.model);
+        Ok((name.to_string(), scene))
+    };
+    let (correct, scene_c) = with_model("model")?;
+    let (printed, scene_p) = with_model("printed_model")?;
+    let c = run(scene_c, &RunOptions::default())?;
+    let (broke, how) = match run(scene_p, &RunOptions::default()) {
+        Ok(p) if p.penetrations > 0 => (
+            true,
+            format!("{} fluid particles crossed a wall", p.penetrations),
+        ),
+        Ok(p) => (
+            false,
+            format!("finished ({} steps) with no crossing", p.steps),
+        ),
+        Err(Error::Unstable(i)) => (
+            true,
+            format!(
+                "stopped at step {}, t = {:.4} s: {} = {} ({})",
+                i.step, i.t, i.quantity, i.value, i.cause
+            ),
+        ),
+        Err(e) => return Err(e),
+    };
+    let held = c.penetrations == 0;
+    Ok(Outcome {
+        measured: if broke { 1.0 } else { 0.0 },
+        bound: 1.0,
+        passed: held && broke,
+        detail: format!(
+            "{correct}: finished, {} crossings over {} steps, {} fluid particles (must be 0); {printed}: {how} (must break)",
+            c.penetrations, c.steps, c.n_fluid
+        ),
+    })
+}
+
 fn printed_against_correct(ctx: &Ctx) -> Result<Outcome> {
     let printed = sets(ctx, "printed");
     let quantity = ctx.str("compare")?;
@@ -480,10 +529,13 @@ fn printed_against_correct(ctx: &Ctx) -> Result<Outcome> {
     } else {
         &[]
     };
+    if quantity == "breaks" {
+        return printed_breaks(ctx);
+    }
     let (scene_c, c) = run_case_scene(ctx, extra)?;
     let mut with = printed.clone();
     with.extend(extra.iter().cloned());
-    let (scene_p, p) = run_case_scene(ctx, &with)?;
+    let (_, p) = run_case_scene(ctx, &with)?;
     let drift = |s: &RunSummary| {
         let scale = s.rows.iter().map(|r| r.kinetic_energy).fold(0.0, f64::max);
         max_drift(&s.rows, |r| r.total_energy) / scale
@@ -508,7 +560,6 @@ fn printed_against_correct(ctx: &Ctx) -> Result<Outcome> {
         }
         "dissipation" => {
             let (ec, ep) = (dissipated(&c), dissipated(&p));
-            let _ = &scene_p;
             Outcome {
                 measured: ep / ec,
                 bound: 0.0,
@@ -529,7 +580,7 @@ fn printed_against_correct(ctx: &Ctx) -> Result<Outcome> {
             return Err(Error::CaseField {
                 key: "compare",
                 value: other.to_string(),
-                expected: "\"energy\", \"dissipation\" or \"crossings\"",
+                expected: "\"energy\", \"dissipation\", \"crossings\" or \"breaks\"",
             })
         }
     })
