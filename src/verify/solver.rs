@@ -462,15 +462,6 @@ fn still_water(ctx: &Ctx) -> Result<Outcome> {
     ))
 }
 
-/// A printed variant against the correct form on the same scene, both run here (the correct
-/// run is the calibration, so the bound is a ratio, not an absolute figure):
-/// - `compare = "energy"`: the total-energy drift max|E(t) − E(0)| / max E_kin (kinetic,
-///   internal, potential and dissipated) of the printed run must be at least `factor` times the
-///   correct run's (whose drift is the time-stepping error, O(Δt²));
-/// - `compare = "dissipation"`: the correct run must dissipate (E_dissipated > 0) and the
-///   printed one must generate energy (E_dissipated < 0): measured E_diss,printed / E_diss,correct;
-/// - `compare = "crossings"`: in counting mode, the correct run lets no fluid particle
-///   through its walls and the printed one lets at least one: measured, the printed count.
 /// `compare = "breaks"` (`model` and `printed_model` name the two walls, switched on the
 /// scene through the typed API): the correct wall must hold the run (it finishes, no fluid
 /// particle crosses) and the printed one must break it: the guard stops it with an instability
@@ -520,6 +511,17 @@ fn printed_breaks(ctx: &Ctx) -> Result<Outcome> {
     })
 }
 
+/// A printed variant against the correct form on the same scene, both run here (the correct
+/// run is the calibration, so the bound is a ratio, not an absolute figure):
+/// - `compare = "energy"`: the total-energy drift max|E(t) − E(0)| / max E_kin (kinetic,
+///   internal, potential and dissipated) of the printed run must be at least `factor` times the
+///   correct run's (whose drift is the time-stepping error, O(Δt²));
+/// - `compare = "dissipation"`: the correct run must dissipate (E_dissipated > 0) and the
+///   printed one must generate energy (E_dissipated < 0): measured E_diss,printed / E_diss,correct;
+/// - `compare = "crossings"`: in counting mode, the correct run lets no fluid particle
+///   through its walls and the printed one lets at least one: measured, the printed count.
+/// - `compare = "breaks"`: the correct wall holds the run and the printed one breaks it
+///   ([`printed_breaks`]).
 fn printed_against_correct(ctx: &Ctx) -> Result<Outcome> {
     let printed = sets(ctx, "printed");
     let quantity = ctx.str("compare")?;
