@@ -195,6 +195,22 @@ pub fn continuity<const D: usize>(m_j: f64, v_ij: &[f64; D], pair: &Pair<D>) -> 
     m_j * dot(v_ij, &pair.grad_w_ij)
 }
 
+/// The density-diffusion pair term dρ_i/dt ∋ δ h c0 ψ_ij · 2 V_j (x_ij·∇_i W_ij)/(r² + η²):
+/// the Cleary–Monaghan Laplacian's coefficient ([`cleary_monaghan`]) times the diffused
+/// difference ψ_ij, which is ρ_i − ρ_j (Molteni & Colagrossi 2009), less the hydrostatic part
+/// (Fourtakas et al. 2019) or less the renormalised-gradient part (Antuono et al. 2010): see
+/// [`crate::physics::DensityDiffusion`]. `coeff` = δ h c0.
+#[inline(always)]
+pub fn density_diffusion<const D: usize>(
+    coeff: f64,
+    vol_j: f64,
+    psi_ij: f64,
+    pair: &Pair<D>,
+    eta2: f64,
+) -> f64 {
+    coeff * psi_ij * cleary_monaghan(ClearyMonaghan::Correct, vol_j, pair, eta2)
+}
+
 /// Which divergence (4.36).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum DivergenceForm {

@@ -73,6 +73,105 @@ impl Tait {
     }
 }
 
+/// A density-diffusion model: the density difference ψ_ij that the δ-term of the continuity
+/// equation diffuses between fluid particles i and j ([`crate::pairs::terms::density_diffusion`]).
+/// A static choice: the continuity loop is compiled once per model, and [`NoDiffusion`]
+/// compiles the term out.
+pub trait DensityDiffusion<const D: usize>: Copy + Send + Sync {
+    /// Whether the term exists (false: compiled out).
+    const ON: bool;
+    /// δ h c0.
+    fn coeff(&self) -> f64;
+    /// ψ_ij for the pair (i, j) with x_ij = x_i − x_j.
+    fn psi(&self, i: usize, j: usize, rho_i: f64, rho_j: f64, x_ij: &[f64; D]) -> f64;
+}
+
+/// No density diffusion.
+#[derive(Clone, Copy, Debug)]
+pub struct NoDiffusion;
+
+impl<const D: usize> DensityDiffusion<D> for NoDiffusion {
+    const ON: bool = false;
+    fn coeff(&self) -> f64 {
+        0.0
+    }
+    #[inline(always)]
+    fn psi(&self, _: usize, _: usize, _: f64, _: f64, _: &[f64; D]) -> f64 {
+        0.0
+    }
+}
+
+/// Molteni & Colagrossi 2009 (Comput. Phys. Commun. 180:861): ψ_ij = ρ_i − ρ_j, the plain
+/// Laplacian of ρ. It also diffuses the hydrostatic density gradient where the kernel support
+/// is truncated (free surface, walls), so a still tank drifts.
+#[derive(Clone, Copy, Debug)]
+pub struct MolteniColagrossi {
+    pub coeff: f64,
+}
+
+impl<const D: usize> DensityDiffusion<D> for MolteniColagrossi {
+    const ON: bool = true;
+    fn coeff(&self) -> f64 {
+        self.coeff
+    }
+    #[inline(always)]
+    fn psi(&self, _: usize, _: usize, rho_i: f64, rho_j: f64, _: &[f64; D]) -> f64 {
+        rho_i - rho_j
+    }
+}
+
+/// Fourtakas et al. 2019 (Comput. Fluids 190:346; DualSPHysics' "DDT2"): ψ_ij = (ρ_i − ρ_j) −
+/// ρ^H_ij with the hydrostatic difference ρ^H_ij = ρ0[(1 + ρ0 g·x_ij/B)^(1/γ) − 1] (the Tait
+/// density of the hydrostatic pressure over the pair's height difference), so the hydrostatic
+/// profile is not diffused. ρ^H is antisymmetric only to first order in ρ0 g·x_ij/B, so the term
+/// conserves Σ V dρ/dt to O((ρ0 g h/B)²), not to round-off.
+#[derive(Clone, Copy, Debug)]
+pub struct Fourtakas<const D: usize> {
+    pub coeff: f64,
+    pub rho0: f64,
+    /// ρ0 g/B.
+    pub g_over_b: [f64; D],
+    pub inv_gamma: f64,
+}
+
+impl<const D: usize> DensityDiffusion<D> for Fourtakas<D> {
+    const ON: bool = true;
+    fn coeff(&self) -> f64 {
+        self.coeff
+    }
+    #[inline(always)]
+    fn psi(&self, _: usize, _: usize, rho_i: f64, rho_j: f64, x_ij: &[f64; D]) -> f64 {
+        let gz: f64 = (0..D).map(|k| self.g_over_b[k] * x_ij[k]).sum();
+        let hydro = self.rho0 * ((1.0 + gz).powf(self.inv_gamma) - 1.0);
+        rho_i - rho_j - hydro
+    }
+}
+
+/// Antuono et al. 2010 (Comput. Phys. Commun. 181:532; δ-SPH): ψ_ij = (ρ_i − ρ_j) −
+/// ½(⟨∇ρ⟩_i + ⟨∇ρ⟩_j)·x_ij with the renormalised gradient ⟨∇ρ⟩_i = L_i Σ_j V_j (ρ_j − ρ_i)∇_i W_ij
+/// (Bonet–Lok L), computed in a pass before the continuity loop: a linear density field (the
+/// hydrostatic one, to first order) is not diffused. Antisymmetric in (i, j): Σ V dρ/dt is
+/// conserved to round-off.
+#[derive(Clone, Copy, Debug)]
+pub struct Antuono<'a, const D: usize> {
+    pub coeff: f64,
+    pub grad: &'a [[f64; D]],
+}
+
+impl<const D: usize> DensityDiffusion<D> for Antuono<'_, D> {
+    const ON: bool = true;
+    fn coeff(&self) -> f64 {
+        self.coeff
+    }
+    #[inline(always)]
+    fn psi(&self, i: usize, j: usize, rho_i: f64, rho_j: f64, x_ij: &[f64; D]) -> f64 {
+        let g: f64 = (0..D)
+            .map(|k| 0.5 * (self.grad[i][k] + self.grad[j][k]) * x_ij[k])
+            .sum();
+        rho_i - rho_j - g
+    }
+}
+
 /// The grad-h correction Ω_i = 1 − (∂h_i/∂ρ_i) Σ_j m_j ∂W_ij/∂h_i of variable smoothing length.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]

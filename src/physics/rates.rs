@@ -119,26 +119,81 @@ pub fn pair_rates<K, P, const AV: bool, const LV: bool, const D: usize>(
 /// The continuity equation dρ_i/dt = Σ_j m_j v_ij·∇_i W_ij at the given positions and
 /// velocities (fluid and wall particles alike), over a neighbour list built at nearby
 /// positions: kernels whose gradient vanishes at the support edge lose only O(δ²) from pairs
-/// that enter the support between the list and the evaluation.
+/// that enter the support between the list and the evaluation. With a density-diffusion model
+/// `dd`, the δ-term [`terms::density_diffusion`] is added between fluid particles (the first
+/// `n_fluid`; as DualSPHysics, not with wall particles), volumes V_j = m_j/ρ_j.
 #[allow(clippy::too_many_arguments)]
-pub fn continuity_rate<K: Kernel<D>, const D: usize>(
+pub fn continuity_rate<K: Kernel<D>, Dd: super::DensityDiffusion<D>, const D: usize>(
     kernel: &K,
     pos: &[[f64; D]],
     vel: &[[f64; D]],
     mass: &[f64],
+    rho: &[f64],
+    n_fluid: usize,
     nl: &NeighbourList,
     domain: &Domain<D>,
     h: f64,
+    eta2: f64,
+    dd: Dd,
     out: &mut [f64],
 ) {
     let src = Neighbours::new(kernel, h, domain, pos, nl);
+    let coeff = dd.coeff();
     out.par_iter_mut().enumerate().for_each(|(i, d)| {
         let mut s = 0.0;
+        let mut diff = 0.0;
         for p in src.pairs(i) {
             s += terms::continuity(mass[p.j], &sub(&vel[i], &vel[p.j]), &p);
+            if Dd::ON && i < n_fluid && p.j < n_fluid {
+                let psi = dd.psi(i, p.j, rho[i], rho[p.j], &p.x_ij);
+                diff += terms::density_diffusion(coeff, mass[p.j] / rho[p.j], psi, &p, eta2);
+            }
         }
-        *d = s;
+        *d = s + diff;
     });
+}
+
+/// The renormalised density gradient of δ-SPH (Antuono et al. 2010) for the fluid particles:
+/// ⟨∇ρ⟩_i = L_i Σ_j V_j (ρ_j − ρ_i) ∇_i W_ij over fluid neighbours, L_i the Bonet–Lok correction
+/// of the same neighbours ([`terms::correction_moment`], [`terms::correction_matrix`], floored
+/// as in the implicit mode for nearly empty supports).
+#[allow(clippy::too_many_arguments)]
+pub fn renormalised_density_gradient<K: Kernel<D>, const D: usize>(
+    kernel: &K,
+    pos: &[[f64; D]],
+    mass: &[f64],
+    rho: &[f64],
+    n_fluid: usize,
+    nl: &NeighbourList,
+    domain: &Domain<D>,
+    h: f64,
+    out: &mut [[f64; D]],
+) {
+    let src = Neighbours::new(kernel, h, domain, pos, nl);
+    out[..n_fluid]
+        .par_iter_mut()
+        .enumerate()
+        .for_each(|(i, g)| {
+            let mut m = [[0.0; D]; D];
+            let mut raw = [0.0; D];
+            for p in src.pairs(i).filter(|p| p.j < n_fluid) {
+                let v = mass[p.j] / rho[p.j];
+                terms::correction_moment(v, &p, &mut m);
+                let f = terms::gradient(
+                    terms::GradientForm::Difference,
+                    mass[p.j],
+                    rho[i],
+                    rho[p.j],
+                    rho[i],
+                    rho[p.j],
+                );
+                for k in 0..D {
+                    raw[k] += f * p.grad_w_ij[k];
+                }
+            }
+            let l = terms::correction_matrix(m, terms::Regularisation::Floor(0.25));
+            *g = terms::apply(&l, &raw);
+        });
 }
 
 /// Summation density ρ_i = Σ_j m_j W_ij over the particles of the list.

@@ -195,6 +195,9 @@ pub struct PhysicsSpec {
     /// The grad-h term's ∂h/∂ρ: `correct` (−h/(dρ)) or `printed-2.38` (−h/ρ; verification).
     #[serde(default)]
     pub grad_h: crate::physics::GradHForm,
+    /// Density diffusion in the continuity equation (off when absent).
+    #[serde(default)]
+    pub density_diffusion: Option<DensityDiffusionSpec>,
     /// Negative fluid pressure: `allow` (plain Tait) or `clamp` (P evaluated at max(ρ, ρ0),
     /// Hughes & Graham 2010; PySPH's `hg_correction`), which keeps free surfaces from tensile
     /// blow-up when the continuity equation's truncated-support error lowers their density.
@@ -225,6 +228,7 @@ impl Default for PhysicsSpec {
             xsph: None,
             variable_h: false,
             grad_h: Default::default(),
+            density_diffusion: None,
             negative_pressure: NegativePressure::Allow,
         }
     }
@@ -238,6 +242,32 @@ pub struct ArtificialViscositySpec {
     pub beta: f64,
     #[serde(default)]
     pub sign: ViscositySign,
+}
+
+/// Which density-diffusion term (the δ-term of the continuity equation).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DensityDiffusionModel {
+    /// Molteni & Colagrossi 2009: the Laplacian of ρ.
+    MolteniColagrossi,
+    /// Antuono et al. 2010 (δ-SPH): less the renormalised density gradient.
+    Antuono,
+    /// Fourtakas et al. 2019 (DualSPHysics' DDT2): less the hydrostatic density difference.
+    Fourtakas,
+}
+
+/// `physics.density_diffusion = { model = "...", delta = 0.1 }`.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct DensityDiffusionSpec {
+    pub model: DensityDiffusionModel,
+    /// δ (default 0.1, the value of Molteni & Colagrossi, Antuono et al. and DualSPHysics).
+    #[serde(default = "delta_default")]
+    pub delta: f64,
+}
+
+fn delta_default() -> f64 {
+    0.1
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize)]
@@ -982,6 +1012,24 @@ impl Scene {
                         self.boundary_name()
                     ),
                 ));
+            }
+        }
+        if let Some(dd) = &self.physics.density_diffusion {
+            if !(dd.delta.is_finite() && (0.0..=1.0).contains(&dd.delta)) {
+                return Err(src.error(
+                    "physics",
+                    "density_diffusion",
+                    format!(
+                        "delta = {} is outside [0, 1] (0.1 is the usual value)",
+                        dd.delta
+                    ),
+                ));
+            }
+            if self.physics.density != DensityMode::Continuity {
+                return Err(src.error("physics", "density_diffusion", "density diffusion is a term of the continuity equation: it needs density = \"continuity\""));
+            }
+            if self.integrator.scheme() == Scheme::Isph {
+                return Err(src.error("physics", "density_diffusion", "the implicit mode keeps ρ = ρ0 and has no continuity equation: density diffusion applies to the explicit schemes"));
             }
         }
         if !self.physics.variable_h && self.physics.grad_h != crate::physics::GradHForm::Correct {

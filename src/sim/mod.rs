@@ -41,7 +41,8 @@ impl Simulation {
         let scheme = build_scheme(&scene);
         let mut sim = Simulation {
             rates_fn: select_rates(&scene),
-            continuity_fn: crate::with_kernel!(scene.particles.kernel, k => pick_continuity(k)),
+            continuity_fn: crate::with_kernel!(scene.particles.kernel, k => pick_continuity(k, &scene)),
+            rho_grad: Vec::new(),
             half: vec![[0.0; 2]; n],
             params: StepParams::from_scene(&scene),
             scene,

@@ -70,6 +70,9 @@ pub struct Simulation {
     pub boundary: Box<dyn Boundary>,
     pub(crate) rates_fn: RatesFn,
     pub(crate) continuity_fn: ContinuityFn,
+    /// The renormalised density gradient of δ-SPH (Antuono et al. 2010), when that diffusion
+    /// model is on (kept between steps: no allocation in the step loop).
+    pub(crate) rho_grad: Vec<[f64; 2]>,
     pub(crate) rates_valid: bool,
     pub(crate) half: Vec<[f64; 2]>,
     pub(crate) dt_first: Option<f64>,
@@ -296,7 +299,12 @@ fn pick_gradh<K: RadialKernel>(_k: K, s: &Scene) -> RatesFn {
     }
 }
 
-fn continuity_impl<K: RadialKernel>(sim: &mut Simulation, at: Option<&[[f64; 2]]>) {
+/// The continuity rate at `pos` with the density-diffusion model `dd`, then the walls' images.
+fn continuity_with<K: RadialKernel, Dd: crate::physics::DensityDiffusion<2>>(
+    sim: &mut Simulation,
+    at: Option<&[[f64; 2]]>,
+    dd: Dd,
+) {
     let k = K::default();
     let pos = at.unwrap_or(&sim.parts.position);
     continuity_rate(
@@ -304,17 +312,86 @@ fn continuity_impl<K: RadialKernel>(sim: &mut Simulation, at: Option<&[[f64; 2]]
         pos,
         &sim.parts.velocity,
         &sim.parts.mass,
+        &sim.parts.density,
+        sim.parts.n_fluid,
         &sim.nl,
         &sim.domain,
         sim.prm.h,
+        sim.prm.eta2,
+        dd,
         &mut sim.rates.drho,
     );
     sim.boundary
         .add_continuity(pos, &sim.parts, &sim.nl, &mut sim.rates.drho);
 }
 
-pub(crate) fn pick_continuity<K: RadialKernel>(_k: K) -> ContinuityFn {
-    continuity_impl::<K>
+/// δ h c0 of the scene's density diffusion.
+fn diffusion_coeff(sim: &Simulation) -> f64 {
+    let delta = sim
+        .scene
+        .physics
+        .density_diffusion
+        .as_ref()
+        .map(|d| d.delta)
+        .unwrap_or(0.0);
+    delta * sim.prm.h * sim.eos.c0
+}
+
+fn continuity_impl<K: RadialKernel>(sim: &mut Simulation, at: Option<&[[f64; 2]]>) {
+    continuity_with::<K, _>(sim, at, crate::physics::NoDiffusion);
+}
+
+fn continuity_mc<K: RadialKernel>(sim: &mut Simulation, at: Option<&[[f64; 2]]>) {
+    let dd = crate::physics::MolteniColagrossi {
+        coeff: diffusion_coeff(sim),
+    };
+    continuity_with::<K, _>(sim, at, dd);
+}
+
+fn continuity_fourtakas<K: RadialKernel>(sim: &mut Simulation, at: Option<&[[f64; 2]]>) {
+    let dd = crate::physics::Fourtakas {
+        coeff: diffusion_coeff(sim),
+        rho0: sim.eos.rho0,
+        g_over_b: sim.gravity.map(|g| sim.eos.rho0 * g / sim.eos.b),
+        inv_gamma: 1.0 / sim.eos.gamma,
+    };
+    continuity_with::<K, _>(sim, at, dd);
+}
+
+fn continuity_antuono<K: RadialKernel>(sim: &mut Simulation, at: Option<&[[f64; 2]]>) {
+    let k = K::default();
+    let coeff = diffusion_coeff(sim);
+    let mut grad = std::mem::take(&mut sim.rho_grad);
+    grad.resize(sim.parts.len(), [0.0; 2]);
+    {
+        let pos = at.unwrap_or(&sim.parts.position);
+        crate::physics::rates::renormalised_density_gradient(
+            &k,
+            pos,
+            &sim.parts.mass,
+            &sim.parts.density,
+            sim.parts.n_fluid,
+            &sim.nl,
+            &sim.domain,
+            sim.prm.h,
+            &mut grad,
+        );
+    }
+    let dd = crate::physics::Antuono { coeff, grad: &grad };
+    continuity_with::<K, _>(sim, at, dd);
+    sim.rho_grad = grad;
+}
+
+/// The continuity pass of the scene, chosen once: the kernel and the density-diffusion model
+/// are static (a scene without diffusion compiles the term out).
+pub(crate) fn pick_continuity<K: RadialKernel>(_k: K, scene: &Scene) -> ContinuityFn {
+    use crate::scene::DensityDiffusionModel as M;
+    match scene.physics.density_diffusion.as_ref().map(|d| d.model) {
+        None => continuity_impl::<K>,
+        Some(M::MolteniColagrossi) => continuity_mc::<K>,
+        Some(M::Fourtakas) => continuity_fourtakas::<K>,
+        Some(M::Antuono) => continuity_antuono::<K>,
+    }
 }
 
 pub(crate) fn unstable_from(sim: &Simulation, e: Error) -> Error {

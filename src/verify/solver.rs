@@ -20,6 +20,7 @@ pub const CHECKS: &[(&str, Check)] = &[
     ("boundary-penetration", penetration),
     ("boundary-still-water", still_water),
     ("printed-against-correct", printed_against_correct),
+    ("density-diffusion", density_diffusion),
 ];
 
 fn sets(ctx: &Ctx, key: &str) -> Vec<String> {
@@ -586,4 +587,126 @@ fn printed_against_correct(ctx: &Ctx) -> Result<Outcome> {
             })
         }
     })
+}
+
+/// The density-diffusion term of the continuity equation, evaluated by the solver's own
+/// continuity pass (`Simulation::continuity_fn`) on the scene's initial state at rest, so that
+/// dρ/dt is the diffusion term alone:
+/// - `measure = "hydrostatic-rate"`: on the hydrostatic initial state, max_i |dρ_i/dt| of
+///   `model` relative to Molteni & Colagrossi's, which diffuses the hydrostatic gradient where
+///   the support is truncated (free surface, walls);
+/// - `measure = "volume-sum"`: with the densities perturbed by 1 % and the positions jittered by
+///   ±dx/10 (deterministic), |Σ_i V_i dρ_i/dt| / Σ_i V_i |dρ_i/dt| over the fluid: 0 to
+///   round-off for a pairwise antisymmetric ψ_ij (the term is the divergence of a flux).
+fn density_diffusion(ctx: &Ctx) -> Result<Outcome> {
+    use crate::scene::{DensityDiffusionModel as M, DensityDiffusionSpec};
+    let (base, _) = Scene::load(ctx.str("scene")?, &sets(ctx, "set"))?;
+    let model = match ctx.str("model")? {
+        "molteni-colagrossi" => M::MolteniColagrossi,
+        "antuono" => M::Antuono,
+        "fourtakas" => M::Fourtakas,
+        other => {
+            return Err(Error::CaseField {
+                key: "model",
+                value: other.to_string(),
+                expected: "\"molteni-colagrossi\", \"antuono\" or \"fourtakas\"",
+            })
+        }
+    };
+    let measure = ctx.str("measure")?;
+    let rates = |m: M, perturb: bool| -> Result<(Vec<f64>, crate::particles::Particles<2>)> {
+        let mut scene = base.clone();
+        scene.physics.density_diffusion = Some(DensityDiffusionSpec {
+            model: m,
+            delta: 0.1,
+        });
+        let mut sim = crate::sim::Simulation::new(scene)?;
+        if perturb {
+            let dx = sim.params.dx;
+            for i in 0..sim.parts.n_fluid {
+                // A fixed pseudo-random sequence (golden-ratio hashing): no rand dependency.
+                let u = |k: u64| ((i as u64 * 2654435761 + k * 40503) % 1000) as f64 / 1000.0 - 0.5;
+                sim.parts.density[i] *= 1.0 + 0.02 * u(1);
+                sim.parts.position[i][0] += 0.2 * dx * u(2);
+                sim.parts.position[i][1] += 0.2 * dx * u(3);
+            }
+        }
+        sim.ensure_rates()?;
+        (sim.continuity_fn)(&mut sim, None);
+        let n = sim.parts.n_fluid;
+        Ok((sim.rates.drho[..n].to_vec(), sim.parts.clone()))
+    };
+    let max_at = |d: &[f64], parts: &crate::particles::Particles<2>| {
+        let (k, v) =
+            d.iter().enumerate().fold(
+                (0, 0.0f64),
+                |a, (k, x)| if x.abs() > a.1 { (k, x.abs()) } else { a },
+            );
+        (v, parts.position[k])
+    };
+    match measure {
+        "hydrostatic-rate" => {
+            let (d, parts) = rates(model, false)?;
+            let (dmc, parts_mc) = rates(M::MolteniColagrossi, false)?;
+            let (worst, at) = max_at(&d, &parts);
+            let (worst_mc, at_mc) = max_at(&dmc, &parts_mc);
+            Ok(Outcome::at_most(
+                worst / worst_mc,
+                ctx.bound()?,
+                format!(
+                    "on the hydrostatic state at rest, max |dρ/dt| of {}: {worst:.3e} kg/m³/s at ({:.4}, {:.4}); Molteni–Colagrossi's: {worst_mc:.3e} at ({:.4}, {:.4}); ratio {:.3e}",
+                    ctx.str("model")?,
+                    at[0],
+                    at[1],
+                    at_mc[0],
+                    at_mc[1],
+                    worst / worst_mc
+                ),
+            ))
+        }
+        "volume-sum" => {
+            let (d, parts) = rates(model, true)?;
+            let n = parts.n_fluid;
+            let vol = |i: usize| parts.mass[i] / parts.density[i];
+            let net: f64 = (0..n).map(|i| vol(i) * d[i]).sum();
+            let gross: f64 = (0..n).map(|i| vol(i) * d[i].abs()).sum();
+            Ok(Outcome::at_most(
+                net.abs() / gross,
+                ctx.bound()?,
+                format!(
+                    "|Σ V dρ/dt| = {:.3e} against Σ V |dρ/dt| = {gross:.3e} m³·kg/m³/s over {n} fluid particles (densities ±1 %, positions ±dx/10)",
+                    net.abs()
+                ),
+            ))
+        }
+        "tank-drift" => {
+            let depth = base
+                .reference_number("depth")
+                .ok_or(Error::NoSceneReference { key: "depth" })?;
+            let mut with = base.clone();
+            with.physics.density_diffusion = Some(DensityDiffusionSpec { model, delta: 0.1 });
+            let plain = run(base.clone(), &RunOptions::default())?;
+            let diffused = run(with.clone(), &RunOptions::default())?;
+            let (e0, rms0, _) =
+                crate::reference::hydrostatic_error(&base, &plain.final_state, depth);
+            let (e1, rms1, n) =
+                crate::reference::hydrostatic_error(&with, &diffused.final_state, depth);
+            let ke = |s: &RunSummary| s.rows.last().map(|r| r.kinetic_energy).unwrap_or(0.0);
+            Ok(Outcome::at_least(
+                e1 / e0,
+                ctx.bound()?,
+                format!(
+                    "max |P − ρ0 g (H − y)| / ρ0 g H over {n} particles after the run: with {} {e1:.3e} (rms {rms1:.3e}, E_kin {:.3e} J), without diffusion {e0:.3e} (rms {rms0:.3e}, E_kin {:.3e} J)",
+                    ctx.str("model")?,
+                    ke(&diffused),
+                    ke(&plain)
+                ),
+            ))
+        }
+        other => Err(Error::CaseField {
+            key: "measure",
+            value: other.to_string(),
+            expected: "\"hydrostatic-rate\", \"volume-sum\" or \"tank-drift\"",
+        }),
+    }
 }
