@@ -25,6 +25,7 @@ pub mod pairs;
 pub mod particles;
 pub mod physics;
 pub mod plot;
+pub mod probes;
 pub mod quadrature;
 pub mod reference;
 pub mod scene;

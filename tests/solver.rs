@@ -221,6 +221,22 @@ fn bad_scenes_are_rejected_with_file_line_field_and_reason() {
             base.replace("hi = [0.5, 0.5]", "hi = [0.5, 0.9]"),
             vec!["block", "inside the domain"],
         ),
+        (
+            format!("{base}\n[[probe]]\nname = \"p\"\nposition = [0.25, 0.1]\n\n[[probe]]\nname = \"q\"\nposition = [0.6, 0.1]\n"),
+            vec![":52", "[[probe]] 2", "position", "outside the domain"],
+        ),
+        (
+            format!("{base}\n[[probe]]\nname = \"p\"\nposition = [0.25, 0.1]\n\n[[probe]]\nname = \"p\"\nposition = [0.2, 0.1]\n"),
+            vec!["[[probe]] 2", "name", "another probe"],
+        ),
+        (
+            format!("{base}\n[[gauge]]\nname = \"g/1\"\nfrom = [0.2, 0.0]\nto = [0.2, 0.6]\n"),
+            vec!["[[gauge]] 1", "name", "file-name-safe"],
+        ),
+        (
+            format!("{base}\n[[gauge]]\nname = \"g\"\nfrom = [0.2, 0.0]\nto = [0.2, 0.6]\nevery = 0\n"),
+            vec!["[[gauge]] 1", "every", "positive"],
+        ),
     ];
     for (n, (text, expect)) in cases.iter().enumerate() {
         let path = dir.join(format!("bad{n}.toml"));
@@ -474,4 +490,56 @@ fn isph_solvers_agree_and_log_their_residuals() {
             "{solver}: residual did not fall: {h:?}"
         );
     }
+}
+
+/// A scene with a probe and a gauge writes their CSVs (a `#` header naming the position), the
+/// same samples to its MCAP channels and to the run summary, at the probe's own interval.
+#[test]
+fn probes_and_gauges_write_csv_and_mcap() {
+    let dir = std::env::temp_dir().join(format!("verisph-probe-{}", std::process::id()));
+    let mut scene = quick(
+        "dam-break",
+        &["particles.dx=0.01", "time.end=0.05", "output.every=0.01"],
+    );
+    scene.probes.push(verisph::probes::ProbeSpec {
+        name: "floor".into(),
+        position: [0.05, 0.02],
+        every: Some(0.002),
+    });
+    scene.gauges.push(verisph::probes::GaugeSpec {
+        name: "column".into(),
+        from: [0.05, 0.0],
+        to: [0.05, 0.4],
+        every: Some(0.005),
+    });
+    let opts = RunOptions {
+        out_dir: Some(dir.clone()),
+        ..Default::default()
+    };
+    let s = verisph::sim::run(scene, &opts).unwrap();
+    let (spec, probe) = &s.series.probes[0];
+    assert_eq!(spec.name, "floor");
+    // t = 0 and every 2 ms to 0.05 s: 26 samples.
+    assert_eq!(probe.len(), 26, "{probe:?}");
+    // Each sample at the end of the first step reaching k × 2 ms (Δt ≈ 0.16 ms here).
+    for (k, p) in probe.iter().enumerate() {
+        let tk = 0.002 * k as f64;
+        assert!(p.t >= tk - 1e-12 && p.t < tk + 2e-4, "sample {k}: {p:?}");
+    }
+    // At the floor of the still column the probe reads about ρ0 g (0.2 − 0.02) = 1766 Pa.
+    let p0 = probe[0].pressure;
+    println!("floor probe at t = 0: {p0:.1} Pa");
+    assert!((p0 - 1765.8).abs() < 0.1 * 1765.8, "{p0}");
+    let gauge = &s.series.gauges[0].1;
+    assert_eq!(gauge.len(), 11);
+    assert!((gauge[0].height - 0.2).abs() < 0.005, "{:?}", gauge[0]);
+    let csv = std::fs::read_to_string(dir.join("probe_floor.csv")).unwrap();
+    assert!(csv.starts_with("# probe floor at (0.05, 0.02) m"), "{csv}");
+    assert_eq!(csv.lines().count(), 2 + 26);
+    let csv = std::fs::read_to_string(dir.join("gauge_column.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 2 + 11);
+    let rec = verisph::output::mcap::read(&dir.join("run.mcap")).unwrap();
+    assert_eq!(rec.probes["floor"], *probe);
+    assert_eq!(rec.gauges["column"], *gauge);
+    std::fs::remove_dir_all(&dir).ok();
 }

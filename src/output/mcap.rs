@@ -19,8 +19,14 @@ pub struct Recorder {
     writer: ::mcap::Writer<BufWriter<std::fs::File>>,
     frames: u16,
     rows: u16,
+    /// `/probe/<name>` and `/gauge/<name>` channels, in scene order.
+    probes: Vec<u16>,
+    gauges: Vec<u16>,
     seq: u32,
 }
+
+const PROBE_SCHEMA: &str = r#"{"type":"object","properties":{"t":{"type":"number"},"pressure":{"type":"number"},"velocity":{"type":"array","items":{"type":"number"}},"fluid_fraction":{"type":"number"}}}"#;
+const GAUGE_SCHEMA: &str = r#"{"type":"object","properties":{"t":{"type":"number"},"x":{"type":"number"},"height":{"type":"number"},"wet":{"type":"boolean"}}}"#;
 
 fn err(path: &Path, e: impl std::fmt::Display) -> Error {
     Error::Io {
@@ -30,7 +36,9 @@ fn err(path: &Path, e: impl std::fmt::Display) -> Error {
 }
 
 impl Recorder {
-    pub fn create(path: &Path) -> Result<Self> {
+    /// A recording with the `/particles` and `/diagnostics` channels, and one `/probe/<name>`
+    /// and `/gauge/<name>` channel per probe and gauge named.
+    pub fn create(path: &Path, probes: &[&str], gauges: &[&str]) -> Result<Self> {
         let file = std::fs::File::create(path).map_err(|e| Error::Io {
             path: path.display().to_string(),
             source: e,
@@ -51,11 +59,29 @@ impl Recorder {
         let rows = writer
             .add_channel(rs, "/diagnostics", "json", &BTreeMap::new())
             .map_err(|e| err(path, e))?;
+        let mut series = |schema: &str, body: &str, topic: String| -> Result<u16> {
+            let id = writer
+                .add_schema(schema, "jsonschema", body.as_bytes())
+                .map_err(|e| err(path, e))?;
+            writer
+                .add_channel(id, &topic, "json", &BTreeMap::new())
+                .map_err(|e| err(path, e))
+        };
+        let probes = probes
+            .iter()
+            .map(|n| series("verisph.Probe", PROBE_SCHEMA, format!("/probe/{n}")))
+            .collect::<Result<Vec<_>>>()?;
+        let gauges = gauges
+            .iter()
+            .map(|n| series("verisph.Gauge", GAUGE_SCHEMA, format!("/gauge/{n}")))
+            .collect::<Result<Vec<_>>>()?;
         Ok(Recorder {
             path: path.to_path_buf(),
             writer,
             frames,
             rows,
+            probes,
+            gauges,
             seq: 0,
         })
     }
@@ -83,6 +109,18 @@ impl Recorder {
         self.writer.flush().map_err(|e| err(&self.path, e))
     }
 
+    /// Record the `k`-th probe's sample (it lands in the chunk the next frame finishes).
+    pub fn probe(&mut self, k: usize, sample: &crate::probes::ProbeSample) -> Result<()> {
+        let d = serde_json::to_vec(sample).map_err(|e| err(&self.path, e))?;
+        self.write(self.probes[k], sample.t, &d)
+    }
+
+    /// Record the `k`-th gauge's sample.
+    pub fn gauge(&mut self, k: usize, sample: &crate::probes::GaugeSample) -> Result<()> {
+        let d = serde_json::to_vec(sample).map_err(|e| err(&self.path, e))?;
+        self.write(self.gauges[k], sample.t, &d)
+    }
+
     /// Leave the file as an interrupted process leaves it: the complete chunks written by
     /// [`Recorder::record`], no summary or footer ([`read`] recovers it). The writer would
     /// finish the file when dropped, so it is forgotten (its buffers are already flushed).
@@ -100,6 +138,9 @@ impl Recorder {
 pub struct Recording {
     pub frames: Vec<Frame>,
     pub rows: Vec<Row>,
+    /// The samples of each `/probe/<name>` and `/gauge/<name>` channel, by name.
+    pub probes: BTreeMap<String, Vec<crate::probes::ProbeSample>>,
+    pub gauges: BTreeMap<String, Vec<crate::probes::GaugeSample>>,
     /// False when the file ended early (an interrupted run); the frames are those of its
     /// complete chunks.
     pub complete: bool,
@@ -116,6 +157,8 @@ pub fn read(path: &Path) -> Result<Recording> {
     let mut rec = Recording {
         frames: Vec::new(),
         rows: Vec::new(),
+        probes: BTreeMap::new(),
+        gauges: BTreeMap::new(),
         complete: true,
         error: None,
     };
@@ -128,7 +171,19 @@ pub fn read(path: &Path) -> Result<Recording> {
                 "/diagnostics" => rec
                     .rows
                     .push(serde_json::from_slice(&m.data).map_err(|e| err(path, e))?),
-                _ => {}
+                topic => {
+                    if let Some(name) = topic.strip_prefix("/probe/") {
+                        rec.probes
+                            .entry(name.to_string())
+                            .or_default()
+                            .push(serde_json::from_slice(&m.data).map_err(|e| err(path, e))?);
+                    } else if let Some(name) = topic.strip_prefix("/gauge/") {
+                        rec.gauges
+                            .entry(name.to_string())
+                            .or_default()
+                            .push(serde_json::from_slice(&m.data).map_err(|e| err(path, e))?);
+                    }
+                }
             },
             Err(e) => {
                 rec.complete = false;

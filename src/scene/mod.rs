@@ -79,6 +79,12 @@ pub struct Scene {
     pub output: OutputSpec,
     #[serde(default)]
     pub guard: GuardSpec,
+    /// Point sensors ([`crate::probes`]).
+    #[serde(default, rename = "probe", skip_serializing_if = "Vec::is_empty")]
+    pub probes: Vec<crate::probes::ProbeSpec>,
+    /// Free-surface gauges ([`crate::probes`]).
+    #[serde(default, rename = "gauge", skip_serializing_if = "Vec::is_empty")]
+    pub gauges: Vec<crate::probes::GaugeSpec>,
     /// Dimensions the validation cases read (column width a, n², …); free-form numbers.
     #[serde(default)]
     pub reference: toml::Table,
@@ -637,6 +643,59 @@ impl Source {
             .map(|n| n + 1)
     }
 
+    /// The line of `key` in the `k`-th (0-based) `[[section]]` table, or of the table's header.
+    pub fn line_of_nth(&self, section: &str, k: usize, key: &str) -> Option<usize> {
+        let mut seen = 0usize;
+        let mut inside = false;
+        let mut header = None;
+        for (n, line) in self.text.lines().enumerate() {
+            let t = line.split('#').next().unwrap_or("").trim();
+            if t.starts_with('[') {
+                let is_it = t.starts_with("[[")
+                    && t.trim_matches(|c| c == '[' || c == ']').trim() == section;
+                if inside && !is_it {
+                    return header;
+                }
+                if is_it {
+                    inside = seen == k;
+                    if inside {
+                        header = Some(n + 1);
+                    }
+                    seen += 1;
+                } else {
+                    inside = false;
+                }
+                continue;
+            }
+            if inside {
+                if let Some((key_here, _)) = t.split_once('=') {
+                    if key_here.trim() == key {
+                        return Some(n + 1);
+                    }
+                }
+            }
+        }
+        header
+    }
+
+    /// An error at `key` of the `k`-th `[[section]]` table, named `section k+1` (`probe 2`).
+    pub fn error_nth(
+        &self,
+        section: &str,
+        k: usize,
+        key: &str,
+        reason: impl std::fmt::Display,
+    ) -> Error {
+        let at = match self.line_of_nth(section, k, key) {
+            Some(l) => format!("{}:{l}", self.file),
+            None => self.file.clone(),
+        };
+        Error::Parse {
+            file: at,
+            message: format!("[[{section}]] {} field {key}: {reason}", k + 1),
+        }
+    }
+
     pub fn error(&self, section: &str, key: &str, reason: impl std::fmt::Display) -> Error {
         let field = if section.is_empty() {
             key.to_string()
@@ -811,6 +870,123 @@ impl Scene {
     }
 
     /// Range and consistency checks.
+    /// Probes and gauges: a name that can be a file name, unique; points inside the domain and
+    /// not inside a wall (on a wall face is allowed: a pressure sensor sits there); a positive
+    /// sampling interval.
+    fn validate_sensors(&self, src: &Source) -> Result<()> {
+        let (lo, hi) = (&self.domain.lo, &self.domain.hi);
+        let curve = match self.boundary.geometry {
+            WallGeometry::Catenary => self.boundary.catenary.as_ref().map(|c| c.curve()),
+            WallGeometry::Box => None,
+        };
+        let place = |p: [f64; 2]| -> Option<String> {
+            if !(p[0].is_finite() && p[1].is_finite()) {
+                return Some(format!("({}, {}) is not a finite point", p[0], p[1]));
+            }
+            let tol = 1e-9 * (hi[0] - lo[0]).abs().max(hi[1] - lo[1]).max(1.0);
+            if (0..2).any(|a| p[a] < lo[a] - tol || p[a] > hi[a] + tol) {
+                return Some(format!(
+                    "({}, {}) is outside the domain [{}, {}] × [{}, {}]",
+                    p[0], p[1], lo[0], hi[0], lo[1], hi[1]
+                ));
+            }
+            if let Some(c) = &curve {
+                if p[0].abs() > c.half_width() + tol || p[1] < c.f(p[0]) - tol {
+                    return Some(format!(
+                        "({}, {}) is inside the catenary wall (below y = f(x) = {:.6} there)",
+                        p[0],
+                        p[1],
+                        c.f(p[0].clamp(-c.half_width(), c.half_width()))
+                    ));
+                }
+            }
+            None
+        };
+        let name_ok = |n: &str| {
+            !n.is_empty()
+                && n.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+        };
+        let every_ok = |e: Option<f64>| e.is_none_or(|e| e.is_finite() && e > 0.0);
+        let mut names = std::collections::BTreeSet::new();
+        for (k, p) in self.probes.iter().enumerate() {
+            if !name_ok(&p.name) {
+                return Err(src.error_nth(
+                    "probe",
+                    k,
+                    "name",
+                    format!(
+                        "{:?} is not a file-name-safe name (letters, digits, - and _)",
+                        p.name
+                    ),
+                ));
+            }
+            if !names.insert(p.name.clone()) {
+                return Err(src.error_nth(
+                    "probe",
+                    k,
+                    "name",
+                    format!("{:?} is used by another probe", p.name),
+                ));
+            }
+            if let Some(why) = place(p.position) {
+                return Err(src.error_nth("probe", k, "position", why));
+            }
+            if !every_ok(p.every) {
+                return Err(src.error_nth(
+                    "probe",
+                    k,
+                    "every",
+                    "the sampling interval must be a positive number of seconds",
+                ));
+            }
+        }
+        let mut names = std::collections::BTreeSet::new();
+        for (k, g) in self.gauges.iter().enumerate() {
+            if !name_ok(&g.name) {
+                return Err(src.error_nth(
+                    "gauge",
+                    k,
+                    "name",
+                    format!(
+                        "{:?} is not a file-name-safe name (letters, digits, - and _)",
+                        g.name
+                    ),
+                ));
+            }
+            if !names.insert(g.name.clone()) {
+                return Err(src.error_nth(
+                    "gauge",
+                    k,
+                    "name",
+                    format!("{:?} is used by another gauge", g.name),
+                ));
+            }
+            for (key, p) in [("from", g.from), ("to", g.to)] {
+                if let Some(why) = place(p) {
+                    return Err(src.error_nth("gauge", k, key, why));
+                }
+            }
+            if g.from == g.to {
+                return Err(src.error_nth(
+                    "gauge",
+                    k,
+                    "to",
+                    "the gauge line has zero length (from = to)",
+                ));
+            }
+            if !every_ok(g.every) {
+                return Err(src.error_nth(
+                    "gauge",
+                    k,
+                    "every",
+                    "the sampling interval must be a positive number of seconds",
+                ));
+            }
+        }
+        Ok(())
+    }
+
     pub fn validate(&self, src: &Source) -> Result<()> {
         let d = self.dimension;
         if d != 2 {
@@ -1014,6 +1190,7 @@ impl Scene {
                 ));
             }
         }
+        self.validate_sensors(src)?;
         if let Some(dd) = &self.physics.density_diffusion {
             if !(dd.delta.is_finite() && (0.0..=1.0).contains(&dd.delta)) {
                 return Err(src.error(

@@ -196,6 +196,83 @@ pub struct RunSummary {
     pub warnings: Vec<String>,
     /// The implicit mode's counters and timers.
     pub isph: Option<crate::implicit::IsphStats>,
+    /// The probes' and gauges' samples.
+    pub series: crate::probes::Series,
+}
+
+/// The probes and gauges of a run and when each samples next.
+struct Sensors {
+    series: crate::probes::Series,
+    every_p: Vec<f64>,
+    every_g: Vec<f64>,
+    next_p: Vec<f64>,
+    next_g: Vec<f64>,
+}
+
+impl Sensors {
+    fn new(scene: &Scene, frame_every: f64) -> Self {
+        Sensors {
+            series: crate::probes::Series {
+                probes: scene
+                    .probes
+                    .iter()
+                    .map(|p| (p.clone(), Vec::new()))
+                    .collect(),
+                gauges: scene
+                    .gauges
+                    .iter()
+                    .map(|g| (g.clone(), Vec::new()))
+                    .collect(),
+            },
+            every_p: scene
+                .probes
+                .iter()
+                .map(|p| p.every.unwrap_or(frame_every))
+                .collect(),
+            every_g: scene
+                .gauges
+                .iter()
+                .map(|g| g.every.unwrap_or(frame_every))
+                .collect(),
+            next_p: vec![0.0; scene.probes.len()],
+            next_g: vec![0.0; scene.gauges.len()],
+        }
+    }
+
+    /// Sample every probe and gauge whose next sampling time the run has reached (once per
+    /// step: a step longer than the interval skips the times it jumped over), recording each
+    /// sample to the MCAP.
+    fn sample(&mut self, sim: &Simulation, mut writers: Option<&mut Writers>) -> Result<()> {
+        let (t, h, dx) = (sim.t, sim.prm.h, sim.params.dx);
+        let tol = |e: f64| 1e-9 * e;
+        for k in 0..self.next_p.len() {
+            if t >= self.next_p[k] - tol(self.every_p[k]) {
+                let at = self.series.probes[k].0.position;
+                let s = crate::with_kernel!(sim.scene.particles.kernel, kk => crate::probes::sample_probe(&kk, h, &sim.parts, at, t));
+                while self.next_p[k] <= t + tol(self.every_p[k]) {
+                    self.next_p[k] += self.every_p[k];
+                }
+                if let Some(m) = writers.as_deref_mut().and_then(|w| w.mcap.as_mut()) {
+                    m.probe(k, &s)?;
+                }
+                self.series.probes[k].1.push(s);
+            }
+        }
+        for k in 0..self.next_g.len() {
+            if t >= self.next_g[k] - tol(self.every_g[k]) {
+                let spec = &self.series.gauges[k].0;
+                let s = crate::with_kernel!(sim.scene.particles.kernel, kk => crate::probes::sample_gauge(&kk, h, dx, &sim.parts, spec, t));
+                while self.next_g[k] <= t + tol(self.every_g[k]) {
+                    self.next_g[k] += self.every_g[k];
+                }
+                if let Some(m) = writers.as_deref_mut().and_then(|w| w.mcap.as_mut()) {
+                    m.gauge(k, &s)?;
+                }
+                self.series.gauges[k].1.push(s);
+            }
+        }
+        Ok(())
+    }
 }
 
 struct Writers {
@@ -214,7 +291,13 @@ impl Writers {
         let text = toml::to_string(scene).unwrap_or_default();
         output::write_atomic(&dir.join("scene.toml"), text.as_bytes())?;
         let mcap = if scene.output.mcap {
-            Some(output::mcap::Recorder::create(&dir.join("run.mcap"))?)
+            let probes: Vec<&str> = scene.probes.iter().map(|p| p.name.as_str()).collect();
+            let gauges: Vec<&str> = scene.gauges.iter().map(|g| g.name.as_str()).collect();
+            Some(output::mcap::Recorder::create(
+                &dir.join("run.mcap"),
+                &probes,
+                &gauges,
+            )?)
         } else {
             None
         };
@@ -239,6 +322,23 @@ impl Writers {
             let name = output::vtk::write_frame(&self.dir, self.pvd.len(), &frame)?;
             self.pvd.push((sim.t, name));
             output::vtk::write_pvd(&self.dir, &self.pvd)?;
+        }
+        Ok(())
+    }
+
+    /// Rewrite each probe's and gauge's CSV (atomically) with the samples so far.
+    fn series(&self, series: &crate::probes::Series) -> Result<()> {
+        for (spec, rows) in &series.probes {
+            output::write_atomic(
+                &self.dir.join(format!("probe_{}.csv", spec.name)),
+                crate::probes::probe_csv(spec, rows).as_bytes(),
+            )?;
+        }
+        for (spec, rows) in &series.gauges {
+            output::write_atomic(
+                &self.dir.join(format!("gauge_{}.csv", spec.name)),
+                crate::probes::gauge_csv(spec, rows).as_bytes(),
+            )?;
         }
         Ok(())
     }
@@ -282,8 +382,11 @@ pub fn run_observed(
     };
     sim.ensure_rates()?;
     let mut rows = vec![sim.diagnostics(0.0)?];
+    let mut sensors = Sensors::new(&sim.scene, every);
+    sensors.sample(&sim, writers.as_mut())?;
     if let Some(w) = writers.as_mut() {
         w.frame(&sim, &rows)?;
+        w.series(&sensors.series)?;
     }
     let mut next = every;
     let mut dt_min = f64::INFINITY;
@@ -293,6 +396,7 @@ pub fn run_observed(
         while sim.t < end * (1.0 - 1e-12) {
             let target = next.min(end);
             let (dt, lim) = sim.step(target - sim.t)?;
+            sensors.sample(&sim, writers.as_mut())?;
             dt_min = dt_min.min(dt);
             *counts.entry(lim).or_default() += 1;
             let dt_nominal = sim.params.fixed_dt.unwrap_or(dt);
@@ -319,6 +423,7 @@ pub fn run_observed(
                 next += every;
                 if let Some(w) = writers.as_mut() {
                     w.frame(&sim, &rows)?;
+                    w.series(&sensors.series)?;
                 }
                 if let Some(row) = rows.last() {
                     observer.frame(sim.t, end, row);
@@ -340,11 +445,13 @@ pub fn run_observed(
         }
         // Keep everything written so far: frames and CSV are complete files; close the MCAP.
         if let Some(w) = writers {
+            w.series(&sensors.series)?;
             w.finish()?;
         }
         return Err(e);
     }
     if let Some(w) = writers {
+        w.series(&sensors.series)?;
         w.finish()?;
     }
     Ok(RunSummary {
@@ -355,6 +462,7 @@ pub fn run_observed(
         n_wall: sim.parts.len() - sim.parts.n_fluid,
         warnings: sim.warnings.clone(),
         isph: sim.isph.as_ref().map(|s| s.stats.clone()),
+        series: sensors.series,
         final_state: sim.parts,
         rows,
     })

@@ -1,0 +1,257 @@
+//! Probes and gauges: what a sensor in the tank reads.
+//!
+//! A `[[probe]]` samples pressure and velocity at a point by a Shepard-normalised kernel
+//! interpolation over the fluid particles, f(x) = Σ_j V_j f_j W(x − x_j) / Σ_j V_j W(x − x_j),
+//! V_j = m_j/ρ_j (DualSPHysics' MeasureTool and PySPH's probe interpolation do the same). A
+//! `[[gauge]]` is a line that reports the free-surface height: the highest point along it where
+//! the kernel-interpolated fluid fraction Σ_j V_j W(x − x_j) crosses ½, found on a grid of dx/4
+//! along the line and located by linear interpolation between its two bracketing points.
+//!
+//! Each probe and gauge samples at its own interval (`every`), independent of the frames: at the
+//! end of the first step that reaches each sampling time (the run's Δt is not changed by a probe,
+//! so adding one does not change the run; each row carries the time it was taken at).
+
+use crate::kernel::Kernel;
+use crate::particles::Particles;
+use serde::{Deserialize, Serialize};
+
+/// Below this Shepard sum Σ V W the probe is dry: it reads pressure 0 and velocity 0 (its
+/// `fluid_fraction` column says so), as DualSPHysics' MeasureTool reads zero without fluid.
+pub const DRY: f64 = 0.1;
+
+/// `[[probe]]`: a point sensor.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProbeSpec {
+    /// File and channel name (`probe_<name>.csv`); letters, digits, `-` and `_`.
+    pub name: String,
+    pub position: [f64; 2],
+    /// Sampling interval [s] (default: the frame interval).
+    #[serde(default)]
+    pub every: Option<f64>,
+}
+
+/// `[[gauge]]`: a free-surface gauge along the segment `from` → `to` (usually vertical, from
+/// below the surface upwards).
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct GaugeSpec {
+    pub name: String,
+    pub from: [f64; 2],
+    pub to: [f64; 2],
+    #[serde(default)]
+    pub every: Option<f64>,
+}
+
+/// One probe reading.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ProbeSample {
+    pub t: f64,
+    pub pressure: f64,
+    pub velocity: [f64; 2],
+    /// Σ_j V_j W(x − x_j): ≈ 1 inside the fluid, ½ at a free surface or a wall, 0 when dry.
+    pub fluid_fraction: f64,
+}
+
+/// One gauge reading: the surface point on the line (NaN-free: a dry gauge reports its `from`
+/// point and `wet = false`, a submerged one its `to` point and `wet = true`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct GaugeSample {
+    pub t: f64,
+    pub x: f64,
+    pub height: f64,
+    /// Whether fluid was found on the line at all.
+    pub wet: bool,
+}
+
+/// Σ_j V_j W(x − x_j) f_j and the Shepard sum, over the fluid particles within the support.
+fn sums<K: Kernel<2>>(
+    kernel: &K,
+    h: f64,
+    parts: &Particles<2>,
+    at: [f64; 2],
+    mut f: impl FnMut(usize, f64),
+) -> f64 {
+    let radius = kernel.support_radius(h);
+    let r2max = radius * radius;
+    let mut shepard = 0.0;
+    for j in 0..parts.n_fluid {
+        let x = [at[0] - parts.position[j][0], at[1] - parts.position[j][1]];
+        let r2 = x[0] * x[0] + x[1] * x[1];
+        if r2 >= r2max {
+            continue;
+        }
+        let vw = parts.mass[j] / parts.density[j] * kernel.value(&x, r2.sqrt(), h);
+        shepard += vw;
+        f(j, vw);
+    }
+    shepard
+}
+
+/// The probe reading at `at` (summed in particle order: bitwise independent of threads).
+pub fn sample_probe<K: Kernel<2>>(
+    kernel: &K,
+    h: f64,
+    parts: &Particles<2>,
+    at: [f64; 2],
+    t: f64,
+) -> ProbeSample {
+    let (mut p, mut v) = (0.0, [0.0; 2]);
+    let shepard = sums(kernel, h, parts, at, |j, vw| {
+        p += vw * parts.pressure[j];
+        v[0] += vw * parts.velocity[j][0];
+        v[1] += vw * parts.velocity[j][1];
+    });
+    if shepard < DRY {
+        return ProbeSample {
+            t,
+            fluid_fraction: shepard,
+            ..Default::default()
+        };
+    }
+    ProbeSample {
+        t,
+        pressure: p / shepard,
+        velocity: [v[0] / shepard, v[1] / shepard],
+        fluid_fraction: shepard,
+    }
+}
+
+/// The fluid fraction Σ_j V_j W(x − x_j) at a point.
+pub fn fluid_fraction<K: Kernel<2>>(kernel: &K, h: f64, parts: &Particles<2>, at: [f64; 2]) -> f64 {
+    sums(kernel, h, parts, at, |_, _| {})
+}
+
+/// The gauge reading: scanning from `to` towards `from` on points dx/4 apart, the first point
+/// whose fluid fraction reaches ½, interpolated linearly with the point before it.
+pub fn sample_gauge<K: Kernel<2>>(
+    kernel: &K,
+    h: f64,
+    dx: f64,
+    parts: &Particles<2>,
+    g: &GaugeSpec,
+    t: f64,
+) -> GaugeSample {
+    let d = [g.to[0] - g.from[0], g.to[1] - g.from[1]];
+    let len = d[0].hypot(d[1]);
+    let n = ((4.0 * len / dx).ceil() as usize).max(1);
+    let point = |k: usize| {
+        let s = 1.0 - k as f64 / n as f64;
+        [g.from[0] + s * d[0], g.from[1] + s * d[1]]
+    };
+    let mut prev = (point(0), fluid_fraction(kernel, h, parts, point(0)));
+    if prev.1 >= 0.5 {
+        return GaugeSample {
+            t,
+            x: g.to[0],
+            height: g.to[1],
+            wet: true,
+        };
+    }
+    for k in 1..=n {
+        let p = point(k);
+        let f = fluid_fraction(kernel, h, parts, p);
+        if f >= 0.5 {
+            let w = (0.5 - prev.1) / (f - prev.1);
+            return GaugeSample {
+                t,
+                x: prev.0[0] + w * (p[0] - prev.0[0]),
+                height: prev.0[1] + w * (p[1] - prev.0[1]),
+                wet: true,
+            };
+        }
+        prev = (p, f);
+    }
+    GaugeSample {
+        t,
+        x: g.from[0],
+        height: g.from[1],
+        wet: false,
+    }
+}
+
+/// The recorded series of a run, one per probe and gauge (in scene order).
+#[derive(Clone, Debug, Default)]
+pub struct Series {
+    pub probes: Vec<(ProbeSpec, Vec<ProbeSample>)>,
+    pub gauges: Vec<(GaugeSpec, Vec<GaugeSample>)>,
+}
+
+/// `probe_<name>.csv`: a `#` header with the probe's position and the interpolation, then
+/// `t,pressure,velocity_x,velocity_y,fluid_fraction`.
+pub fn probe_csv(spec: &ProbeSpec, rows: &[ProbeSample]) -> String {
+    let mut s = format!(
+        "# probe {} at ({}, {}) m: Shepard-normalised kernel interpolation over fluid particles; pressure 0 where fluid_fraction < {DRY} (dry)\nt,pressure,velocity_x,velocity_y,fluid_fraction\n",
+        spec.name, spec.position[0], spec.position[1]
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "{:.10e},{:.10e},{:.10e},{:.10e},{:.10e}\n",
+            r.t, r.pressure, r.velocity[0], r.velocity[1], r.fluid_fraction
+        ));
+    }
+    s
+}
+
+/// `gauge_<name>.csv`: a `#` header with the line, then `t,x,height,wet`.
+pub fn gauge_csv(spec: &GaugeSpec, rows: &[GaugeSample]) -> String {
+    let mut s = format!(
+        "# gauge {} from ({}, {}) to ({}, {}) m: the highest point where the fluid fraction Σ V W crosses 1/2\nt,x,height,wet\n",
+        spec.name, spec.from[0], spec.from[1], spec.to[0], spec.to[1]
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "{:.10e},{:.10e},{:.10e},{}\n",
+            r.t, r.x, r.height, r.wet as u8
+        ));
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::CubicSpline;
+    use crate::particles::Kind;
+
+    /// A lattice of still water with hydrostatic pressure P = ρ0 g (H − y): a probe in the
+    /// interior reads the linear field exactly up to the Shepard interpolation's second-order
+    /// error (zero for a linear field on a full symmetric support: ≤ 1e-9 relative); a gauge
+    /// finds the surface within dx/2 of H (the fluid fraction crosses ½ at the lattice's edge,
+    /// H, up to the kernel's discrete sum there).
+    #[test]
+    fn probe_and_gauge_read_still_water() {
+        let (dx, h, rho0, g, depth) = (0.01, 0.013, 1000.0, 9.81, 0.3);
+        let mut parts = Particles::<2>::default();
+        for j in 0..30 {
+            for i in 0..40 {
+                let x = [(i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx];
+                parts.push(Kind::Fluid, x, [0.2, 0.0], rho0, rho0 * dx * dx);
+            }
+        }
+        for k in 0..parts.len() {
+            parts.pressure[k] = rho0 * g * (depth - parts.position[k][1]);
+        }
+        let k = CubicSpline;
+        let at = [0.2, 0.1];
+        let s = sample_probe(&k, h, &parts, at, 0.0);
+        let exact = rho0 * g * (depth - at[1]);
+        eprintln!(
+            "probe at {at:?}: P = {:.6} Pa (exact {exact:.6}), fraction {:.6}",
+            s.pressure, s.fluid_fraction
+        );
+        assert!((s.pressure - exact).abs() < 1e-9 * exact);
+        assert!((s.velocity[0] - 0.2).abs() < 1e-12 && s.velocity[1].abs() < 1e-12);
+        let dry = sample_probe(&k, h, &parts, [0.2, 0.5], 0.0);
+        assert_eq!((dry.pressure, dry.fluid_fraction), (0.0, 0.0));
+        let gauge = GaugeSpec {
+            name: "g".into(),
+            from: [0.2, 0.0],
+            to: [0.2, 0.5],
+            every: None,
+        };
+        let r = sample_gauge(&k, h, dx, &parts, &gauge, 0.0);
+        eprintln!("gauge: surface at y = {:.5} (H = {depth})", r.height);
+        assert!(r.wet && (r.height - depth).abs() < 0.5 * dx, "{r:?}");
+    }
+}
