@@ -208,6 +208,60 @@ pub fn gauge_csv(spec: &GaugeSpec, rows: &[GaugeSample]) -> String {
     s
 }
 
+/// Figures of a pressure series on a wall, in the units of a dam break (T = t√(g/H),
+/// p/(ρ0 g H)): the impact time (the first sample above `impact` ρ0gH), the plateau mean over
+/// the window, the plateau noise — the rms of p minus its centred moving average over ΔT = 0.25
+/// (what the eye sees as noise on a wall-pressure plot: oscillations faster than the flow) —
+/// and the extremes over the whole series.
+#[derive(Clone, Copy, Debug)]
+pub struct WallFigures {
+    pub impact: f64,
+    pub plateau: f64,
+    pub noise: f64,
+    pub p_min: f64,
+    pub p_max: f64,
+    pub fraction: f64,
+}
+
+pub fn wall_figures(
+    rows: &[ProbeSample],
+    t_scale: f64,
+    p_scale: f64,
+    window: [f64; 2],
+    impact: f64,
+) -> WallFigures {
+    let d: Vec<(f64, f64, f64)> = rows
+        .iter()
+        .map(|r| (r.t * t_scale, r.pressure / p_scale, r.fluid_fraction))
+        .collect();
+    let win: Vec<&(f64, f64, f64)> = d
+        .iter()
+        .filter(|x| x.0 >= window[0] && x.0 <= window[1])
+        .collect();
+    let n = win.len().max(1) as f64;
+    let mut dev2 = 0.0;
+    for x in &win {
+        let (mut s, mut c) = (0.0, 0.0);
+        for y in d.iter().filter(|y| (y.0 - x.0).abs() <= 0.125) {
+            s += y.1;
+            c += 1.0;
+        }
+        dev2 += (x.1 - s / c).powi(2);
+    }
+    WallFigures {
+        impact: d
+            .iter()
+            .find(|x| x.1 > impact)
+            .map(|x| x.0)
+            .unwrap_or(f64::INFINITY),
+        plateau: win.iter().map(|x| x.1).sum::<f64>() / n,
+        noise: (dev2 / n).sqrt(),
+        p_min: d.iter().map(|x| x.1).fold(f64::INFINITY, f64::min),
+        p_max: d.iter().map(|x| x.1).fold(f64::NEG_INFINITY, f64::max),
+        fraction: win.iter().map(|x| x.2).sum::<f64>() / n,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -7,7 +7,11 @@
 //! fast particles through (measured in the boundary comparison).
 
 use super::{Boundary, Capabilities, WallContext, WallModel, Walls};
+use crate::kernel::Kernel;
+use crate::neighbours::{Domain, NeighbourList};
 use crate::particles::{Kind, Particles};
+use crate::physics::Tait;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// The `[boundary.dynamic]` table.
@@ -17,6 +21,24 @@ pub struct DynamicSpec {
     /// Layers of wall particles (default: enough to cover the kernel support).
     #[serde(default)]
     pub layers: Option<usize>,
+    /// How the wall particles get their pressure (default: `continuity`).
+    #[serde(default)]
+    pub pressure: WallPressure,
+}
+
+/// The wall particles' pressure.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum WallPressure {
+    /// From their own density, evolved by the continuity equation like the fluid's (Crespo et
+    /// al. 2007; DualSPHysics' DBC).
+    #[default]
+    Continuity,
+    /// Extrapolated from the fluid before every force evaluation (Adami, Hu & Adams 2012, JCP
+    /// 231:7057, eq. 27): P_w = [Σ_f P_f W_wf + g·Σ_f ρ_f (x_w − x_f) W_wf] / Σ_f W_wf over the
+    /// fluid neighbours (static walls), never negative (walls push, never pull); ρ_w from the
+    /// Tait equation of P_w. The implicit mode's wall rows do the same.
+    Extrapolated,
 }
 
 /// `boundary.model = "dynamic"`, with its optional `[boundary.dynamic]` table.
@@ -72,8 +94,21 @@ impl WallModel for DynamicWall {
             };
             parts.push(Kind::Wall, x, [0.0; 2], rho, rho0 * dx * dx);
         }
+        let pressure = self
+            .dynamic
+            .as_ref()
+            .map(|d| d.pressure)
+            .unwrap_or_default();
         Ok(Walls {
-            boundary: Box::new(DynamicParticles { layers }),
+            boundary: Box::new(DynamicParticles {
+                layers,
+                pressure,
+                kernel: ctx.kernel,
+                h: ctx.h,
+                gravity: ctx.gravity,
+                tank: (lo, hi),
+                curve: ctx.catenary.map(|c| c.curve()),
+            }),
             domain: ctx.grown(layers as f64 * dx + 2.0 * ctx.support),
             warnings: Vec::new(),
         })
@@ -82,11 +117,94 @@ impl WallModel for DynamicWall {
 
 pub struct DynamicParticles {
     pub layers: usize,
+    pub pressure: WallPressure,
+    pub kernel: crate::kernel::KernelName,
+    pub h: f64,
+    /// The gravity vector.
+    pub gravity: [f64; 2],
+    /// The tank and, in a catenary well, its curve: the contact safeguard of the extrapolated
+    /// wall reflects across them.
+    pub tank: ([f64; 2], [f64; 2]),
+    pub curve: Option<crate::geometry::catenary::Catenary>,
 }
 
 impl Boundary for DynamicParticles {
     fn name(&self) -> &'static str {
         "dynamic"
+    }
+
+    fn prepare(
+        &self,
+        parts: &mut Particles<2>,
+        nl: &NeighbourList,
+        domain: &Domain<2>,
+        eos: &Tait,
+    ) {
+        if self.pressure == WallPressure::Extrapolated {
+            crate::with_kernel!(self.kernel, k => extrapolate_wall_pressure(&k, self.h, self.gravity, parts, nl, domain, eos));
+        }
+    }
+
+    /// With the extrapolated pressure a wall particle never pushes harder than the fluid beside
+    /// it, so nothing repels a particle at contact (as for the mirror walls, ∇W(0) = 0): the
+    /// same contact safeguard puts a particle that crossed back, mirrored, and marks it.
+    fn post_drift(&self, parts: &mut Particles<2>, crossed: &mut [bool]) {
+        if self.pressure != WallPressure::Extrapolated {
+            return;
+        }
+        let (lo, hi) = match &self.curve {
+            None => self.tank,
+            Some(_) => ([f64::NEG_INFINITY; 2], [f64::INFINITY; 2]),
+        };
+        for i in 0..parts.n_fluid {
+            if super::geometric::reflect(
+                &mut parts.position[i],
+                &mut parts.velocity[i],
+                lo,
+                hi,
+                self.curve.as_ref(),
+            ) {
+                crossed[i] = true;
+            }
+        }
+    }
+}
+
+/// Adami et al. 2012's wall pressure (eq. 27, static walls) for every wall particle, from its
+/// fluid neighbours in `nl`; a wall particle with none keeps P = 0, ρ = ρ0. Sums in neighbour
+/// order (bitwise independent of threads).
+pub fn extrapolate_wall_pressure<K: Kernel<2>>(
+    kernel: &K,
+    h: f64,
+    gravity: [f64; 2],
+    parts: &mut Particles<2>,
+    nl: &NeighbourList,
+    domain: &Domain<2>,
+    eos: &Tait,
+) {
+    let n = parts.n_fluid;
+    let (pos, rho, prs) = (&parts.position, &parts.density, &parts.pressure);
+    let walls: Vec<(f64, f64)> = (n..parts.len())
+        .into_par_iter()
+        .map(|w| {
+            let (mut sw, mut sp) = (0.0, 0.0);
+            for &f in nl.of(w) {
+                let f = f as usize;
+                if f >= n {
+                    continue;
+                }
+                let x = domain.separation(&pos[w], &pos[f]);
+                let wf = kernel.value(&x, (x[0] * x[0] + x[1] * x[1]).sqrt(), h);
+                sw += wf;
+                sp += (prs[f] + rho[f] * (gravity[0] * x[0] + gravity[1] * x[1])) * wf;
+            }
+            let p = if sw > 0.0 { (sp / sw).max(0.0) } else { 0.0 };
+            (p, eos.density(p))
+        })
+        .collect();
+    for (k, (p, r)) in walls.into_iter().enumerate() {
+        parts.pressure[n + k] = p;
+        parts.density[n + k] = r;
     }
 }
 

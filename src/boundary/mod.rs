@@ -86,6 +86,8 @@ pub struct WallContext<'a> {
     pub kernel: KernelName,
     /// |g|.
     pub g: f64,
+    /// The gravity vector.
+    pub gravity: [f64; 2],
     pub eos: Tait,
     /// The highest fluid node and the column's floor (the lowest node less dx/2): the column
     /// height is H = top − bottom + dx/2.
@@ -154,6 +156,16 @@ pub trait WallModel {
 
 pub trait Boundary: Send + Sync {
     fn name(&self) -> &'static str;
+    /// Set the wall particles' state from the fluid before a force evaluation (the dynamic
+    /// wall's extrapolated pressure, Adami et al. 2012), after the fluid's pressure update.
+    fn prepare(
+        &self,
+        _parts: &mut Particles<2>,
+        _nl: &NeighbourList,
+        _domain: &crate::neighbours::Domain<2>,
+        _eos: &crate::physics::Tait,
+    ) {
+    }
     /// Add wall accelerations to the fluid particles.
     fn add_forces(&self, _parts: &Particles<2>, _accel: &mut [[f64; 2]]) {}
     /// The energy stored in the wall's force field, Σ_i m_i U(x_i), for a model whose force is

@@ -287,6 +287,7 @@ mod build {
                 ([0.0, 0.0], [1.0, 0.5])
             };
             let ctx = WallContext {
+                gravity: [0.0, -9.81],
                 lo,
                 hi,
                 periodic: [false; 2],

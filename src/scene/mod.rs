@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 /// The built-in scenes (name, TOML text).
 pub const BUILTIN: &[(&str, &str)] = &[
     ("dam-break", include_str!("../../scenes/dam-break.toml")),
+    ("buchner", include_str!("../../scenes/buchner.toml")),
     (
         "dam-break-square",
         include_str!("../../scenes/dam-break-square.toml"),

@@ -167,6 +167,10 @@ pub fn build_particles(scene: &Scene) -> Result<Built> {
         support,
         kernel: scene.particles.kernel,
         g,
+        gravity: [
+            scene.physics.gravity.first().copied().unwrap_or(0.0),
+            scene.physics.gravity.get(1).copied().unwrap_or(0.0),
+        ],
         eos,
         top,
         bottom,

@@ -188,6 +188,8 @@ where
         std::mem::swap(&mut sim.parts.density, &mut sim.scratch);
     }
     update_pressure(&mut sim.parts, &sim.eos);
+    sim.boundary
+        .prepare(&mut sim.parts, &sim.nl, &sim.domain, &sim.eos);
     pair_rates::<K, P, AV, LV, 2>(
         &k,
         &sim.parts,

@@ -21,6 +21,7 @@ pub const CHECKS: &[(&str, Check)] = &[
     ("boundary-still-water", still_water),
     ("printed-against-correct", printed_against_correct),
     ("density-diffusion", density_diffusion),
+    ("wall-noise", wall_noise),
 ];
 
 fn sets(ctx: &Ctx, key: &str) -> Vec<String> {
@@ -709,4 +710,66 @@ fn density_diffusion(ctx: &Ctx) -> Result<Outcome> {
             expected: "\"hydrostatic-rate\", \"volume-sum\" or \"tank-drift\"",
         }),
     }
+}
+
+/// The wall-pressure noise of a dam break's probe ([`crate::probes::wall_figures`], window
+/// T = t√(g/H) in `window`) with the scene's density diffusion, against the same run without
+/// it: measured, the ratio with/without, which must be at most `bound`.
+fn wall_noise(ctx: &Ctx) -> Result<Outcome> {
+    let (with, _) = Scene::load(ctx.str("scene")?, &sets(ctx, "set"))?;
+    if with.physics.density_diffusion.is_none() {
+        return Err(Error::CaseField {
+            key: "scene",
+            value: with.name.clone(),
+            expected: "a scene with physics.density_diffusion",
+        });
+    }
+    let probe = ctx.str("probe")?;
+    let window = ctx.f64_list("window")?;
+    let h = with
+        .reference_number("height")
+        .ok_or(Error::NoSceneReference { key: "height" })?;
+    let g = with.gravity_magnitude();
+    let mut without = with.clone();
+    without.physics.density_diffusion = None;
+    let figures = |scene: Scene| -> Result<crate::probes::WallFigures> {
+        let s = run(scene, &RunOptions::default())?;
+        let rows = s
+            .series
+            .probes
+            .iter()
+            .find(|(p, _)| p.name == probe)
+            .map(|(_, r)| r.clone())
+            .ok_or_else(|| Error::CaseField {
+                key: "probe",
+                value: probe.to_string(),
+                expected: "the name of one of the scene's [[probe]]s",
+            })?;
+        Ok(crate::probes::wall_figures(
+            &rows,
+            (g / h).sqrt(),
+            with.fluid.rho0 * g * h,
+            [window[0], window[1]],
+            0.2,
+        ))
+    };
+    let on = figures(with.clone())?;
+    let off = figures(without)?;
+    let describe = |f: &crate::probes::WallFigures| {
+        format!(
+            "impact T = {:.2}, plateau {:.3}, noise {:.3}, P from {:.2} to {:.2} ρ0gH, fluid fraction {:.2}",
+            f.impact, f.plateau, f.noise, f.p_min, f.p_max, f.fraction
+        )
+    };
+    Ok(Outcome::at_most(
+        on.noise / off.noise,
+        ctx.bound()?,
+        format!(
+            "probe {probe}, T in [{}, {}]: with diffusion {}; without {}",
+            window[0],
+            window[1],
+            describe(&on),
+            describe(&off)
+        ),
+    ))
 }
