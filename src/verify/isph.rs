@@ -313,14 +313,31 @@ fn projection(ctx: &Ctx) -> Result<Outcome> {
 fn dam_break(ctx: &Ctx) -> Result<Outcome> {
     let (scene, s) = run_case_scene(ctx, &[])?;
     let front = super::solver::front_outcome(ctx, &scene, &s)?;
-    let stats = s.isph.ok_or(Error::Internal(
+    let stats = s.isph.clone().ok_or(Error::Internal(
         "the case's scene does not run in implicit mode",
     ))?;
     let detail = format!(
         "{}; max |ΔV/V0| interior {:.3e} (case isph.dam-break.volume), all fluid {:.3e}; {} solves, {} steps, max true residual {:.1e}, {} pinned, {} put back at walls",
         front.detail, stats.max_volume_change, stats.max_total_volume_change, stats.solves, s.steps, stats.max_residual, stats.pinned, stats.reflected
     );
-    Ok(Outcome::at_most(front.measured, ctx.bound()?, detail))
+    Ok(with_active(
+        Outcome::at_most(front.measured, ctx.bound()?, detail),
+        &scene,
+        &s,
+    ))
+}
+
+/// The viscous work the implicit step credits to the dissipated energy must be dissipative
+/// (positive, never decreasing) where a viscosity is on, and the pressure must have acted:
+/// otherwise the case fails whatever its own figure ([`super::solver::Active`]).
+fn with_active(mut o: Outcome, scene: &crate::scene::Scene, s: &crate::sim::RunSummary) -> Outcome {
+    let a = super::solver::Active::of(scene, s);
+    o.detail = format!("{}; {}", o.detail, a.describe());
+    if let Some(why) = a.missing() {
+        o.passed = false;
+        o.detail = format!("{}; FAILS: {why}", o.detail);
+    }
+    o
 }
 
 /// The fluid's volume change in implicit mode (SPEC §4): the largest change over the run of
@@ -328,7 +345,7 @@ fn dam_break(ctx: &Ctx) -> Result<Outcome> {
 /// "exceeds"` asserts the opposite (a variant without the volume terms must show the drift).
 fn volume(ctx: &Ctx) -> Result<Outcome> {
     let (scene, s) = run_case_scene(ctx, &[])?;
-    let stats = s.isph.ok_or(Error::Internal(
+    let stats = s.isph.clone().ok_or(Error::Internal(
         "the case's scene does not run in implicit mode",
     ))?;
     let spec = scene.integrator.isph().cloned().unwrap_or_default();
@@ -346,7 +363,8 @@ fn volume(ctx: &Ctx) -> Result<Outcome> {
         spec.density_relaxation,
         stats.reflected
     );
-    at_most_or_exceeding(ctx, stats.max_volume_change, detail)
+    let o = at_most_or_exceeding(ctx, stats.max_volume_change, detail)?;
+    Ok(with_active(o, &scene, &s))
 }
 
 /// The still tank as a discrete equilibrium: with ghost walls on a lattice, P = ρ0 g (H − dx/2 −

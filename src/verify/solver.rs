@@ -128,7 +128,7 @@ impl Active {
     }
 
     /// Why the credited terms did not all act, if they did not.
-    fn missing(&self) -> Option<String> {
+    pub(crate) fn missing(&self) -> Option<String> {
         // Round-off of the accumulated dissipation: a relative 1e-12 of its size.
         let drop_limit = 1e-12 * self.dissipated.abs().max(f64::MIN_POSITIVE);
         if self.pressure == 0.0 {
@@ -150,7 +150,7 @@ impl Active {
         }
     }
 
-    fn describe(&self) -> String {
+    pub(crate) fn describe(&self) -> String {
         format!(
             "terms active: max|P| = {:.3e} Pa, dissipated energy {:.3e} J{}",
             self.pressure,
