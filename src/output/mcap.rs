@@ -10,7 +10,163 @@ use std::collections::BTreeMap;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-const FRAME_SCHEMA: &str = r#"{"type":"object","properties":{"t":{"type":"number"},"step":{"type":"integer"},"x":{"type":"array","items":{"type":"number"}},"y":{"type":"array","items":{"type":"number"}},"vx":{"type":"array","items":{"type":"number"}},"vy":{"type":"array","items":{"type":"number"}},"density":{"type":"array","items":{"type":"number"}},"pressure":{"type":"array","items":{"type":"number"}},"kind":{"type":"array","items":{"type":"integer"}}}}"#;
+/// Foxglove's `foxglove.PointCloud` in its JSON encoding (the schema name is what Foxglove
+/// matches; the fields follow its published definition: timestamp {sec, nsec}, frame_id, pose,
+/// point_stride, fields [{name, offset, type: NumericType}], data as base64). Each point packs,
+/// little-endian: x, y, z (= 0), vx, vy, pressure, density as FLOAT64 (type 8) at offsets 0–48
+/// and kind (0 fluid, 1 wall) as UINT8 (type 1) at 56: a stride of 57 bytes.
+const POINTCLOUD_SCHEMA: &str = r#"{"title":"foxglove.PointCloud","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0,"maximum":999999999}}},"frame_id":{"type":"string"},"pose":{"type":"object","properties":{"position":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}},"orientation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}}},"point_stride":{"type":"integer","minimum":0},"fields":{"type":"array","items":{"type":"object","properties":{"name":{"type":"string"},"offset":{"type":"integer","minimum":0},"type":{"type":"integer"}}}},"data":{"type":"string","contentEncoding":"base64"}}}"#;
+
+/// The packed layout: (name, offset, Foxglove NumericType).
+pub const POINT_FIELDS: &[(&str, u32, u8)] = &[
+    ("x", 0, 8),
+    ("y", 8, 8),
+    ("z", 16, 8),
+    ("vx", 24, 8),
+    ("vy", 32, 8),
+    ("pressure", 40, 8),
+    ("density", 48, 8),
+    ("kind", 56, 1),
+];
+pub const POINT_STRIDE: usize = 57;
+
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Time {
+    sec: u64,
+    nsec: u32,
+}
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Vec3 {
+    x: f64,
+    y: f64,
+    z: f64,
+}
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Quat {
+    x: f64,
+    y: f64,
+    z: f64,
+    w: f64,
+}
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Pose {
+    position: Vec3,
+    orientation: Quat,
+}
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Field {
+    name: String,
+    offset: u32,
+    #[serde(rename = "type")]
+    kind: u8,
+}
+/// A `foxglove.PointCloud` message.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct PointCloud {
+    timestamp: Time,
+    frame_id: String,
+    pose: Pose,
+    point_stride: u32,
+    fields: Vec<Field>,
+    data: String,
+}
+
+/// A frame as a `foxglove.PointCloud` (JSON), the simulated time as its timestamp.
+fn point_cloud(frame: &Frame) -> PointCloud {
+    use base64::Engine;
+    let n = frame.x.len();
+    let mut data = Vec::with_capacity(n * POINT_STRIDE);
+    for i in 0..n {
+        for v in [
+            frame.x[i],
+            frame.y[i],
+            0.0,
+            frame.vx[i],
+            frame.vy[i],
+            frame.pressure[i],
+            frame.density[i],
+        ] {
+            data.extend_from_slice(&v.to_le_bytes());
+        }
+        data.push(frame.kind[i]);
+    }
+    let ns = (frame.t * 1e9).round().max(0.0) as u64;
+    PointCloud {
+        timestamp: Time {
+            sec: ns / 1_000_000_000,
+            nsec: (ns % 1_000_000_000) as u32,
+        },
+        frame_id: "verisph".into(),
+        pose: Pose {
+            position: Vec3 {
+                x: 0.0,
+                y: 0.0,
+                z: 0.0,
+            },
+            orientation: Quat {
+                x: 0.0,
+                y: 0.0,
+                z: 0.0,
+                w: 1.0,
+            },
+        },
+        point_stride: POINT_STRIDE as u32,
+        fields: POINT_FIELDS
+            .iter()
+            .map(|(name, offset, kind)| Field {
+                name: name.to_string(),
+                offset: *offset,
+                kind: *kind,
+            })
+            .collect(),
+        data: base64::engine::general_purpose::STANDARD.encode(&data),
+    }
+}
+
+/// Decode a `foxglove.PointCloud` message of this layout back into a frame (its `t` from the
+/// message's timestamp field is not used: the caller gives the exact time; `step` is 0 until
+/// the caller sets it from the diagnostics row).
+fn frame_of(cloud: &PointCloud, t: f64) -> std::result::Result<Frame, String> {
+    use base64::Engine;
+    let layout: Vec<(String, u32, u8)> = cloud
+        .fields
+        .iter()
+        .map(|f| (f.name.clone(), f.offset, f.kind))
+        .collect();
+    let expected: Vec<(String, u32, u8)> = POINT_FIELDS
+        .iter()
+        .map(|(n, o, k)| (n.to_string(), *o, *k))
+        .collect();
+    if layout != expected || cloud.point_stride as usize != POINT_STRIDE {
+        return Err("a point cloud with another field layout".into());
+    }
+    let data = base64::engine::general_purpose::STANDARD
+        .decode(&cloud.data)
+        .map_err(|e| e.to_string())?;
+    if data.len() % POINT_STRIDE != 0 {
+        return Err(format!(
+            "{} bytes is not a whole number of points",
+            data.len()
+        ));
+    }
+    let n = data.len() / POINT_STRIDE;
+    let f = |i: usize, k: usize| {
+        let o = i * POINT_STRIDE + 8 * k;
+        f64::from_le_bytes(data[o..o + 8].try_into().unwrap_or([0; 8]))
+    };
+    Ok(Frame {
+        t,
+        step: 0,
+        x: (0..n).map(|i| f(i, 0)).collect(),
+        y: (0..n).map(|i| f(i, 1)).collect(),
+        vx: (0..n).map(|i| f(i, 3)).collect(),
+        vy: (0..n).map(|i| f(i, 4)).collect(),
+        pressure: (0..n).map(|i| f(i, 5)).collect(),
+        density: (0..n).map(|i| f(i, 6)).collect(),
+        kind: (0..n).map(|i| data[i * POINT_STRIDE + 56]).collect(),
+    })
+}
+
 const ROW_SCHEMA: &str =
     r#"{"type":"object","description":"verisph diagnostics row (see README: diagnostics.csv)"}"#;
 
@@ -48,7 +204,11 @@ impl Recorder {
             .create(BufWriter::new(file))
             .map_err(|e| err(path, e))?;
         let fs = writer
-            .add_schema("verisph.Frame", "jsonschema", FRAME_SCHEMA.as_bytes())
+            .add_schema(
+                "foxglove.PointCloud",
+                "jsonschema",
+                POINTCLOUD_SCHEMA.as_bytes(),
+            )
             .map_err(|e| err(path, e))?;
         let rs = writer
             .add_schema("verisph.Diagnostics", "jsonschema", ROW_SCHEMA.as_bytes())
@@ -102,7 +262,7 @@ impl Recorder {
 
     /// Record a frame and its diagnostics row, and finish the chunk.
     pub fn record(&mut self, frame: &Frame, row: &Row) -> Result<()> {
-        let f = serde_json::to_vec(frame).map_err(|e| err(&self.path, e))?;
+        let f = serde_json::to_vec(&point_cloud(frame)).map_err(|e| err(&self.path, e))?;
         let r = serde_json::to_vec(row).map_err(|e| err(&self.path, e))?;
         self.write(self.frames, frame.t, &f)?;
         self.write(self.rows, frame.t, &r)?;
@@ -165,9 +325,21 @@ pub fn read(path: &Path) -> Result<Recording> {
     for m in stream {
         match m {
             Ok(m) => match m.channel.topic.as_str() {
-                "/particles" => rec
-                    .frames
-                    .push(serde_json::from_slice(&m.data).map_err(|e| err(path, e))?),
+                "/particles" => {
+                    let t = m.log_time as f64 * 1e-9;
+                    let frame = match m.channel.schema.as_ref().map(|s| s.name.as_str()) {
+                        // Recordings before 2026-12-15: the JSON frame.
+                        Some("verisph.Frame") => {
+                            serde_json::from_slice(&m.data).map_err(|e| err(path, e))?
+                        }
+                        _ => {
+                            let cloud: PointCloud =
+                                serde_json::from_slice(&m.data).map_err(|e| err(path, e))?;
+                            frame_of(&cloud, t).map_err(|e| err(path, e))?
+                        }
+                    };
+                    rec.frames.push(frame);
+                }
                 "/diagnostics" => rec
                     .rows
                     .push(serde_json::from_slice(&m.data).map_err(|e| err(path, e))?),
@@ -196,5 +368,97 @@ pub fn read(path: &Path) -> Result<Recording> {
     let n = rec.frames.len().min(rec.rows.len());
     rec.frames.truncate(n);
     rec.rows.truncate(n);
+    // The exact time and the step come with the row (the point cloud's timestamp is in ns).
+    for (f, r) in rec.frames.iter_mut().zip(&rec.rows) {
+        f.t = r.t;
+        f.step = r.step;
+    }
     Ok(rec)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A recorded frame is a `foxglove.PointCloud` as Foxglove defines it (schema name, JSON
+    /// message encoding, the fields' names, offsets and NumericTypes, stride, base64 data), its
+    /// packed buffer decodes by hand to the particles' values, and `read` gives the frame back
+    /// bit for bit.
+    #[test]
+    fn frames_are_foxglove_point_clouds() {
+        use base64::Engine;
+        let dir = std::env::temp_dir().join(format!("verisph-pc-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("run.mcap");
+        let frame = Frame {
+            t: 0.125,
+            step: 7,
+            x: vec![0.1, -2.5],
+            y: vec![0.3, 1e-9],
+            vx: vec![1.5, -0.25],
+            vy: vec![0.0, 3.0],
+            density: vec![1000.5, 999.0],
+            pressure: vec![12.75, -3.5],
+            kind: vec![0, 1],
+        };
+        let row = Row {
+            t: 0.125,
+            step: 7,
+            ..Default::default()
+        };
+        let mut rec = Recorder::create(&path, &[], &[]).unwrap();
+        rec.record(&frame, &row).unwrap();
+        rec.finish().unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        let msg = ::mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .map(|m| m.unwrap())
+            .find(|m| m.channel.topic == "/particles")
+            .unwrap();
+        assert_eq!(msg.channel.message_encoding, "json");
+        let schema = msg.channel.schema.as_ref().unwrap();
+        assert_eq!(
+            (schema.name.as_str(), schema.encoding.as_str()),
+            ("foxglove.PointCloud", "jsonschema")
+        );
+        let v: serde_json::Value = serde_json::from_slice(&msg.data).unwrap();
+        assert_eq!(v["timestamp"]["sec"], 0);
+        assert_eq!(v["timestamp"]["nsec"], 125_000_000);
+        assert_eq!(v["point_stride"], 57);
+        let names: Vec<&str> = v["fields"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| f["name"].as_str().unwrap())
+            .collect();
+        assert_eq!(
+            names,
+            ["x", "y", "z", "vx", "vy", "pressure", "density", "kind"]
+        );
+        assert_eq!(v["fields"][7]["type"], 1);
+        assert_eq!(v["fields"][5]["type"], 8);
+        let data = base64::engine::general_purpose::STANDARD
+            .decode(v["data"].as_str().unwrap())
+            .unwrap();
+        assert_eq!(data.len(), 2 * 57);
+        // Particle 1: pressure at byte 57 + 40, kind at 57 + 56.
+        let p1 = f64::from_le_bytes(data[57 + 40..57 + 48].try_into().unwrap());
+        assert_eq!((p1, data[57 + 56]), (-3.5, 1));
+        let z0 = f64::from_le_bytes(data[16..24].try_into().unwrap());
+        assert_eq!(z0, 0.0);
+        let back = read(&path).unwrap();
+        assert!(back.complete);
+        assert_eq!(back.frames.len(), 1);
+        let f = &back.frames[0];
+        assert_eq!((f.t, f.step), (0.125, 7));
+        assert_eq!(
+            (&f.x, &f.y, &f.vx, &f.vy),
+            (&frame.x, &frame.y, &frame.vx, &frame.vy)
+        );
+        assert_eq!(
+            (&f.density, &f.pressure, &f.kind),
+            (&frame.density, &frame.pressure, &frame.kind)
+        );
+        std::fs::remove_dir_all(&dir).ok();
+    }
 }
