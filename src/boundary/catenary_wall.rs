@@ -6,15 +6,38 @@
 
 use super::lennard_jones::{LennardJones, LennardJonesSpec};
 use super::{Boundary, Capabilities, WallContext, WallModel, Walls};
+use crate::geometry::catenary::Catenary;
+use crate::neighbours::CellGrid;
 use crate::particles::Particles;
 use serde::{Deserialize, Serialize};
 
-/// `boundary.model = "catenary"`, with its optional `[boundary.lennard-jones]` table.
+/// `boundary.model = "catenary"`, with its optional `[boundary.lennard-jones]` table and
+/// `boundary.force`.
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct CatenaryWall {
     #[serde(default, rename = "lennard-jones")]
     pub lennard_jones: Option<LennardJonesSpec>,
+    /// How the wall pushes (default `distance`).
+    #[serde(default)]
+    pub force: CatenaryForceForm,
+}
+
+/// The catenary wall's force law.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CatenaryForceForm {
+    /// Conservative: the Lennard-Jones law of the distance d to the curve, f = φ(d) n(x*) with
+    /// φ(d) = D[(r0/d)^p1 − (r0/d)^p2]/d and n the inward normal at the nearest point x* of the
+    /// curve (= ∇d there), so f = −∇U(d) with U the Lennard-Jones potential of d, which the
+    /// energy ledger counts. Valid where d is below the curve's radius of curvature.
+    #[default]
+    Distance,
+    /// The dissertation's (5.14–5.15): every wall point within r0 pushes along its own Frenet
+    /// normal η_k with the Lennard-Jones magnitude of the point distance, whichever side of the
+    /// point the particle is on. Not the gradient of any potential: in the n = 36 well it feeds
+    /// energy in (measured in the README).
+    Frenet,
 }
 
 /// The wall at run time: the Lennard-Jones points and each point's Frenet normal η.
@@ -54,14 +77,119 @@ impl WallModel for CatenaryWall {
     fn build(&self, ctx: &WallContext<'_>, _parts: &mut Particles<2>) -> crate::Result<Walls> {
         let spec = self.lennard_jones.clone().unwrap_or_default();
         let w = spec.walls(ctx)?;
-        Ok(Walls {
-            boundary: Box::new(CatenaryForce {
+        let boundary: Box<dyn Boundary> = match (self.force, ctx.catenary) {
+            (CatenaryForceForm::Distance, Some(c)) => {
+                let grid = CellGrid::build(&w.domain, 1.5 * w.lj.r0, &w.lj.walls)?;
+                Box::new(CatenaryDistance {
+                    curve: c.curve(),
+                    lj: w.lj,
+                    grid,
+                })
+            }
+            _ => Box::new(CatenaryForce {
                 lj: w.lj,
                 normals: w.normals,
             }),
+        };
+        Ok(Walls {
+            boundary,
             domain: w.domain,
             warnings: w.warnings,
         })
+    }
+}
+
+/// The conservative catenary wall ([`CatenaryForceForm::Distance`]).
+pub struct CatenaryDistance {
+    pub curve: Catenary,
+    /// The law (r0, D, p1, p2, form) and the wall points (the curve's sampling), whose nearest
+    /// one seeds the search for the foot point.
+    pub lj: LennardJones,
+    grid: CellGrid<2>,
+}
+
+impl CatenaryDistance {
+    /// The foot x* of the nearest point of the curve to `p` and the signed distance d (positive
+    /// on the fluid side, along the inward normal η(x*)), or `None` when no wall point is near.
+    /// The nearest point is the global one: a bracketed Newton search from every wall point
+    /// within 1.5 r0, the closest foot kept (in a tight bend two branches of the curve can be
+    /// within r0, and the distance is to the nearer).
+    pub fn foot(&self, p: [f64; 2], buf: &mut Vec<u32>) -> Option<(f64, f64, [f64; 2])> {
+        buf.clear();
+        self.grid.neighbours_of_point(&p, &self.lj.walls, buf);
+        buf.sort_unstable();
+        let n = self.lj.walls.len();
+        let c = &self.curve;
+        let mut best: Option<(f64, f64)> = None;
+        for &w in buf.iter() {
+            let w = w as usize;
+            let (lo, hi) = (
+                self.lj.walls[w.saturating_sub(1)][0],
+                self.lj.walls[(w + 1).min(n - 1)][0],
+            );
+            // Newton on g(x) = (x − p_x) + (f(x) − p_y) f′(x) = 0, kept in the bracket of the
+            // neighbouring samples.
+            let mut x = self.lj.walls[w][0];
+            for _ in 0..20 {
+                let (f, df, d2f) = (c.f(x), c.df(x), c.d2f(x));
+                let g = (x - p[0]) + (f - p[1]) * df;
+                let gp = 1.0 + df * df + (f - p[1]) * d2f;
+                if gp <= 0.0 {
+                    break;
+                }
+                let next = (x - g / gp).clamp(lo.min(hi), lo.max(hi));
+                let done = (next - x).abs() <= 1e-14 * (1.0 + x.abs());
+                x = next;
+                if done {
+                    break;
+                }
+            }
+            let r2 = (p[0] - x).powi(2) + (p[1] - c.f(x)).powi(2);
+            if best.is_none_or(|b| r2 < b.1) {
+                best = Some((x, r2));
+            }
+        }
+        let (x, _) = best?;
+        let (_, eta) = c.frame(x);
+        let d = (p[0] - x) * eta[0] + (p[1] - c.f(x)) * eta[1];
+        Some((x, d, eta))
+    }
+}
+
+impl Boundary for CatenaryDistance {
+    fn name(&self) -> &'static str {
+        "catenary"
+    }
+
+    fn add_forces(&self, parts: &Particles<2>, accel: &mut [[f64; 2]]) {
+        use rayon::prelude::*;
+        let n = parts.n_fluid;
+        accel[..n]
+            .par_iter_mut()
+            .enumerate()
+            .for_each_init(Vec::new, |buf, (i, a)| {
+                if let Some((_, d, eta)) = self.foot(parts.position[i], buf) {
+                    if d > 0.0 && d < self.lj.r0 {
+                        let mag = self.lj.accel([d, 0.0], d)[0];
+                        a[0] += mag * eta[0];
+                        a[1] += mag * eta[1];
+                    }
+                }
+            });
+    }
+
+    /// Σ_i m_i U(d_i), U the Lennard-Jones potential of the distance to the curve.
+    fn potential_energy(&self, parts: &Particles<2>) -> f64 {
+        let mut buf = Vec::new();
+        let mut total = 0.0;
+        for i in 0..parts.n_fluid {
+            if let Some((_, d, _)) = self.foot(parts.position[i], &mut buf) {
+                if d > 0.0 {
+                    total += parts.mass[i] * self.lj.potential(d);
+                }
+            }
+        }
+        total
     }
 }
 
