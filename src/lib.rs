@@ -31,6 +31,7 @@ pub mod reference;
 pub mod scene;
 pub mod schemes;
 pub mod sim;
+pub mod validation;
 pub mod verify;
 
 pub use error::{Error, Result};

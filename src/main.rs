@@ -86,6 +86,19 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
     },
+    /// The Buchner 2002 dam break (scene buchner): run it, plot its wall probe against the
+    /// experiment's three digitisations (PNG) and print the impact time, plateau and noise
+    /// against the experiment's.
+    Buchner {
+        /// Full resolution, H/dx = 60 (default: the CI size, H/20).
+        #[arg(long)]
+        full: bool,
+        /// Output folder (default out/buchner/).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+    },
     /// Print what an MCAP recording holds (frames, diagnostics, whether it is complete).
     Inspect {
         /// A run folder or a run.mcap file.
@@ -134,6 +147,47 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Command::Inspect { path } => inspect(&path),
+        Command::Buchner { full, out, sets } => {
+            let mut all = Vec::new();
+            if full {
+                all.push("particles.dx=0.01".to_string());
+            }
+            all.extend(sets);
+            let scene = match verisph::scene::Scene::load("buchner", &all) {
+                Ok((s, _)) => s,
+                Err(e) => {
+                    eprintln!("verisph buchner: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            let dir = out.unwrap_or_else(|| PathBuf::from("out/buchner"));
+            match verisph::validation::buchner(scene, &dir) {
+                Ok(r) => {
+                    println!("Buchner 2002, {} fluid particles, {} steps (T = t√(g/H), p in ρ0gH; plateau over T in [3, 5.5])", r.n_fluid, r.steps);
+                    println!("| | impact T (p > 0.2) | plateau mean | plateau noise | p max |");
+                    println!("|---|---|---|---|---|");
+                    for (name, f) in [
+                        ("SPH probe", &r.sph),
+                        ("experiment (PySPH digitisation)", &r.experiment),
+                    ] {
+                        println!(
+                            "| {name} | {:.2} | {:.3} | {:.3} | {:.2} |",
+                            f.impact, f.plateau, f.noise, f.p_max
+                        );
+                    }
+                    eprintln!(
+                        "written: {} (and the run in {})",
+                        r.plot.display(),
+                        dir.display()
+                    );
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("verisph buchner: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
         Command::CompareBoundaries {
             scene,
             out,

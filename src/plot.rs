@@ -26,6 +26,8 @@ pub struct Panel<'a> {
     pub x_label: &'a str,
     pub y_label: &'a str,
     pub series: Vec<(String, Vec<(f64, f64)>)>,
+    /// Named point sets drawn as markers (experimental data, unsorted digitisations).
+    pub points: Vec<(String, Vec<(f64, f64)>)>,
 }
 
 fn err(path: &Path, e: impl std::fmt::Display) -> Error {
@@ -48,6 +50,7 @@ pub fn panels(path: &Path, panels: &[Panel]) -> Result<()> {
             let pts = p
                 .series
                 .iter()
+                .chain(p.points.iter())
                 .flat_map(|(_, s)| s.iter())
                 .filter(|(x, y)| x.is_finite() && y.is_finite());
             let (mut x0, mut x1, mut y0, mut y1) = (
@@ -97,8 +100,26 @@ pub fn panels(path: &Path, panels: &[Panel]) -> Result<()> {
                         PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
                     });
             }
+            for (k, (name, s)) in p.points.iter().enumerate() {
+                let color = Palette99::pick(p.series.len() + k).to_rgba();
+                chart
+                    .draw_series(
+                        s.iter()
+                            .copied()
+                            .filter(|(x, y)| x.is_finite() && y.is_finite())
+                            .map(move |(x, y)| Circle::new((x, y), 3, color.filled())),
+                    )
+                    .map_err(|e| err(path, e))?
+                    .label(name.as_str())
+                    .legend(move |(x, y)| Circle::new((x + 9, y), 3, color.filled()));
+            }
             chart
                 .configure_series_labels()
+                .position(if p.points.is_empty() {
+                    SeriesLabelPosition::UpperRight
+                } else {
+                    SeriesLabelPosition::UpperLeft
+                })
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK)
                 .label_font(("sans-serif", 13))
@@ -126,18 +147,21 @@ pub fn time_series(path: &Path, energy_title: &str, rows: &[(String, &[[f64; 4]]
         path,
         &[
             Panel {
+                points: Vec::new(),
                 title: energy_title,
                 x_label: "t [s]",
                 y_label: "E / E(0)",
                 series: pick(1),
             },
             Panel {
+                points: Vec::new(),
                 title: "Kinetic energy",
                 x_label: "t [s]",
                 y_label: "E_kin / (M g H)",
                 series: pick(2),
             },
             Panel {
+                points: Vec::new(),
                 title: "Front position",
                 x_label: "t [s]",
                 y_label: "front x [m]",

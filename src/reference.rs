@@ -124,7 +124,67 @@ const REFERENCE: &[(&str, &str)] = &[
         "dambreak_front_martin_moyce_1952_n2-1_jaxsph.csv",
         include_str!("../verification/reference/dambreak_front_martin_moyce_1952_n2-1_jaxsph.csv"),
     ),
+    (
+        "buchner2002_pressure_digitized_pysph.csv",
+        include_str!("../verification/reference/buchner2002_pressure_digitized_pysph.csv"),
+    ),
+    (
+        "buchner2002_pressure_digitized_jaxsph.csv",
+        include_str!("../verification/reference/buchner2002_pressure_digitized_jaxsph.csv"),
+    ),
+    (
+        "buchner2002_pressure_P1_P2_digitized_trixiparticles.csv",
+        include_str!(
+            "../verification/reference/buchner2002_pressure_P1_P2_digitized_trixiparticles.csv"
+        ),
+    ),
 ];
+
+/// A named series of (x, y) points.
+pub type NamedSeries = (String, Vec<(f64, f64)>);
+
+/// Buchner 2002's wall pressure, (T = t√(g/H), p/(ρ0 g H)), in its three digitisations: PySPH's
+/// and jax-sph's (of Adami et al. 2012 Fig. 15; probe at 0.2H) and TrixiParticles' sensor P1
+/// (centre 0.160 m = 0.267H), each sorted by time.
+pub fn buchner_pressure() -> Result<Vec<NamedSeries>> {
+    let mut out = vec![
+        (
+            "experiment (PySPH digitisation)".to_string(),
+            reference_data("buchner2002_pressure_digitized_pysph.csv")?,
+        ),
+        (
+            "experiment (jax-sph, Adami 2012 Fig. 15)".to_string(),
+            reference_data("buchner2002_pressure_digitized_jaxsph.csv")?,
+        ),
+    ];
+    let file = "buchner2002_pressure_P1_P2_digitized_trixiparticles.csv";
+    let text = REFERENCE
+        .iter()
+        .find(|(n, _)| *n == file)
+        .map(|(_, t)| *t)
+        .ok_or_else(|| Error::MissingReference(file.to_string()))?;
+    let mut p1 = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let v: Vec<&str> = line.split(',').map(|x| x.trim()).collect();
+        if v.len() == 4 && v[0] == "P1" {
+            let num = |s: &str| {
+                s.parse::<f64>().map_err(|e| Error::Parse {
+                    file: format!("verification/reference/{file}:{}", n + 1),
+                    message: format!("not a number: {e}"),
+                })
+            };
+            p1.push((num(v[2])?, num(v[3])?));
+        }
+    }
+    out.push((
+        "experiment P1 (TrixiParticles digitisation)".to_string(),
+        p1,
+    ));
+    for (_, s) in out.iter_mut() {
+        s.sort_by(|a, b| a.0.total_cmp(&b.0));
+    }
+    Ok(out)
+}
 
 /// The (T, Z) pairs of an embedded reference file.
 pub fn reference_data(file: &str) -> Result<Vec<(f64, f64)>> {

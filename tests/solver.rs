@@ -543,3 +543,27 @@ fn probes_and_gauges_write_csv_and_mcap() {
     assert_eq!(rec.gauges["column"], *gauge);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `verisph buchner`'s library call runs the scene, reads its wall probe and writes the plot
+/// against the experiment; the experiment's figures come from the embedded digitisation
+/// (impact at T = 2.51 where p first exceeds 0.2 ρ0gH, plateau 0.55 over T ∈ [3, 5.5]).
+#[test]
+fn buchner_validation_writes_the_probe_plot() {
+    let dir = std::env::temp_dir().join(format!("verisph-buchner-{}", std::process::id()));
+    let (scene, _) = Scene::load("buchner", &["particles.dx=0.06".into()]).unwrap();
+    let r = verisph::validation::buchner(scene, &dir).unwrap();
+    println!("SPH {:?}\nexperiment {:?}", r.sph, r.experiment);
+    assert!(r.plot.exists());
+    assert!(
+        (r.experiment.impact - 2.51).abs() < 0.01,
+        "{:?}",
+        r.experiment
+    );
+    assert!(
+        (r.experiment.plateau - 0.547).abs() < 0.005,
+        "{:?}",
+        r.experiment
+    );
+    assert!(r.sph.impact.is_finite() && r.sph.plateau.is_finite());
+    std::fs::remove_dir_all(&dir).ok();
+}

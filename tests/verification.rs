@@ -140,6 +140,7 @@ pub const MUTATION_PROFILE: &[&str] = &[
     "ops.divergence",
     "ops.gradient",
     "ops.laplacian",
+    "ops.plane-wave.laplacian-naive",
     "ops.pair-antisymmetry",
     "catenary.",
     "neighbours.brute-force",

@@ -491,11 +491,17 @@ pub fn plane_wave_error(
                 }).collect()
             }
             WaveOp::LaplacianNaive => {
-                let lap = sph.laplacian_naive(&f, &mass, &rho);
+                // Water's ρ0 = 1000 with m = ρ0 V: the operator must see V = m/ρ (with ρ = 1 a
+                // mutation that multiplies m by ρ would not show).
+                let water_m: Vec<f64> = mass.iter().map(|m| 1000.0 * m).collect();
+                let water_rho = vec![1000.0; pos.len()];
+                let lap = sph.laplacian_naive(&f, &water_m, &water_rho);
                 lap.iter().zip(&f).map(|(a, fi)| (a + 5.0 * fi).abs()).collect()
             }
             WaveOp::LaplacianCm => {
-                let lap = sph.laplacian_cm(&f, &mass, &rho, ClearyMonaghan::Correct);
+                let water_m: Vec<f64> = mass.iter().map(|m| 1000.0 * m).collect();
+                let water_rho = vec![1000.0; pos.len()];
+                let lap = sph.laplacian_cm(&f, &water_m, &water_rho, ClearyMonaghan::Correct);
                 lap.iter().zip(&f).map(|(a, fi)| (a + 5.0 * fi).abs()).collect()
             }
         };
