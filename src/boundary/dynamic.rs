@@ -152,21 +152,8 @@ impl Boundary for DynamicParticles {
         if self.pressure != WallPressure::Extrapolated {
             return;
         }
-        let (lo, hi) = match &self.curve {
-            None => self.tank,
-            Some(_) => ([f64::NEG_INFINITY; 2], [f64::INFINITY; 2]),
-        };
-        for i in 0..parts.n_fluid {
-            if super::geometric::reflect(
-                &mut parts.position[i],
-                &mut parts.velocity[i],
-                lo,
-                hi,
-                self.curve.as_ref(),
-            ) {
-                crossed[i] = true;
-            }
-        }
+        let (lo, hi) = self.tank;
+        super::geometric::put_back_crossed(parts, crossed, lo, hi, self.curve.as_ref());
     }
 }
 

@@ -62,6 +62,33 @@ impl Boundary for Reflection {
     }
 }
 
+/// The contact safeguard of the walls that do not repel at contact (mirror images, the
+/// extrapolated dynamic wall): every fluid particle behind a wall is [`reflect`]ed back and
+/// marked in `crossed`. Without a catenary the walls are the faces of `[lo, hi]`.
+pub fn put_back_crossed(
+    parts: &mut crate::particles::Particles<2>,
+    crossed: &mut [bool],
+    lo: [f64; 2],
+    hi: [f64; 2],
+    catenary: Option<&Catenary>,
+) {
+    let (lo, hi) = match catenary {
+        None => (lo, hi),
+        Some(_) => ([f64::NEG_INFINITY; 2], [f64::INFINITY; 2]),
+    };
+    for i in 0..parts.n_fluid {
+        if reflect(
+            &mut parts.position[i],
+            &mut parts.velocity[i],
+            lo,
+            hi,
+            catenary,
+        ) {
+            crossed[i] = true;
+        }
+    }
+}
+
 /// Reflect a point behind a wall back across it and reverse the normal velocity: across the
 /// box face it crossed, or across the catenary's tangent line at its abscissa. Returns whether
 /// the point was behind a wall.

@@ -284,17 +284,7 @@ impl<K: RadialKernel, const AV: bool, const LV: bool> Boundary for MirrorWall<K,
             Shape::Box { lo, hi } => (*lo, *hi, None),
             Shape::Curve { curve, .. } => ([f64::NEG_INFINITY; 2], [f64::INFINITY; 2], Some(curve)),
         };
-        for i in 0..parts.n_fluid {
-            if super::geometric::reflect(
-                &mut parts.position[i],
-                &mut parts.velocity[i],
-                lo,
-                hi,
-                cat,
-            ) {
-                crossed[i] = true;
-            }
-        }
+        super::geometric::put_back_crossed(parts, crossed, lo, hi, cat);
     }
 
     fn add_density(&self, parts: &Particles<2>, nl: &NeighbourList, rho: &mut [f64]) {
