@@ -267,6 +267,28 @@ mod build {
     use crate::kernel::KernelName;
     use crate::physics::{ArtificialViscosity, PairParams, Tait, ViscositySign};
 
+    /// The table each model's capabilities name is the one its scene section accepts, and the
+    /// tables of the other models are refused: the load error's "belongs to" list is read
+    /// from `Capabilities::table`.
+    #[test]
+    fn each_model_accepts_exactly_the_table_it_declares() {
+        let tables: Vec<&str> = MODELS.iter().filter_map(|m| m.caps.table).collect();
+        assert!(tables.contains(&"lennard-jones") && tables.contains(&"dynamic"));
+        for m in MODELS {
+            for t in &tables {
+                let text = format!("model = \"{}\"\n[{t}]\n", m.name);
+                let ok = toml::from_str::<ModelChoice>(&text).is_ok();
+                assert_eq!(
+                    ok,
+                    m.caps.table == Some(*t),
+                    "{} with [{t}] (declares {:?})",
+                    m.name,
+                    m.caps.table
+                );
+            }
+        }
+    }
+
     /// Every model builds on a small box (the catenary model on the n = 4 well), and the walls
     /// it returns carry its registry name and a search domain that contains the tank.
     #[test]
