@@ -131,7 +131,12 @@ impl Active {
     pub(crate) fn missing(&self) -> Option<String> {
         // Round-off of the accumulated dissipation: a relative 1e-12 of its size.
         let drop_limit = 1e-12 * self.dissipated.abs().max(f64::MIN_POSITIVE);
-        if self.pressure == 0.0 {
+        if !(self.pressure.is_finite() && self.dissipated.is_finite()) {
+            Some(format!(
+                "the ledger is not finite (max|P| = {}, dissipated energy {})",
+                self.pressure, self.dissipated
+            ))
+        } else if self.pressure == 0.0 {
             Some("the pressure was 0 throughout: the pressure term never acted".into())
         } else if self.viscosity_on && self.dissipated < 0.0 {
             Some(format!(
