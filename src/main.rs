@@ -194,6 +194,10 @@ fn main() -> ExitCode {
             until,
             sets,
         } => {
+            if let Some(t) = until.filter(|t| !(t.is_finite() && *t > 0.0)) {
+                eprintln!("verisph compare-boundaries: --until {t}: the end time must be a positive number");
+                return ExitCode::from(2);
+            }
             let name = scene.unwrap_or_else(|| verisph::scene::DEFAULT_SCENE.to_string());
             let (base, source) = match verisph::scene::Scene::load(&name, &sets) {
                 Ok(loaded) => loaded,
@@ -242,6 +246,10 @@ fn main() -> ExitCode {
             until,
             sets,
         } => {
+            if let Some(t) = until.filter(|t| !(t.is_finite() && *t > 0.0)) {
+                eprintln!("verisph compare: --until {t}: the end time must be a positive number");
+                return ExitCode::from(2);
+            }
             let name = scene.unwrap_or_else(|| verisph::scene::DEFAULT_SCENE.to_string());
             let (base, source) = match verisph::scene::Scene::load(&name, &sets) {
                 Ok(loaded) => loaded,

@@ -308,6 +308,47 @@ fn bad_scenes_are_rejected_with_file_line_field_and_reason() {
         e.contains("integrator.isph.solver") && e.contains("symmetric"),
         "{e}"
     );
+    // Values that used to run silently wrong or hang (issue 13).
+    for (set, field) in [
+        ("fluid.gamma=1", "fluid.gamma"),
+        ("guard.dt_collapse=-1", "guard.dt_collapse"),
+        ("guard.dt_collapse=nan", "guard.dt_collapse"),
+    ] {
+        let e = Scene::load("dam-break", &[set.into()])
+            .unwrap_err()
+            .to_string();
+        println!("{e}");
+        assert!(e.contains(field), "{set}: {e}");
+    }
+    for sp in ["0", "1e-9", "-0.01", "nan"] {
+        let e = Scene::load("catenary-n4", &[format!("boundary.catenary.spacing={sp}")])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("boundary.catenary.spacing"), "{sp}: {e}");
+    }
+    for fs in ["0", "2", "nan", "-inf", "65"] {
+        let e = Scene::load(
+            "dam-break",
+            &[
+                "integrator.scheme=\"isph\"".into(),
+                "boundary.model=\"dynamic\"".into(),
+                "boundary.lennard-jones=".into(),
+                format!("integrator.isph.free_surface={fs}"),
+            ],
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("integrator.isph.free_surface"), "{fs}: {e}");
+    }
+    for cmd in ["compare", "compare-boundaries"] {
+        for t in ["-1", "0", "nan", "inf"] {
+            let out = Command::new(bin())
+                .args([cmd, "dam-break", "--until", t])
+                .output()
+                .unwrap();
+            assert_eq!(out.status.code(), Some(2), "{cmd} --until {t}");
+        }
+    }
     // Unknown scene names list the built-in ones.
     let e = Scene::load("dambreak", &[]).unwrap_err().to_string();
     assert!(e.contains("dam-break") && e.contains("taylor-green"), "{e}");

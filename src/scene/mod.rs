@@ -1032,12 +1032,34 @@ impl Scene {
         if !self.fluid.background_pressure.is_finite() {
             return Err(src.error("fluid", "background_pressure", "must be finite"));
         }
-        if !(self.fluid.gamma >= 1.0 && self.fluid.gamma <= 15.0) {
+        if !(self.fluid.gamma > 1.0 && self.fluid.gamma <= 15.0) {
             return Err(src.error(
                 "fluid",
                 "gamma",
-                format!("{} is outside [1, 15]", self.fluid.gamma),
+                format!("{} is outside (1, 15]: the Tait internal energy needs γ > 1 (γ = 1, the isothermal law, has a logarithmic energy that is not implemented); water is 7", self.fluid.gamma),
             ));
+        }
+        let dc = self.guard.dt_collapse;
+        if !(dc.is_finite() && dc > 0.0 && dc < 1.0) {
+            return Err(src.error(
+                "guard",
+                "dt_collapse",
+                format!("needs 0 < dt_collapse < 1 (the fraction of the first step below which the run stops; 0 or less would turn the guard off); got {dc}"),
+            ));
+        }
+        if let Some(c) = &self.boundary.catenary {
+            if let Some(sp) = c.spacing {
+                // Below dx/100 the sampling takes more than 100 points per fluid spacing (a
+                // tiny spacing never finishes); above dx the wall has gaps the fluid sees.
+                let dx = self.particles.dx;
+                if !(sp.is_finite() && sp >= 0.01 * dx && sp <= dx) {
+                    return Err(src.error(
+                        "boundary.catenary",
+                        "spacing",
+                        format!("needs dx/100 ≤ spacing ≤ dx (dx = {dx}; default dx/2); got {sp}"),
+                    ));
+                }
+            }
         }
         positive("particles", "dx", self.particles.dx)?;
         if !(self.particles.h_dx >= 0.5 && self.particles.h_dx <= 6.0) {
@@ -1370,6 +1392,15 @@ impl Scene {
                         format!("needs 0 ≤ {key} ≤ {hi} ({why}); got {value}"),
                     ));
                 }
+            }
+            // ∇·r is d = 2 in the interior and about d/2 at a free surface.
+            let fs = spec.free_surface;
+            if !(fs.is_finite() && fs > 0.0 && fs < 2.0) {
+                return Err(src.error(
+                    "integrator.isph",
+                    "free_surface",
+                    format!("needs 0 < free_surface < 2 (∇·r is 2 inside a 2D fluid, about 1 at its surface; Lee et al. 2008 use 1.5); got {fs}"),
+                ));
             }
         }
         if !model.caps.printed_pressure_forms
