@@ -349,6 +349,20 @@ fn bad_scenes_are_rejected_with_file_line_field_and_reason() {
             assert_eq!(out.status.code(), Some(2), "{cmd} --until {t}");
         }
     }
+    // Overlapping blocks would put two particles on one lattice node.
+    let text =
+        format!("{base}\n[[block]]\nshape = \"rectangle\"\nlo = [0.2, 0.2]\nhi = [0.3, 0.3]\n");
+    let path = dir.join("overlap.toml");
+    std::fs::write(&path, text).unwrap();
+    let (scene, _) = Scene::load(path.to_str().unwrap(), &[]).unwrap();
+    let e = verisph::sim::run(scene, &RunOptions::default())
+        .unwrap_err()
+        .to_string();
+    println!("{e}");
+    assert!(
+        e.contains("block 2") && e.contains("overlaps block 1"),
+        "{e}"
+    );
     // Unknown scene names list the built-in ones.
     let e = Scene::load("dambreak", &[]).unwrap_err().to_string();
     assert!(e.contains("dam-break") && e.contains("taylor-green"), "{e}");

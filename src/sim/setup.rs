@@ -63,6 +63,9 @@ pub fn build_particles(scene: &Scene) -> Result<Built> {
     let hi = [scene.domain.hi[0], scene.domain.hi[1]];
     let mut warnings = Vec::new();
     let mut top: f64 = f64::NEG_INFINITY;
+    // Every block fills nodes of the same lattice: a node claimed twice would hold two particles
+    // (twice the mass there), so overlapping blocks are an error.
+    let mut owner: std::collections::HashMap<(i64, i64), usize> = Default::default();
     for (n, b) in scene.blocks.iter().enumerate() {
         let region = b
             .region
@@ -110,6 +113,16 @@ pub fn build_particles(scene: &Scene) -> Result<Built> {
                 } else {
                     scene.fluid.rho0
                 };
+                if let Some(m) = owner.insert((i, j), n + 1) {
+                    return Err(bad(
+                        scene,
+                        n + 1,
+                        format!(
+                            "overlaps block {m} at ({:.6}, {:.6}): a lattice node would hold two particles (twice the mass)",
+                            x[0], x[1]
+                        ),
+                    ));
+                }
                 parts.push(Kind::Fluid, x, v, rho, scene.fluid.rho0 * dx * dx);
                 top = top.max(x[1]);
                 count += 1;
@@ -149,6 +162,13 @@ pub fn build_particles(scene: &Scene) -> Result<Built> {
             }
         }
         parts = q;
+        if parts.is_empty() {
+            return Err(bad(
+                scene,
+                1,
+                "every lattice node of the blocks lies within dx/2 of the catenary wall or outside the well: no fluid particle is left",
+            ));
+        }
     }
     let bottom = parts
         .position
