@@ -170,10 +170,17 @@ pub fn extrapolate_wall_pressure<K: Kernel<2>>(
     eos: &Tait,
 ) {
     let n = parts.n_fluid;
-    let (pos, rho, prs) = (&parts.position, &parts.density, &parts.pressure);
-    let walls: Vec<(f64, f64)> = (n..parts.len())
-        .into_par_iter()
-        .map(|w| {
+    // Wall values written in place (no allocation per force evaluation): the fluid's halves of
+    // the arrays are read, the walls' written.
+    let pos = &parts.position;
+    let (rho_f, rho_w) = parts.density.split_at_mut(n);
+    let (prs_f, prs_w) = parts.pressure.split_at_mut(n);
+    prs_w
+        .par_iter_mut()
+        .zip(rho_w.par_iter_mut())
+        .enumerate()
+        .for_each(|(k, (pw, rw))| {
+            let w = n + k;
             let (mut sw, mut sp) = (0.0, 0.0);
             for &f in nl.of(w) {
                 let f = f as usize;
@@ -183,16 +190,12 @@ pub fn extrapolate_wall_pressure<K: Kernel<2>>(
                 let x = domain.separation(&pos[w], &pos[f]);
                 let wf = kernel.value(&x, (x[0] * x[0] + x[1] * x[1]).sqrt(), h);
                 sw += wf;
-                sp += (prs[f] + rho[f] * (gravity[0] * x[0] + gravity[1] * x[1])) * wf;
+                sp += (prs_f[f] + rho_f[f] * (gravity[0] * x[0] + gravity[1] * x[1])) * wf;
             }
             let p = if sw > 0.0 { (sp / sw).max(0.0) } else { 0.0 };
-            (p, eos.density(p))
-        })
-        .collect();
-    for (k, (p, r)) in walls.into_iter().enumerate() {
-        parts.pressure[n + k] = p;
-        parts.density[n + k] = r;
-    }
+            *pw = p;
+            *rw = eos.density(p);
+        });
 }
 
 /// Lattice nodes of the wall shell: the cell-centred lattice of spacing `dx` extended `layers`
