@@ -128,7 +128,7 @@ pub const PAIR_LAYER_CASES: &[&str] = &[
 /// The fast mutation profile of the production directories (`just mutants-sample`,
 /// `just mutants-diff`): a selection of the verification cases that still runs every production
 /// function of src/{kernel, ops, pairs, physics, integrate, sim, boundary, geometry, implicit}
-/// at reduced cost (about 40 s in a debug build) — the kernel cases, the operators on lattices
+/// at reduced cost (about 67 s of cases in the test build, 43 s on 2 workers) — the kernel cases, the operators on lattices
 /// (not the plane-wave sweeps), the catenary geometry, the neighbour search against brute force,
 /// the conservation cases, the leapfrog energy order, the printed-against-correct cases, the
 /// implicit lattice cases, still tank and the dam break's volume cases (the volume correction,
@@ -166,7 +166,63 @@ fn mutation_profile() {
     let filters: Vec<String> = MUTATION_PROFILE.iter().map(|s| s.to_string()).collect();
     let cases = select(all_cases().unwrap_or_else(|e| panic!("{e}")), &filters)
         .unwrap_or_else(|e| panic!("{e}"));
-    run(&cases);
+    run_until_first_failure(&cases);
+}
+
+/// Runs the cases on as many workers as the machine has cores (each case is small and mostly
+/// sequential), the costliest first, and stops handing out cases once one has failed: a mutant
+/// is caught by its first failing case, so a caught mutant costs less than a full run. The
+/// verdict does not depend on the order: any failure fails the test.
+fn run_until_first_failure(cases: &[Case]) {
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    use std::sync::Mutex;
+    use verisph::verify::run_case;
+    // The heavy cases first (measured in a debug build: the catenary wall energies ≈ 13 s,
+    // the energy orders and the high-speed impact 5–8 s), so that no worker is left with one
+    // long case at the end.
+    let heavy = |c: &Case| {
+        let n = &c.name;
+        !(n.starts_with("catenary.wall.")
+            || n.starts_with("solver.energy.")
+            || n.starts_with("boundary.high-speed-impact")
+            || n.starts_with("boundary.lennard-jones")
+            || n.starts_with("isph.dam-break"))
+    };
+    let mut order: Vec<&Case> = cases.iter().collect();
+    order.sort_by_key(|c| heavy(c));
+    let next = AtomicUsize::new(0);
+    let failed = AtomicBool::new(false);
+    let failures = Mutex::new(Vec::new());
+    let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
+    println!(
+        "{} ({workers} workers, stopping at the first failure)",
+        table_header()
+    );
+    std::thread::scope(|s| {
+        for _ in 0..workers {
+            s.spawn(|| loop {
+                if failed.load(Ordering::SeqCst) {
+                    break;
+                }
+                let Some(c) = order.get(next.fetch_add(1, Ordering::SeqCst)) else {
+                    break;
+                };
+                let r = run_case(c, false);
+                println!("{}", format_row(&r));
+                if !r.passed {
+                    failed.store(true, Ordering::SeqCst);
+                    failures.lock().unwrap().push(format_row(&r));
+                }
+            });
+        }
+    });
+    let failures = failures.into_inner().unwrap();
+    assert!(
+        failures.is_empty(),
+        "{} case(s) failed:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
 }
 
 #[test]

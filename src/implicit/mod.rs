@@ -369,17 +369,9 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
             cnt += 1;
         }
     }
-    if cnt > 0 {
-        let v = sv / cnt as f64;
-        let v0 = *st.stats.v0.get_or_insert(v);
-        st.stats.max_volume_change = st.stats.max_volume_change.max((v / v0 - 1.0).abs());
-    }
+    let interior = (cnt > 0).then(|| sv / cnt as f64);
     let total: f64 = (0..nf).map(|i| mass[i] / st.rho_sum[i]).sum();
-    let total0 = *st.stats.total0.get_or_insert(total);
-    st.stats.max_total_volume_change = st
-        .stats
-        .max_total_volume_change
-        .max((total / total0 - 1.0).abs());
+    st.stats.record_volumes(interior, total);
     let rho_ref = rho0 / st.stats.v0.unwrap_or(1.0);
     // Unknowns: interior fluid particles, then wall particles with a fluid neighbour.
     let mut idx = vec![usize::MAX; n];

@@ -43,6 +43,27 @@ pub struct IsphStats {
     pub total0: Option<f64>,
 }
 
+impl IsphStats {
+    /// Records a step's volume measures: the mean interior specific volume (none when no
+    /// particle has a complete support) and the total fluid volume Σ m/ρ_sum. The first values
+    /// seen are the references; the largest relative changes against them are kept.
+    pub fn record_volumes(&mut self, interior: Option<f64>, total: f64) {
+        if let Some(v) = interior {
+            let v0 = *self.v0.get_or_insert(v);
+            self.max_volume_change = self.max_volume_change.max(relative_change(v, v0));
+        }
+        let total0 = *self.total0.get_or_insert(total);
+        self.max_total_volume_change = self
+            .max_total_volume_change
+            .max(relative_change(total, total0));
+    }
+}
+
+/// |x / x0 − 1|.
+fn relative_change(x: f64, x0: f64) -> f64 {
+    (x / x0 - 1.0).abs()
+}
+
 pub struct IsphState {
     pub spec: IsphSpec,
     pub mirror: Option<Mirror>,
@@ -106,5 +127,38 @@ impl IsphState {
             lu: None,
             q: Vec::new(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::IsphStats;
+
+    /// An unchanged state measures 0; a 1 % growth and a 3 % shrinkage measure 1 % and 3 %
+    /// against references that are not 1 (so that x·x0 or x − x0 would not pass), and the
+    /// largest change is kept.
+    #[test]
+    fn volume_measures_are_relative_to_the_first_step() {
+        let mut st = IsphStats::default();
+        st.record_volumes(Some(2.0), 50.0);
+        st.record_volumes(Some(2.0), 50.0);
+        println!(
+            "unchanged: {} {}",
+            st.max_volume_change, st.max_total_volume_change
+        );
+        assert_eq!(
+            (st.max_volume_change, st.max_total_volume_change),
+            (0.0, 0.0)
+        );
+        st.record_volumes(Some(2.02), 48.5);
+        st.record_volumes(Some(2.0), 50.0);
+        st.record_volumes(None, 50.0);
+        println!(
+            "changed: {} {}",
+            st.max_volume_change, st.max_total_volume_change
+        );
+        assert!((st.max_volume_change - 0.01).abs() < 1e-14);
+        assert!((st.max_total_volume_change - 0.03).abs() < 1e-14);
+        assert_eq!((st.v0, st.total0), (Some(2.0), Some(50.0)));
     }
 }
