@@ -125,15 +125,7 @@ impl<'a> WallContext<'a> {
         match self.catenary {
             None => {
                 let pts = box_wall_points(lo, hi, spacing);
-                let normals = pts
-                    .iter()
-                    .map(|p| {
-                        // Inward normal of the nearest face.
-                        let d = [p[0] - lo[0], hi[0] - p[0], p[1] - lo[1], hi[1] - p[1]];
-                        let k = (0..4).min_by(|&a, &b| d[a].total_cmp(&d[b])).unwrap_or(0);
-                        [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]][k]
-                    })
-                    .collect();
+                let normals = pts.iter().map(|p| box_inward_normal(lo, hi, *p)).collect();
                 (pts, normals)
             }
             Some(spec) => {
@@ -204,6 +196,14 @@ pub trait Boundary: Send + Sync {
 
 /// Points along the faces of the box `[lo, hi]` with spacing close to `spacing` (corners
 /// included once), for wall models that place particles on the wall line.
+/// The inward normal of the box face nearest to `p` (the first of left, right, bottom, top on
+/// a tie, i.e. at a corner).
+pub fn box_inward_normal(lo: [f64; 2], hi: [f64; 2], p: [f64; 2]) -> [f64; 2] {
+    let d = [p[0] - lo[0], hi[0] - p[0], p[1] - lo[1], hi[1] - p[1]];
+    let k = (0..4).min_by(|&a, &b| d[a].total_cmp(&d[b])).unwrap_or(0);
+    [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]][k]
+}
+
 pub fn box_wall_points(lo: [f64; 2], hi: [f64; 2], spacing: f64) -> Vec<[f64; 2]> {
     let mut pts = Vec::new();
     let mut edge = |a: [f64; 2], b: [f64; 2]| {
@@ -228,6 +228,28 @@ mod tests {
     /// The wall points of a box off the origin (every coordinate of the corners matters) walk
     /// its perimeter at the asked spacing when the faces are multiples of it: 2(W + H)/Δ points,
     /// each corner once, consecutive points Δ apart, all on a face.
+    /// Each face's points (corners excluded) get that face's inward normal, on a box off the
+    /// origin whose sides differ (so that no distance coincides by accident).
+    #[test]
+    fn box_wall_normals_point_into_the_tank() {
+        let (lo, hi) = ([0.1, 0.2], [0.7, 0.5]);
+        for (p, n) in [
+            ([0.1, 0.3], [1.0, 0.0]),
+            ([0.7, 0.4], [-1.0, 0.0]),
+            ([0.45, 0.2], [0.0, 1.0]),
+            ([0.3, 0.5], [0.0, -1.0]),
+            ([0.6, 0.5], [0.0, -1.0]),
+        ] {
+            assert_eq!(box_inward_normal(lo, hi, p), n, "at {p:?}");
+        }
+        let pts = box_wall_points(lo, hi, 0.05);
+        let mut on_top = pts
+            .iter()
+            .filter(|p| (p[1] - hi[1]).abs() < 1e-12 && p[0] > lo[0] + 1e-9 && p[0] < hi[0] - 1e-9);
+        assert!(on_top.clone().count() > 5);
+        assert!(on_top.all(|p| box_inward_normal(lo, hi, *p) == [0.0, -1.0]));
+    }
+
     #[test]
     fn box_wall_points_walk_the_perimeter_at_the_spacing() {
         let (lo, hi, d) = ([0.1, 0.2], [0.7, 0.5], 0.05);
