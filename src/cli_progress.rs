@@ -8,6 +8,8 @@ use verisph::diagnostics::Row;
 pub struct Progress {
     bar: Option<ProgressBar>,
     end: f64,
+    /// Set once the run opened its output folder (nothing is written before).
+    pub opened: Option<std::path::PathBuf>,
 }
 
 impl Progress {
@@ -22,7 +24,11 @@ impl Progress {
             );
             bar
         });
-        Progress { bar, end }
+        Progress {
+            bar,
+            end,
+            opened: None,
+        }
     }
 
     fn update(&self, t: f64, row: Option<&Row>) {
@@ -51,6 +57,10 @@ impl Progress {
 }
 
 impl verisph::sim::Observer for Progress {
+    fn output_opened(&mut self, dir: &std::path::Path) {
+        self.opened = Some(dir.to_path_buf());
+    }
+
     fn frame(&mut self, t: f64, _end: f64, row: &Row) {
         self.update(t, Some(row));
     }

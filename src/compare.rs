@@ -82,13 +82,21 @@ pub fn compare_boundaries(
     until: Option<f64>,
     each: &mut dyn FnMut(&BoundaryRow),
 ) -> Result<Vec<BoundaryRow>> {
-    let mut rows = Vec::new();
+    // Every variant is validated before the first run.
+    let mut variants = Vec::new();
     for model in applicable(base.boundary.geometry) {
         let spec = by_name(model).ok_or_else(|| Error::UnknownModel(model.to_string()))?;
         let mut scene = base.clone();
         scene.boundary.choice = base.boundary.choice.switched(spec.model);
         scene.guard.stop_on_crossing = false;
-        scene.validate(source)?;
+        scene.validate(source).map_err(|e| Error::Setting {
+            field: format!("boundary.model = \"{model}\""),
+            reason: e.to_string(),
+        })?;
+        variants.push((model, scene));
+    }
+    let mut rows = Vec::new();
+    for (model, scene) in variants {
         let height = scene
             .blocks
             .iter()

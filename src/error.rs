@@ -27,9 +27,10 @@ pub enum Error {
     #[error("{count} points to search: more than 2^32 − 1")]
     TooManyParticles { count: usize },
 
-    #[error("scene {scene}: block {block}: {reason}")]
+    #[error("{at}: [[block]] {block}: {reason}")]
     Block {
-        scene: String,
+        /// `file:line` of the block's header, or the scene's name.
+        at: String,
         /// 1-based, in file order.
         block: usize,
         reason: String,
@@ -65,6 +66,9 @@ pub enum Error {
 
     #[error("the thread pool could not be built: {0}")]
     ThreadPool(String),
+
+    #[error("{field}: {reason}")]
+    Setting { field: String, reason: String },
 
     #[error("internal error (a bug, please report it): {0}")]
     Internal(&'static str),
@@ -187,21 +191,24 @@ impl fmt::Display for Instability {
             .take(5)
             .map(|p| p.to_string())
             .collect();
+        let which = if self.particles.is_empty() {
+            String::new()
+        } else {
+            format!(
+                " (particle{} {}{})",
+                if self.particles.len() == 1 { "" } else { "s" },
+                shown.join(", "),
+                if self.particles.len() > 5 {
+                    format!(" and {} more", self.particles.len() - 5)
+                } else {
+                    String::new()
+                }
+            )
+        };
         write!(
             f,
-            "at step {}, t = {:.6e} s: {} = {} (particle{} {}{}); likely cause: {}",
-            self.step,
-            self.t,
-            self.quantity,
-            self.value,
-            if self.particles.len() == 1 { "" } else { "s" },
-            shown.join(", "),
-            if self.particles.len() > 5 {
-                format!(" and {} more", self.particles.len() - 5)
-            } else {
-                String::new()
-            },
-            self.cause
+            "at step {}, t = {:.6e} s: {} = {}{which}; likely cause: {}",
+            self.step, self.t, self.quantity, self.value, self.cause
         )
     }
 }

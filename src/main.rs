@@ -206,6 +206,11 @@ fn main() -> ExitCode {
                     return ExitCode::from(2);
                 }
             };
+            let dir = out.unwrap_or_else(|| default_dir("out/compare-boundaries", &name));
+            if let Err(e) = writable_dir(&dir) {
+                eprintln!("verisph compare-boundaries: {e}");
+                return ExitCode::from(2);
+            }
             let geometry = base.boundary.geometry;
             let result = verisph::compare::compare_boundaries(&base, &source, until, &mut |r| {
                 eprintln!(
@@ -215,14 +220,6 @@ fn main() -> ExitCode {
             });
             match result {
                 Ok(rows) => {
-                    let dir = out.unwrap_or_else(|| {
-                        PathBuf::from("out/compare-boundaries").join(
-                            std::path::Path::new(&name)
-                                .file_stem()
-                                .map(|s| s.to_string_lossy().to_string())
-                                .unwrap_or(name.clone()),
-                        )
-                    });
                     if let Err(e) = verisph::compare::write(&dir, &name, &rows, geometry) {
                         eprintln!("verisph compare-boundaries: {e}");
                         return ExitCode::from(2);
@@ -258,6 +255,11 @@ fn main() -> ExitCode {
                     return ExitCode::from(2);
                 }
             };
+            let dir = out.unwrap_or_else(|| default_dir("out/compare", &name));
+            if let Err(e) = writable_dir(&dir) {
+                eprintln!("verisph compare: {e}");
+                return ExitCode::from(2);
+            }
             let result = verisph::schemes::compare(&base, &source, until, &mut |r| {
                 eprintln!(
                     "{:<14} {:<40} {:>7} steps  {:.2} s",
@@ -266,14 +268,6 @@ fn main() -> ExitCode {
             });
             match result {
                 Ok((rows, walls)) => {
-                    let dir = out.unwrap_or_else(|| {
-                        PathBuf::from("out/compare").join(
-                            std::path::Path::new(&name)
-                                .file_stem()
-                                .map(|s| s.to_string_lossy().to_string())
-                                .unwrap_or(name.clone()),
-                        )
-                    });
                     if let Err(e) = verisph::schemes::write(&dir, &name, &walls, &rows) {
                         eprintln!("verisph compare: {e}");
                         return ExitCode::from(2);
@@ -298,6 +292,26 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
     }
+}
+
+/// out/<command>/<scene file stem or name>.
+fn default_dir(root: &str, name: &str) -> PathBuf {
+    PathBuf::from(root).join(
+        std::path::Path::new(name)
+            .file_stem()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or(name.to_string()),
+    )
+}
+
+/// Create the output folder and check that a file can be written there, before any run.
+fn writable_dir(dir: &std::path::Path) -> Result<(), String> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| format!("--out {}: cannot create the folder: {e}", dir.display()))?;
+    let probe = dir.join(".verisph-write-test");
+    std::fs::write(&probe, b"")
+        .and_then(|_| std::fs::remove_file(&probe))
+        .map_err(|e| format!("--out {}: cannot write there: {e}", dir.display()))
 }
 
 fn run_verify(json: bool, full: bool, list: bool, names: &[String]) -> ExitCode {
@@ -373,19 +387,28 @@ fn run_scene(
     }
     let out_dir =
         (!no_output).then(|| out.unwrap_or_else(|| PathBuf::from("out").join(&scene.name)));
+    if let Some(d) = &out_dir {
+        if let Err(e) = writable_dir(d) {
+            eprintln!("verisph run: {e}");
+            return ExitCode::from(2);
+        }
+    }
     let opts = verisph::sim::RunOptions {
         out_dir: out_dir.clone(),
         until,
         abort_after_frames,
     };
+    let estimate = scene.estimated_particles();
     eprintln!(
-        "verisph run: scene {} ({}), kernel {}, integrator {:?}, boundary {}, end t = {}",
+        "verisph run: scene {} ({}), kernel {}, integrator {:?}, boundary {}, end t = {}; at most ~{:.0} particles, ~{:.0} MB by the estimate",
         scene.name,
         scene.description,
         scene.particles.kernel,
         scene.integrator.scheme(),
         scene.boundary_name(),
-        until.unwrap_or(scene.time.end)
+        until.unwrap_or(scene.time.end),
+        estimate,
+        scene.estimated_bytes(estimate) / 1e6
     );
     let end = until.unwrap_or(scene.time.end);
     let mut progress = cli_progress::Progress::new(end);
@@ -428,14 +451,24 @@ fn run_scene(
         }
         Err(e) => {
             eprintln!("verisph run: {e}");
-            if let Some(d) = out_dir {
-                eprintln!(
+            match (&progress.opened, out_dir) {
+                (Some(d), _) => eprintln!(
                     "everything written up to the stop is kept in {}",
                     d.display()
-                );
+                ),
+                (None, Some(d)) => eprintln!(
+                    "nothing was written to {} (the run stopped before its output opened)",
+                    d.display()
+                ),
+                (None, None) => {}
             }
-            if let verisph::Error::Aborted { .. } = e {
-                return ExitCode::from(3);
+            match e {
+                verisph::Error::Aborted { .. } => return ExitCode::from(3),
+                // The scene's blocks could not be built: bad input, like a loader error.
+                verisph::Error::Block { .. } | verisph::Error::Setting { .. } => {
+                    return ExitCode::from(2)
+                }
+                _ => {}
             }
             ExitCode::FAILURE
         }

@@ -58,7 +58,9 @@ pub fn compare(
             base.boundary_name()
         )
     };
-    let mut rows = Vec::new();
+    // Every variant is validated before the first run: a setting the implicit mode refuses
+    // stops the comparison at once, not after the explicit runs.
+    let mut variants = Vec::new();
     for (label, scheme) in [
         ("forward-euler", Scheme::ForwardEuler),
         ("leapfrog", Scheme::Leapfrog),
@@ -69,7 +71,14 @@ pub fn compare(
         if scheme == Scheme::Isph {
             scene.physics.negative_pressure = NegativePressure::Clamp;
         }
-        scene.validate(source)?;
+        scene.validate(source).map_err(|e| Error::Setting {
+            field: format!("the {label} variant"),
+            reason: e.to_string(),
+        })?;
+        variants.push((label, scene));
+    }
+    let mut rows = Vec::new();
+    for (label, scene) in variants {
         let row = match run(
             scene.clone(),
             &RunOptions {

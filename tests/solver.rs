@@ -360,7 +360,7 @@ fn bad_scenes_are_rejected_with_file_line_field_and_reason() {
         .to_string();
     println!("{e}");
     assert!(
-        e.contains("block 2") && e.contains("overlaps block 1"),
+        e.contains("[[block]] 2") && e.contains("overlaps block 1"),
         "{e}"
     );
     // Unknown scene names list the built-in ones.

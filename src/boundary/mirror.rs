@@ -65,7 +65,7 @@ pub enum Shape {
         curve: Catenary,
         points: Vec<[f64; 2]>,
         tangents: Vec<[f64; 2]>,
-        grid: CellGrid<2>,
+        grid: Box<CellGrid<2>>,
     },
 }
 
@@ -84,7 +84,7 @@ impl Shape {
             curve,
             points,
             tangents,
-            grid,
+            grid: Box::new(grid),
         })
     }
 }

@@ -73,6 +73,35 @@ pub struct Row {
 }
 
 impl Row {
+    /// The first number of the row that is not finite, by column name (the driver stops the
+    /// run there: a NaN would reach the MCAP's JSON as `null`). The initial row's `dt_min`
+    /// (no step taken yet) is exempt.
+    pub fn non_finite(&self) -> Option<(&'static str, f64)> {
+        let v = [
+            ("t", self.t),
+            ("dt", self.dt),
+            ("mass", self.mass),
+            ("momentum_x", self.momentum_x),
+            ("momentum_y", self.momentum_y),
+            ("angular_momentum", self.angular_momentum),
+            ("kinetic_energy", self.kinetic_energy),
+            ("potential_energy", self.potential_energy),
+            ("wall_energy", self.wall_energy),
+            ("internal_energy", self.internal_energy),
+            ("dissipated_energy", self.dissipated_energy),
+            ("total_energy", self.total_energy),
+            ("pressure_min", self.pressure_min),
+            ("pressure_max", self.pressure_max),
+            ("speed_max", self.speed_max),
+            ("density_error_max", self.density_error_max),
+            ("centroid_x", self.centroid_x),
+            ("centroid_y", self.centroid_y),
+            ("front_x", self.front_x),
+            ("dt_min", if self.step == 0 { 0.0 } else { self.dt_min }),
+        ];
+        v.into_iter().find(|(_, x)| !x.is_finite())
+    }
+
     pub fn csv_header() -> String {
         COLUMNS.join(",")
     }

@@ -109,19 +109,39 @@ impl NeighbourList {
     }
 }
 
-/// A uniform cell grid over a domain.
+/// A uniform cell grid over a domain, stored only over the box of cells the particles occupy
+/// (periodic dimensions whole), so that its memory follows the particles and not the domain: a
+/// dense cell table when the box has at most [`DENSE_CELLS_PER_PARTICLE`] cells per particle,
+/// else the occupied cells only, found by binary search. The cells are those of the whole
+/// domain (origin `domain.lo`), so the neighbour lists and their order are the same either way.
 #[derive(Clone, Debug)]
 pub struct CellGrid<const D: usize> {
     domain: Domain<D>,
     radius: f64,
-    cells: [usize; D],
+    /// Cells of the whole domain per dimension.
+    full: [usize; D],
     cell_size: [f64; D],
+    /// The first cell of the occupied box and the box's extent, per dimension.
+    k0: [usize; D],
+    cells: [usize; D],
     /// Particle indices sorted by cell (stable: ascending index within a cell).
     sorted: Vec<u32>,
-    /// `cell_start[c]..cell_start[c + 1]` indexes `sorted` for cell c.
-    cell_start: Vec<usize>,
+    index: CellIndex,
+    /// Each particle's cell, as a linear index in the box.
     cell_of: Vec<usize>,
 }
+
+/// Where a cell's particles start in `sorted`.
+#[derive(Clone, Debug)]
+enum CellIndex {
+    /// `start[c]..start[c + 1]` for every cell c of the box.
+    Dense(Vec<usize>),
+    /// The occupied cells (ascending) and their ranges `start[k]..start[k + 1]`.
+    Sparse { keys: Vec<usize>, start: Vec<usize> },
+}
+
+/// A dense cell table is kept while the occupied box has at most this many cells per particle.
+pub const DENSE_CELLS_PER_PARTICLE: usize = 8;
 
 impl<const D: usize> CellGrid<D> {
     /// Bin `positions` into cells of size ≥ `radius`.
@@ -135,49 +155,103 @@ impl<const D: usize> CellGrid<D> {
                 count: positions.len(),
             });
         }
-        let mut cells = [1usize; D];
+        let mut full = [1usize; D];
         let mut cell_size = [0.0; D];
         for a in 0..D {
             let l = domain.length(a);
-            let n = ((l / radius).floor() as usize).max(1);
+            let n = (l / radius).floor();
+            if n >= 2f64.powi(40) {
+                return Err(Error::InvalidDomain(format!(
+                    "dimension {a} has length {l}, {n:.3e} search radii ({radius}): more than 2^40 cells; shrink the domain or raise h"
+                )));
+            }
+            let n = (n as usize).max(1);
             if domain.periodic[a] && n < 3 {
                 return Err(Error::InvalidDomain(format!(
                     "periodic dimension {a} has length {l}, less than three search radii \
                      (3 × {radius}); enlarge the domain or reduce h"
                 )));
             }
-            cells[a] = n;
+            full[a] = n;
             cell_size[a] = l / n as f64;
         }
-        let ncell: usize = cells.iter().product();
-        let mut cell_of = Vec::with_capacity(positions.len());
+        // Every particle's cell in the whole grid, then the occupied box.
+        let mut coords = Vec::with_capacity(positions.len());
         for (i, x) in positions.iter().enumerate() {
-            cell_of.push(cell_index(domain, &cells, &cell_size, i, x)?);
+            coords.push(cell_coords(domain, &full, &cell_size, i, x)?);
         }
-        let mut cell_start = vec![0usize; ncell + 1];
-        for &c in &cell_of {
-            cell_start[c + 1] += 1;
+        let mut k0 = [0usize; D];
+        let mut cells = full;
+        for a in 0..D {
+            if !domain.periodic[a] && !coords.is_empty() {
+                let lo = coords.iter().map(|c| c[a]).min().unwrap_or(0);
+                let hi = coords.iter().map(|c| c[a]).max().unwrap_or(0);
+                k0[a] = lo;
+                cells[a] = hi - lo + 1;
+            }
         }
-        for c in 0..ncell {
-            cell_start[c + 1] += cell_start[c];
-        }
-        let mut fill = cell_start.clone();
-        let mut sorted = vec![0u32; positions.len()];
-        for (i, &c) in cell_of.iter().enumerate() {
-            sorted[fill[c]] = i as u32;
-            fill[c] += 1;
-        }
+        let ncell = cells
+            .iter()
+            .try_fold(1usize, |p, &n| p.checked_mul(n))
+            .filter(|&p| p < usize::MAX / 2)
+            .ok_or_else(|| {
+                Error::InvalidDomain(format!(
+                    "the particles span {cells:?} cells of size {radius}: too many to index"
+                ))
+            })?;
+        let linear = |c: &[usize; D]| {
+            let (mut idx, mut stride) = (0usize, 1usize);
+            for a in 0..D {
+                idx += (c[a] - k0[a]) * stride;
+                stride *= cells[a];
+            }
+            idx
+        };
+        let cell_of: Vec<usize> = coords.iter().map(linear).collect();
+        let dense = ncell <= DENSE_CELLS_PER_PARTICLE * positions.len() + 1024;
+        let (sorted, index) = if dense {
+            let mut start = vec![0usize; ncell + 1];
+            for &c in &cell_of {
+                start[c + 1] += 1;
+            }
+            for c in 0..ncell {
+                start[c + 1] += start[c];
+            }
+            let mut fill = start.clone();
+            let mut sorted = vec![0u32; positions.len()];
+            for (i, &c) in cell_of.iter().enumerate() {
+                sorted[fill[c]] = i as u32;
+                fill[c] += 1;
+            }
+            (sorted, CellIndex::Dense(start))
+        } else {
+            let mut sorted: Vec<u32> = (0..positions.len() as u32).collect();
+            sorted.sort_by_key(|&i| (cell_of[i as usize], i));
+            let (mut keys, mut start) = (Vec::new(), Vec::new());
+            for (k, &i) in sorted.iter().enumerate() {
+                let c = cell_of[i as usize];
+                if keys.last() != Some(&c) {
+                    keys.push(c);
+                    start.push(k);
+                }
+            }
+            start.push(sorted.len());
+            (sorted, CellIndex::Sparse { keys, start })
+        };
         Ok(CellGrid {
             domain: domain.clone(),
             radius,
-            cells,
+            full,
             cell_size,
+            k0,
+            cells,
             sorted,
-            cell_start,
+            index,
             cell_of,
         })
     }
 
+    /// Cells per dimension of the occupied box.
     pub fn cells(&self) -> [usize; D] {
         self.cells
     }
@@ -186,20 +260,35 @@ impl<const D: usize> CellGrid<D> {
         self.cell_size
     }
 
-    /// The particles of cell `c`, ascending.
-    pub fn cell(&self, c: usize) -> &[u32] {
-        &self.sorted[self.cell_start[c]..self.cell_start[c + 1]]
+    /// Whether the cell table is dense over the occupied box (else only occupied cells).
+    pub fn is_dense(&self) -> bool {
+        matches!(self.index, CellIndex::Dense(_))
     }
 
-    /// Visit the cells around cell `c` (itself included) in a fixed order.
-    #[inline]
-    fn for_each_adjacent(&self, c: usize, mut f: impl FnMut(usize)) {
-        let mut coord = [0usize; D];
-        let mut rem = c;
-        for a in 0..D {
-            coord[a] = rem % self.cells[a];
-            rem /= self.cells[a];
+    /// Bytes held by the grid's tables.
+    pub fn memory_bytes(&self) -> usize {
+        let table = match &self.index {
+            CellIndex::Dense(s) => s.len(),
+            CellIndex::Sparse { keys, start } => keys.len() + start.len(),
+        };
+        8 * (table + self.cell_of.len()) + 4 * self.sorted.len()
+    }
+
+    /// The particles of cell `c` (a linear index in the occupied box), ascending.
+    pub fn cell(&self, c: usize) -> &[u32] {
+        match &self.index {
+            CellIndex::Dense(start) => &self.sorted[start[c]..start[c + 1]],
+            CellIndex::Sparse { keys, start } => match keys.binary_search(&c) {
+                Ok(k) => &self.sorted[start[k]..start[k + 1]],
+                Err(_) => &[],
+            },
         }
+    }
+
+    /// Visit the cells around the cell at whole-grid coordinates `coord` (itself included) in a
+    /// fixed order, skipping those outside the occupied box (they hold no particle).
+    #[inline]
+    fn for_each_adjacent(&self, coord: [isize; D], mut f: impl FnMut(usize)) {
         let total = 3usize.pow(D as u32);
         'offsets: for o in 0..total {
             let mut code = o;
@@ -208,11 +297,12 @@ impl<const D: usize> CellGrid<D> {
             for a in 0..D {
                 let off = (code % 3) as isize - 1;
                 code /= 3;
-                let n = self.cells[a] as isize;
-                let mut k = coord[a] as isize + off;
+                let mut k = coord[a] + off;
                 if self.domain.periodic[a] {
-                    k = k.rem_euclid(n);
-                } else if k < 0 || k >= n {
+                    k = k.rem_euclid(self.full[a] as isize);
+                }
+                let k = k - self.k0[a] as isize;
+                if k < 0 || k >= self.cells[a] as isize {
                     continue 'offsets;
                 }
                 idx += k as usize * stride;
@@ -222,12 +312,24 @@ impl<const D: usize> CellGrid<D> {
         }
     }
 
+    /// Whole-grid coordinates of a box cell.
+    #[inline]
+    fn coords_of(&self, c: usize) -> [isize; D] {
+        let mut coord = [0isize; D];
+        let mut rem = c;
+        for a in 0..D {
+            coord[a] = (rem % self.cells[a] + self.k0[a]) as isize;
+            rem /= self.cells[a];
+        }
+        coord
+    }
+
     /// Append the neighbours of particle i (within `radius`, itself included) to `out`.
     #[inline]
     pub fn neighbours_of(&self, i: usize, positions: &[[f64; D]], out: &mut Vec<u32>) {
         let r2 = self.radius * self.radius;
         let xi = &positions[i];
-        self.for_each_adjacent(self.cell_of[i], |c| {
+        self.for_each_adjacent(self.coords_of(self.cell_of[i]), |c| {
             for &j in self.cell(c) {
                 let d = self.domain.separation(xi, &positions[j as usize]);
                 let dd: f64 = d.iter().map(|v| v * v).sum();
@@ -243,11 +345,11 @@ impl<const D: usize> CellGrid<D> {
     /// Append the grid particles within `radius` of an arbitrary point (no self exclusion).
     /// A point outside a bounded grid has no neighbours.
     pub fn neighbours_of_point(&self, x: &[f64; D], positions: &[[f64; D]], out: &mut Vec<u32>) {
-        let Ok(c) = cell_index(&self.domain, &self.cells, &self.cell_size, 0, x) else {
+        let Ok(c) = cell_coords(&self.domain, &self.full, &self.cell_size, 0, x) else {
             return;
         };
         let r2 = self.radius * self.radius;
-        self.for_each_adjacent(c, |cell| {
+        self.for_each_adjacent(c.map(|k| k as isize), |cell| {
             for &j in self.cell(cell) {
                 let d = self.domain.separation(x, &positions[j as usize]);
                 if d.iter().map(|v| v * v).sum::<f64>() < r2 {
@@ -258,25 +360,25 @@ impl<const D: usize> CellGrid<D> {
     }
 }
 
-fn cell_index<const D: usize>(
+/// The whole-grid cell coordinates of a point.
+fn cell_coords<const D: usize>(
     domain: &Domain<D>,
     cells: &[usize; D],
     cell_size: &[f64; D],
     i: usize,
     x: &[f64; D],
-) -> Result<usize> {
+) -> Result<[usize; D]> {
     if x.iter().any(|v| !v.is_finite()) {
         return Err(Error::NonFinitePosition {
             particle: i,
             position: format!("{x:?}"),
         });
     }
-    let mut idx = 0usize;
-    let mut stride = 1usize;
+    let mut k = [0usize; D];
     for a in 0..D {
         let n = cells[a];
         let rel = x[a] - domain.lo[a];
-        let k = if domain.periodic[a] {
+        k[a] = if domain.periodic[a] {
             let l = domain.length(a);
             let w = rel.rem_euclid(l);
             ((w / cell_size[a]) as usize).min(n - 1)
@@ -290,10 +392,8 @@ fn cell_index<const D: usize>(
             }
             ((rel / cell_size[a]) as usize).min(n - 1)
         };
-        idx += k * stride;
-        stride *= n;
     }
-    Ok(idx)
+    Ok(k)
 }
 
 /// Find every particle's neighbours within `radius` (self included), in parallel on the current
@@ -384,6 +484,53 @@ mod tests {
         assert!(e.to_string().contains("particle 1"), "{e}");
         let e = find_neighbours(&d, 0.1, &[[f64::NAN, 0.5]]).unwrap_err();
         assert!(e.to_string().contains("particle 0") && e.to_string().contains("not finite"));
+    }
+
+    /// A ±1000 m domain with a search radius of 2 cm has 10^10 cells: the grid keeps only the
+    /// occupied ones (two clusters 1270 m apart), its lists equal the brute-force ones, and a
+    /// single cluster gets a dense table over its own box. (A dense table over the domain
+    /// needed 5.6 GB and 51 s for 1 257 particles, issue 13.)
+    #[test]
+    fn a_huge_domain_costs_what_its_particles_need() {
+        let d = Domain::bounded([-1000.0, -1000.0], [1000.0, 1000.0]);
+        let cluster = |c: [f64; 2]| -> Vec<[f64; 2]> {
+            (0..100)
+                .map(|k| {
+                    [
+                        c[0] + 0.011 * (k % 10) as f64,
+                        c[1] + 0.013 * (k / 10) as f64,
+                    ]
+                })
+                .collect()
+        };
+        let mut pos = cluster([0.0, 0.0]);
+        pos.extend(cluster([899.0, -899.0]));
+        let g = CellGrid::build(&d, 0.02, &pos).unwrap();
+        println!(
+            "two clusters: box {:?} cells, dense {}, {} bytes",
+            g.cells(),
+            g.is_dense(),
+            g.memory_bytes()
+        );
+        assert!(!g.is_dense() && g.memory_bytes() < 64 * pos.len());
+        let found = sorted_lists(&neighbours_from_grid(&g, &pos));
+        assert_eq!(found, brute_force(&d, 0.02, &pos));
+        let one = cluster([-500.0, 700.0]);
+        let g = CellGrid::build(&d, 0.02, &one).unwrap();
+        println!(
+            "one cluster: box {:?} cells, dense {}",
+            g.cells(),
+            g.is_dense()
+        );
+        assert!(g.is_dense() && g.cells().iter().product::<usize>() <= 64);
+        assert_eq!(
+            sorted_lists(&neighbours_from_grid(&g, &one)),
+            brute_force(&d, 0.02, &one)
+        );
+        // A point next to the box (one cell outside it) still finds its neighbours.
+        let mut out = Vec::new();
+        g.neighbours_of_point(&[-500.018, 700.0], &one, &mut out);
+        assert_eq!(out, vec![0]);
     }
 
     #[test]

@@ -309,10 +309,37 @@ pub struct Recording {
 
 /// Read a recording, finished or not.
 pub fn read(path: &Path) -> Result<Recording> {
-    let bytes = std::fs::read(path).map_err(|e| Error::Io {
+    let io = |e: std::io::Error| Error::Io {
         path: path.display().to_string(),
         source: e,
-    })?;
+    };
+    // Only a regular file that starts with the MCAP magic (a device such as /dev/zero would be
+    // read forever, any other file would pass as an "unfinished" recording).
+    let meta = std::fs::metadata(path).map_err(io)?;
+    if !meta.is_file() {
+        return Err(io(std::io::Error::other(
+            "not a regular file (give a run folder or its run.mcap)",
+        )));
+    }
+    let mut head = [0u8; 8];
+    let n = {
+        use std::io::Read;
+        let mut f = std::fs::File::open(path).map_err(io)?;
+        let mut n = 0;
+        while n < head.len() {
+            match f.read(&mut head[n..]).map_err(io)? {
+                0 => break,
+                k => n += k,
+            }
+        }
+        n
+    };
+    if n < head.len() || head != *::mcap::MAGIC {
+        return Err(io(std::io::Error::other(
+            "not an MCAP file (it does not start with the MCAP magic bytes 0x89 M C A P 0 \\r \\n)",
+        )));
+    }
+    let bytes = std::fs::read(path).map_err(io)?;
     let stream = ::mcap::MessageStream::new(&bytes).map_err(|e| err(path, e))?;
     let mut rec = Recording {
         frames: Vec::new(),

@@ -6,6 +6,11 @@ use evalexpr::{
     Value,
 };
 
+/// Longest expression accepted, in bytes.
+pub const MAX_LEN: usize = 2000;
+/// Deepest parenthesis nesting accepted.
+pub const MAX_DEPTH: usize = 64;
+
 pub struct Expr {
     source: String,
     node: Node<DefaultNumericTypes>,
@@ -13,6 +18,29 @@ pub struct Expr {
 
 impl Expr {
     pub fn parse(source: &str) -> Result<Self, String> {
+        // The parser and the evaluator recurse: a deeply nested expression would overflow the
+        // stack (a crash, not an error), so nesting and length are bounded first.
+        if source.len() > MAX_LEN {
+            return Err(format!(
+                "expression of {} characters: longer than {MAX_LEN}",
+                source.len()
+            ));
+        }
+        let mut depth = 0usize;
+        for c in source.chars() {
+            match c {
+                '(' => {
+                    depth += 1;
+                    if depth > MAX_DEPTH {
+                        return Err(format!(
+                            "expression nested deeper than {MAX_DEPTH} parentheses"
+                        ));
+                    }
+                }
+                ')' => depth = depth.saturating_sub(1),
+                _ => {}
+            }
+        }
         let node = build_operator_tree::<DefaultNumericTypes>(source)
             .map_err(|e| format!("cannot parse expression \"{source}\": {e}"))?;
         Ok(Expr {
@@ -49,7 +77,28 @@ impl Expr {
 
 #[cfg(test)]
 mod tests {
-    use super::Expr;
+    use super::*;
+
+    /// The longest accepted chain and the deepest accepted nesting evaluate (no stack
+    /// overflow); one more is an error that names the limit.
+    #[test]
+    fn nesting_and_length_are_bounded_before_parsing() {
+        let chain = format!("x{}", "+1".repeat((MAX_LEN - 1) / 2));
+        assert!(chain.len() <= MAX_LEN);
+        let v = Expr::parse(&chain).unwrap().number(&[0.5, 0.0]).unwrap();
+        assert_eq!(v, 0.5 + ((MAX_LEN - 1) / 2) as f64);
+        let nested = format!("{}x{}", "(".repeat(MAX_DEPTH), ")".repeat(MAX_DEPTH));
+        assert_eq!(
+            Expr::parse(&nested).unwrap().number(&[2.0, 0.0]).unwrap(),
+            2.0
+        );
+        let e = Expr::parse(&format!("({nested})")).err().unwrap();
+        assert!(e.contains("deeper than 64"), "{e}");
+        let e = Expr::parse(&format!("{chain}+1+1")).err().unwrap();
+        assert!(e.contains("longer than 2000"), "{e}");
+        let e = Expr::parse("x/(").err().unwrap();
+        assert!(e.contains("cannot parse"), "{e}");
+    }
 
     #[test]
     fn evaluates_regions_and_fields() {

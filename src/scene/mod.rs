@@ -89,6 +89,10 @@ pub struct Scene {
     /// Dimensions the validation cases read (column width a, n², …); free-form numbers.
     #[serde(default)]
     pub reference: toml::Table,
+    /// Where each `[[block]]` starts (`file:line`), for the set-up's errors; filled by
+    /// [`Scene::parse`], empty for a scene built in code.
+    #[serde(skip)]
+    pub block_origins: Vec<String>,
 }
 
 fn two() -> usize {
@@ -583,8 +587,18 @@ pub struct GuardSpec {
     /// wall so that the run can go on: the boundary comparison measures leaks this way.
     #[serde(default = "yes")]
     pub stop_on_crossing: bool,
+    /// Stop when the steps left to the end time at the current Δt exceed this (a Δt that no
+    /// longer advances time, or settings that would run for days).
+    #[serde(default = "max_steps")]
+    pub max_steps: f64,
+    /// Refuse a scene whose memory estimate exceeds the memory available.
+    #[serde(default = "yes")]
+    pub check_memory: bool,
 }
 
+fn max_steps() -> f64 {
+    1e9
+}
 fn band() -> Vec<f64> {
     vec![0.5, 1.5]
 }
@@ -598,9 +612,22 @@ impl Default for GuardSpec {
             density_band: band(),
             dt_collapse: collapse(),
             stop_on_crossing: true,
+            max_steps: max_steps(),
+            check_memory: true,
         }
     }
 }
+
+/// The memory available to a new process (Linux: MemAvailable), if known.
+pub fn available_memory() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024.0)
+}
+
+/// The most frames a run writes (`output.every` against the end time).
+pub const MAX_FRAMES: f64 = 1e6;
 
 /// Where a scene came from, for error messages.
 #[derive(Clone, Debug)]
@@ -614,10 +641,11 @@ impl Source {
     pub fn line_of(&self, section: &str, key: &str) -> Option<usize> {
         let mut in_section = section.is_empty();
         for (n, line) in self.text.lines().enumerate() {
-            let t = line.trim();
+            // A trailing comment (`[time]   # adaptive`) is not part of the header or key.
+            let t = line.split('#').next().unwrap_or("").trim();
             if t.starts_with('[') {
                 let name = t.trim_matches(|c| c == '[' || c == ']').trim();
-                in_section = name == section;
+                in_section = !t.starts_with("[[") && name == section;
                 continue;
             }
             if in_section {
@@ -785,7 +813,16 @@ fn apply_overrides(table: &mut toml::Table, sets: &[String], file: &str) -> Resu
                 .unwrap_or(toml::Value::String(value.to_string())),
             Err(_) => toml::Value::String(value.to_string()),
         };
-        let keys: Vec<&str> = path.trim().split('.').collect();
+        let keys: Vec<&str> = path.trim().split('.').map(str::trim).collect();
+        if keys.iter().any(|k| k.is_empty()) {
+            return Err(Error::Parse {
+                file: "--set".into(),
+                message: format!(
+                    "\"{s}\": the key path \"{}\" has an empty part (expected key.path=value, e.g. fluid.c0=40)",
+                    path.trim()
+                ),
+            });
+        }
         let mut cur = &mut *table;
         for (n, k) in keys.iter().enumerate() {
             if n + 1 == keys.len() {
@@ -867,7 +904,142 @@ impl Scene {
             message: e.to_string(),
         })?;
         scene.validate(source)?;
+        let mut scene = scene;
+        scene.block_origins = (0..scene.blocks.len())
+            .map(|k| match source.line_of_nth("block", k, "") {
+                Some(l) => format!("{}:{l}", source.file),
+                None => source.file.clone(),
+            })
+            .collect();
         Ok(scene)
+    }
+
+    /// An upper estimate of the particle count before anything is built: the blocks' areas
+    /// over dx² (a region block counts its whole box) and wall particles around the domain's
+    /// perimeter, as many layers as the kernel support needs (or the dynamic walls' `layers`).
+    pub fn estimated_particles(&self) -> f64 {
+        let (fluid, wall, _) = self.estimated_counts();
+        fluid + wall
+    }
+
+    /// [`Scene::estimated_particles`] as (fluid, wall, wall layers).
+    pub fn estimated_counts(&self) -> (f64, f64, f64) {
+        let dx = self.particles.dx;
+        let fluid: f64 = self
+            .blocks
+            .iter()
+            .map(|b| {
+                (0..self.dimension.min(b.lo.len()).min(b.hi.len()))
+                    .map(|a| ((b.hi[a] - b.lo[a]) / dx).max(1.0))
+                    .product::<f64>()
+            })
+            .sum();
+        let periodic = self.periodic();
+        let mut perimeter = 0.0;
+        for a in 0..2 {
+            if !periodic[1 - a] {
+                perimeter += 2.0 * (self.domain.hi[a] - self.domain.lo[a]);
+            }
+        }
+        let support_layers = (self.particles.kernel.support() * self.h() / dx).ceil() + 1.0;
+        let layers = match &self.boundary.choice {
+            crate::boundary::registry::ModelChoice::Dynamic(m) => m
+                .dynamic
+                .as_ref()
+                .and_then(|d| d.layers)
+                .map_or(support_layers, |l| l as f64),
+            crate::boundary::registry::ModelChoice::None(_) => 0.0,
+            _ => support_layers.max(2.0),
+        };
+        (fluid, perimeter / dx * layers, layers)
+    }
+
+    /// The memory a run of `particles` needs by this estimate: about 2 kB per particle in the
+    /// explicit schemes (state, rates, neighbour lists; measured 0.55 kB at h = 1.3 dx with the
+    /// cubic spline, 2 kB leaves room for wider kernels), 8 kB in the implicit mode (the sparse
+    /// matrix and its LU factors).
+    pub fn estimated_bytes(&self, particles: f64) -> f64 {
+        let per = if self.integrator.scheme() == Scheme::Isph {
+            8e3
+        } else {
+            2e3
+        };
+        particles * per
+    }
+
+    /// The run must fit: at most 2^32 − 1 particles (the neighbour indices are u32), and the
+    /// memory estimate within what the machine has available (unless `guard.check_memory =
+    /// false`), refused before anything is allocated.
+    fn validate_size(&self, src: &Source) -> Result<()> {
+        let (fluid, wall, layers) = self.estimated_counts();
+        let n = fluid + wall;
+        let what = format!(
+            "dx = {} gives about {n:.3e} particles ({fluid:.3e} fluid from the blocks, {wall:.3e} wall particles in {layers} layers)",
+            self.particles.dx
+        );
+        if n.is_nan() || n >= u32::MAX as f64 {
+            return Err(src.error("particles", "dx", format!("{what}: more than 2^32 − 1")));
+        }
+        let need = self.estimated_bytes(n);
+        if self.guard.check_memory {
+            if let Some(avail) = available_memory() {
+                if need > avail {
+                    return Err(src.error(
+                        "particles",
+                        "dx",
+                        format!(
+                            "{what}, about {:.1} GB by the estimate, more than the {:.1} GB available (/proc/meminfo MemAvailable); coarsen dx (or fewer wall layers), or set guard.check_memory = false to run anyway",
+                            need / 1e9,
+                            avail / 1e9
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The wall models' own parameters: the Lennard-Jones law (also the catenary wall's) needs
+    /// p1 > p2 > 0 (a repulsion that grows towards the wall, Monaghan 1994), r0 and D positive;
+    /// dynamic walls need at least one layer.
+    fn validate_wall_tables(&self, src: &Source) -> Result<()> {
+        use crate::boundary::registry::ModelChoice;
+        let lj = match &self.boundary.choice {
+            ModelChoice::LennardJones(m) => m.lennard_jones.as_ref(),
+            ModelChoice::Catenary(m) => m.lennard_jones.as_ref(),
+            ModelChoice::Dynamic(m) => {
+                if m.dynamic.as_ref().and_then(|d| d.layers) == Some(0) {
+                    return Err(src.error(
+                        "boundary.dynamic",
+                        "layers",
+                        "needs at least 1 layer of wall particles (default: enough to cover the kernel support)",
+                    ));
+                }
+                None
+            }
+            _ => None,
+        };
+        let Some(lj) = lj else { return Ok(()) };
+        let sec = "boundary.lennard-jones";
+        if !(lj.p1.is_finite() && lj.p2.is_finite() && lj.p1 > lj.p2 && lj.p2 > 0.0) {
+            return Err(src.error(
+                sec,
+                "p1",
+                format!("needs p1 > p2 > 0 (Monaghan 1994: 4 and 2; 12 and 6 are common); got p1 = {}, p2 = {}", lj.p1, lj.p2),
+            ));
+        }
+        for (key, v) in [("r0", lj.r0), ("strength", lj.strength)] {
+            if let Some(v) = v {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(src.error(
+                        sec,
+                        key,
+                        format!("must be a positive number, got {v} (a wall that pulls or does nothing is not a wall)"),
+                    ));
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Range and consistency checks.
@@ -989,6 +1161,24 @@ impl Scene {
     }
 
     pub fn validate(&self, src: &Source) -> Result<()> {
+        // The default output folder is out/<name>: a name with a path separator, `..` or an
+        // absolute path would write outside it.
+        if self.name.is_empty()
+            || self.name.starts_with('.')
+            || !self
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.')
+        {
+            return Err(src.error(
+                "",
+                "name",
+                format!(
+                    "{:?} is not a file-name-safe name (letters, digits, -, _ and ., not starting with .): it names the output folder out/<name>",
+                    self.name
+                ),
+            ));
+        }
         let d = self.dimension;
         if d != 2 {
             return Err(src.error(
@@ -1061,6 +1251,7 @@ impl Scene {
                 }
             }
         }
+        self.validate_wall_tables(src)?;
         positive("particles", "dx", self.particles.dx)?;
         if !(self.particles.h_dx >= 0.5 && self.particles.h_dx <= 6.0) {
             return Err(src.error(
@@ -1087,86 +1278,80 @@ impl Scene {
         }
         for (n, b) in self.blocks.iter().enumerate() {
             let sec = "block";
-            vec_len(sec, "lo", &b.lo).map_err(|e| Error::Parse {
-                file: src.file.clone(),
-                message: format!("block {}: {e}", n + 1),
-            })?;
-            vec_len(sec, "hi", &b.hi).map_err(|e| Error::Parse {
-                file: src.file.clone(),
-                message: format!("block {}: {e}", n + 1),
-            })?;
+            for (key, v) in [("lo", &b.lo), ("hi", &b.hi)] {
+                if v.len() != d {
+                    return Err(src.error_nth(
+                        sec,
+                        n,
+                        key,
+                        format!("needs {d} components, got {}", v.len()),
+                    ));
+                }
+                if v.iter().any(|x| !x.is_finite()) {
+                    return Err(src.error_nth(sec, n, key, "components must be finite"));
+                }
+            }
             let inside = (0..d).all(|a| {
                 b.lo[a] >= self.domain.lo[a] - 1e-12
                     && b.hi[a] <= self.domain.hi[a] + 1e-12
                     && b.hi[a] > b.lo[a]
             });
             if !inside {
-                return Err(src.error(
+                return Err(src.error_nth(
                     sec,
+                    n,
                     "hi",
-                    format!(
-                        "block {}: [lo, hi] must be non-empty and inside the domain",
-                        n + 1
-                    ),
+                    "[lo, hi] must be non-empty and inside the domain",
                 ));
             }
             match (b.shape, &b.region) {
                 (Shape::Region, None) => {
-                    return Err(src.error(
+                    return Err(src.error_nth(
                         sec,
+                        n,
                         "region",
-                        format!(
-                            "block {}: shape = \"region\" needs a region condition",
-                            n + 1
-                        ),
+                        "shape = \"region\" needs a region condition",
                     ))
                 }
                 (Shape::Rectangle, Some(_)) => {
-                    return Err(src.error(
+                    return Err(src.error_nth(
                         sec,
+                        n,
                         "region",
-                        format!(
-                            "block {}: a region condition needs shape = \"region\"",
-                            n + 1
-                        ),
+                        "a region condition needs shape = \"region\"",
                     ))
                 }
                 (_, Some(r)) => {
-                    expr::Expr::parse(r)
-                        .map_err(|e| src.error(sec, "region", format!("block {}: {e}", n + 1)))?;
+                    expr::Expr::parse(r).map_err(|e| src.error_nth(sec, n, "region", e))?;
                 }
                 _ => {}
             }
             if !b.velocity.is_empty() && b.velocity.len() != d {
-                return Err(src.error(
-                    sec,
-                    "velocity",
-                    format!("block {}: needs {d} expressions", n + 1),
-                ));
+                return Err(src.error_nth(sec, n, "velocity", format!("needs {d} expressions")));
             }
             for v in &b.velocity {
-                expr::Expr::parse(v)
-                    .map_err(|e| src.error(sec, "velocity", format!("block {}: {e}", n + 1)))?;
+                expr::Expr::parse(v).map_err(|e| src.error_nth(sec, n, "velocity", e))?;
             }
             if let Some(p) = &b.pressure {
-                expr::Expr::parse(p)
-                    .map_err(|e| src.error(sec, "pressure", format!("block {}: {e}", n + 1)))?;
+                expr::Expr::parse(p).map_err(|e| src.error_nth(sec, n, "pressure", e))?;
                 if b.hydrostatic {
-                    return Err(src.error(
+                    return Err(src.error_nth(
                         sec,
+                        n,
                         "pressure",
-                        format!(
-                            "block {}: give either pressure or hydrostatic = true, not both",
-                            n + 1
-                        ),
+                        "give either pressure or hydrostatic = true, not both",
                     ));
+                }
+                if self.physics.density == DensityMode::Summation {
+                    return Err(src.error_nth(sec, n, "pressure", "an initial pressure sets the density through the equation of state, but physics.density = \"summation\" recomputes the density (and so the pressure) from the positions before the first step: the expression would be ignored; use density = \"continuity\" or drop it"));
                 }
             }
             if b.hydrostatic && self.gravity_magnitude() == 0.0 {
-                return Err(src.error(
+                return Err(src.error_nth(
                     sec,
+                    n,
                     "hydrostatic",
-                    format!("block {}: a hydrostatic start needs physics.gravity", n + 1),
+                    "a hydrostatic start needs physics.gravity",
                 ));
             }
         }
@@ -1214,6 +1399,7 @@ impl Scene {
             }
         }
         self.validate_sensors(src)?;
+        self.validate_size(src)?;
         if let Some(dd) = &self.physics.density_diffusion {
             if !(dd.delta.is_finite() && (0.0..=1.0).contains(&dd.delta)) {
                 return Err(src.error(
@@ -1430,6 +1616,21 @@ impl Scene {
         }
         if let Some(e) = self.output.every {
             positive("output", "every", e)?;
+            let frames = self.time.end / e;
+            if frames > MAX_FRAMES {
+                return Err(src.error(
+                    "output",
+                    "every",
+                    format!("{e} s gives {frames:.3e} frames to time.end = {} s (more than {MAX_FRAMES:e}; each frame writes a particle snapshot): choose a longer interval", self.time.end),
+                ));
+            }
+        }
+        if self.guard.max_steps.is_nan() || self.guard.max_steps < 1.0 {
+            return Err(src.error(
+                "guard",
+                "max_steps",
+                format!("needs at least 1 step; got {}", self.guard.max_steps),
+            ));
         }
         if self.guard.density_band.len() != 2
             || !(self.guard.density_band[0] < 1.0 && self.guard.density_band[1] > 1.0)

@@ -176,6 +176,9 @@ pub trait Observer {
     fn frame(&mut self, _t: f64, _end: f64, _row: &Row) {}
     /// A warning, also kept in [`RunSummary::warnings`].
     fn warning(&mut self, _message: &str) {}
+    /// The output folder was opened (after the set-up succeeded): from here on a stop keeps
+    /// what was written.
+    fn output_opened(&mut self, _dir: &Path) {}
 }
 
 /// An observer that ignores everything.
@@ -275,6 +278,22 @@ impl Sensors {
     }
 }
 
+/// The files a run writes into its folder (and a rerun replaces).
+fn is_run_output(name: &str) -> bool {
+    let numbered = |prefix: &str, ext: &str| {
+        name.strip_prefix(prefix)
+            .and_then(|r| r.strip_suffix(ext))
+            .is_some_and(|m| !m.is_empty())
+    };
+    matches!(
+        name,
+        "scene.toml" | "run.mcap" | "diagnostics.csv" | "particles.pvd"
+    ) || numbered("frame_", ".vtu")
+        || numbered("probe_", ".csv")
+        || numbered("gauge_", ".csv")
+        || name.ends_with(".tmp")
+}
+
 struct Writers {
     dir: PathBuf,
     mcap: Option<output::mcap::Recorder>,
@@ -283,12 +302,34 @@ struct Writers {
 }
 
 impl Writers {
-    fn open(dir: &Path, scene: &Scene) -> Result<Self> {
-        std::fs::create_dir_all(dir).map_err(|e| Error::Io {
+    /// Create the folder, remove the outputs a previous run left there (only the files a run
+    /// writes: a reused folder must not mix two runs' frames), write the scene as run (with the
+    /// end time actually used) and open the recording.
+    fn open(dir: &Path, scene: &Scene, end: f64) -> Result<Self> {
+        let io = |e: std::io::Error| Error::Io {
             path: dir.display().to_string(),
             source: e,
+        };
+        std::fs::create_dir_all(dir).map_err(io)?;
+        for entry in std::fs::read_dir(dir).map_err(io)? {
+            let path = entry.map_err(io)?.path();
+            let name = path
+                .file_name()
+                .map(|n| n.to_string_lossy().to_string())
+                .unwrap_or_default();
+            if is_run_output(&name) && path.is_file() {
+                std::fs::remove_file(&path).map_err(|e| Error::Io {
+                    path: path.display().to_string(),
+                    source: e,
+                })?;
+            }
+        }
+        let mut as_run = scene.clone();
+        as_run.time.end = end;
+        let text = toml::to_string(&as_run).map_err(|e| Error::Io {
+            path: dir.join("scene.toml").display().to_string(),
+            source: std::io::Error::other(format!("the scene could not be written as TOML: {e}")),
         })?;
-        let text = toml::to_string(scene).unwrap_or_default();
         output::write_atomic(&dir.join("scene.toml"), text.as_bytes())?;
         let mcap = if scene.output.mcap {
             let probes: Vec<&str> = scene.probes.iter().map(|p| p.name.as_str()).collect();
@@ -372,16 +413,30 @@ pub fn run_observed(
     let start = std::time::Instant::now();
     let end = opts.until.unwrap_or(scene.time.end);
     let every = scene.output.every.unwrap_or(end / 20.0);
+    if end / every > crate::scene::MAX_FRAMES {
+        return Err(Error::Setting {
+            field: "output.every".into(),
+            reason: format!(
+                "{every} s gives {:.3e} frames to t = {end} s (more than {:e}): choose a longer interval",
+                end / every,
+                crate::scene::MAX_FRAMES
+            ),
+        });
+    }
     let mut sim = Simulation::new(scene)?;
     for w in &sim.warnings {
         observer.warning(w);
     }
     let mut writers = match &opts.out_dir {
-        Some(d) => Some(Writers::open(d, &sim.scene)?),
+        Some(d) => {
+            let w = Writers::open(d, &sim.scene, end)?;
+            observer.output_opened(d);
+            Some(w)
+        }
         None => None,
     };
     sim.ensure_rates()?;
-    let mut rows = vec![sim.diagnostics(0.0)?];
+    let mut rows = vec![sim.checked_diagnostics(0.0)?];
     let mut sensors = Sensors::new(&sim.scene, every);
     sensors.sample(&sim, writers.as_mut())?;
     if let Some(w) = writers.as_mut() {
@@ -396,12 +451,24 @@ pub fn run_observed(
         while sim.t < end * (1.0 - 1e-12) {
             let target = next.min(end);
             let (dt, lim) = sim.step(target - sim.t)?;
+            let left = (end - sim.t) / dt;
+            if left > sim.params.max_steps {
+                return Err(sim.too_many_steps(dt, lim, end));
+            }
+            if sim.step == 1 && left > 1e6 {
+                let w = format!(
+                    "about {left:.2e} steps to t = {end} s at the first Δt = {dt:.3e} s (limited by {}): a long run",
+                    lim.as_str()
+                );
+                observer.warning(&w);
+                sim.warnings.push(w);
+            }
             sensors.sample(&sim, writers.as_mut())?;
             dt_min = dt_min.min(dt);
             *counts.entry(lim).or_default() += 1;
             let dt_nominal = sim.params.fixed_dt.unwrap_or(dt);
             if sim.t >= target - 1e-6 * dt_nominal {
-                let mut row = sim.diagnostics(dt)?;
+                let mut row = sim.checked_diagnostics(dt)?;
                 row.dt_min = dt_min;
                 row.dt_limiter = counts
                     .iter()

@@ -17,7 +17,11 @@ pub struct Built {
 
 fn bad(scene: &Scene, block: usize, reason: impl std::fmt::Display) -> Error {
     Error::Block {
-        scene: scene.name.clone(),
+        at: scene
+            .block_origins
+            .get(block.wrapping_sub(1))
+            .cloned()
+            .unwrap_or_else(|| format!("scene {}", scene.name)),
         block,
         reason: reason.to_string(),
     }

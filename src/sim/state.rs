@@ -109,6 +109,8 @@ pub struct StepParams {
     pub viscous: f64,
     /// The guard: stop when the adaptive Δt falls below this fraction of the first step.
     pub dt_collapse: f64,
+    /// [`crate::scene::GuardSpec::max_steps`].
+    pub max_steps: f64,
     pub density_band: [f64; 2],
     pub stop_on_crossing: bool,
     /// XSPH ε, when enabled.
@@ -131,6 +133,7 @@ impl StepParams {
             force: scene.time.force,
             viscous: scene.time.viscous,
             dt_collapse: scene.guard.dt_collapse,
+            max_steps: scene.guard.max_steps,
             density_band: [band[0], band[1]],
             stop_on_crossing: scene.guard.stop_on_crossing,
             xsph: scene.physics.xsph,
@@ -398,13 +401,24 @@ pub(crate) fn pick_continuity<K: RadialKernel>(_k: K, scene: &Scene) -> Continui
 
 pub(crate) fn unstable_from(sim: &Simulation, e: Error) -> Error {
     match e {
-        Error::OutsideDomain { particle, position, domain } => Error::Unstable(Box::new(Instability {
+        Error::OutsideDomain {
+            particle,
+            position,
+            domain,
+        } => Error::Unstable(Box::new(Instability {
             step: sim.step,
             t: sim.t,
             particles: vec![particle],
             quantity: "position".into(),
             value: position,
-            cause: format!("the particle left the search domain {domain}: it crossed a wall or the flow blew up"),
+            cause: if sim.step_too_large() {
+                format!(
+                    "{}; the particle left the search domain {domain}",
+                    sim.cause()
+                )
+            } else {
+                format!("the particle left the search domain {domain}: it crossed a wall or the flow blew up")
+            },
         })),
         Error::NonFinitePosition { particle, position } => Error::Unstable(Box::new(Instability {
             step: sim.step,
@@ -494,6 +508,68 @@ impl Simulation {
         best
     }
 
+    /// The report of a step too small to reach the end time within `guard.max_steps`.
+    pub(crate) fn too_many_steps(&self, dt: f64, lim: Limiter, end: f64) -> Error {
+        let n = self.parts.n_fluid;
+        let fastest = (0..n).max_by(|&a, &b| {
+            let s = |i: usize| self.parts.velocity[i][0].hypot(self.parts.velocity[i][1]);
+            s(a).total_cmp(&s(b))
+        });
+        let v_max = fastest.map_or(0.0, |i| {
+            self.parts.velocity[i][0].hypot(self.parts.velocity[i][1])
+        });
+        let why = match lim {
+            Limiter::Fixed => "the scene's fixed time.dt".to_string(),
+            Limiter::Viscous => format!(
+                "the viscous criterion Δt ≤ C_ν h²/ν with ν = {} m²/s",
+                self.prm.nu
+            ),
+            Limiter::Force => "the force criterion Δt ≤ C_f √(h/|a|max): an acceleration blew up".to_string(),
+            _ => format!(
+                "the sound-speed criterion Δt ≤ C h/(c + |v|max) with max|v| = {v_max:.3e} m/s, c0 = {} m/s",
+                self.eos.c0
+            ),
+        };
+        Error::Unstable(Box::new(Instability {
+            step: self.step,
+            t: self.t,
+            particles: match lim {
+                Limiter::Cfl | Limiter::Force => fastest.into_iter().collect(),
+                _ => vec![],
+            },
+            quantity: "dt".into(),
+            value: format!(
+                "{dt:.3e} s (limited by {}) leaves {:.3e} steps to t = {end} s, more than guard.max_steps = {:e}",
+                lim.as_str(),
+                (end - self.t) / dt,
+                self.params.max_steps
+            ),
+            cause: format!("{why}; raise guard.max_steps to run it anyway"),
+        }))
+    }
+
+    /// The step exceeded what the explicit schemes are stable with: a fixed Δt above the CFL
+    /// limit, or an adaptive one with a Courant coefficient above 0.4.
+    pub(crate) fn step_too_large(&self) -> bool {
+        self.last_cfl_ratio > 1.0 || !self.coefficients_above_stable_range().is_empty()
+    }
+
+    /// The adaptive step's coefficients above the explicit schemes' stable range (0.4: Monaghan
+    /// 1992 uses 0.3 for the Courant number, Morris et al. 1997 0.25 for both criteria).
+    fn coefficients_above_stable_range(&self) -> Vec<String> {
+        if self.params.fixed_dt.is_some() || self.isph.is_some() {
+            return vec![];
+        }
+        [
+            ("time.cfl", self.params.cfl),
+            ("time.force", self.params.force),
+        ]
+        .iter()
+        .filter(|(_, c)| *c > 0.4)
+        .map(|(k, c)| format!("{k} = {c}"))
+        .collect()
+    }
+
     pub(crate) fn cause(&self) -> String {
         let v_max = self.parts.velocity[..self.parts.n_fluid]
             .iter()
@@ -504,6 +580,13 @@ impl Simulation {
             format!(
                 "dt above the CFL limit by {:.1}× (reduce time.dt or use the adaptive step)",
                 self.last_cfl_ratio
+            )
+        } else if self.step_too_large() {
+            let high = self.coefficients_above_stable_range();
+            format!(
+                "{} above the explicit schemes' stable range (≲ 0.4; Monaghan 1992 uses 0.3, Morris et al. 1997 0.25): reduce {}",
+                high.join(", "),
+                if high.len() == 1 { "it" } else { "them" }
             )
         } else if v_max > 0.1 * self.eos.c0 {
             format!(
@@ -611,7 +694,7 @@ impl Simulation {
                     self.params.boundary_name
                 )
             };
-            if self.last_cfl_ratio > 1.0 {
+            if self.step_too_large() {
                 cause = format!("{}; {cause}", self.cause());
             }
             return bad(
@@ -702,6 +785,23 @@ impl Simulation {
         })
     }
 
+    /// [`Simulation::diagnostics`], stopping the run with a report when a value is not finite
+    /// (before it is written anywhere).
+    pub fn checked_diagnostics(&self, dt: f64) -> Result<Row> {
+        let row = self.diagnostics(dt)?;
+        if let Some((name, v)) = row.non_finite() {
+            return Err(Error::Unstable(Box::new(Instability {
+                step: self.step,
+                t: self.t,
+                particles: vec![],
+                quantity: format!("diagnostics {name}"),
+                value: v.to_string(),
+                cause: self.cause(),
+            })));
+        }
+        Ok(row)
+    }
+
     pub fn diagnostics(&self, dt: f64) -> Result<Row> {
         let (mut shepard, nl) = self.shepard_with_neighbours()?;
         if self.isph.is_some() {
@@ -788,6 +888,40 @@ mod tests {
         );
         assert_eq!(lim, Limiter::Viscous);
         assert!((dtv - ts.viscous * h * h / s.prm.nu).abs() <= 1e-12 * dtv);
+    }
+
+    /// The implicit mode's Δt (no sound speed): C h/|v|max while the flow moves, the force
+    /// criterion C_f √(h/|a|max) of the predicted acceleration otherwise. A uniform 10 m/s makes
+    /// the CFL criterion bind; at rest only the force criterion (gravity) is left.
+    #[test]
+    fn implicit_dt_takes_the_flow_speed_then_the_force() {
+        let sets: Vec<String> = [
+            "integrator.scheme=\"isph\"",
+            "boundary.model=\"dynamic\"",
+            "boundary.lennard-jones=",
+            "particles.dx=0.02",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        let (scene, _) = Scene::load("dam-break", &sets).unwrap();
+        let mut s = Simulation::new(scene).unwrap();
+        let mut scheme = crate::sim::build_scheme(&s.scene);
+        let (h, cfl, force) = (s.prm.h, s.params.cfl, s.params.force);
+        for i in 0..s.parts.n_fluid {
+            s.parts.velocity[i] = [6.0, -8.0];
+        }
+        let (dt, lim) = scheme.dt_limit(&mut s).unwrap();
+        eprintln!("moving at 10 m/s: dt = {dt:.4e} s ({})", lim.as_str());
+        assert_eq!(lim, Limiter::Cfl);
+        assert!((dt - cfl * h / 10.0).abs() <= 1e-14 * dt, "{dt}");
+        for i in 0..s.parts.n_fluid {
+            s.parts.velocity[i] = [0.0, 0.0];
+        }
+        let (dt, lim) = scheme.dt_limit(&mut s).unwrap();
+        eprintln!("at rest: dt = {dt:.4e} s ({})", lim.as_str());
+        assert_eq!(lim, Limiter::Force);
+        assert!(dt.is_finite() && dt <= force * (h / 9.81).sqrt() * (1.0 + 1e-9));
     }
 
     /// The Lennard-Jones strength defaults to D = 5 g H (Monaghan 1994) with H the fluid column

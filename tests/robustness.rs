@@ -1,0 +1,320 @@
+//! Issue 13's classes of bad input and absurd settings, through the CLI as a user meets them:
+//! each exits with its code (2: bad input, refused before anything runs; 1: a run that stopped)
+//! and prints its exact message, and nothing wrong reaches the output folder.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_verisph"))
+}
+
+/// Run the CLI; (exit code, stderr).
+fn cli(args: &[&str]) -> (i32, String) {
+    let out = Command::new(bin()).args(args).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    println!("$ verisph {}\n{err}", args.join(" "));
+    (out.status.code().unwrap_or(-1), err)
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("verisph-robust-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn builtin(name: &str) -> &'static str {
+    verisph::scene::BUILTIN
+        .iter()
+        .find(|(n, _)| *n == name)
+        .unwrap()
+        .1
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.to_str().unwrap().to_string()
+}
+
+#[test]
+fn refused_at_load_with_field_and_reason() {
+    let cases: &[(&[&str], &str)] = &[
+        (
+            &["--set", "name=\"../../evil\""],
+            "scenes/dam-break.toml (built in):3: field name: \"../../evil\" is not a file-name-safe name (letters, digits, -, _ and ., not starting with .): it names the output folder out/<name>",
+        ),
+        (
+            &["--set", "boundary.lennard-jones.strength=-1"],
+            "field boundary.lennard-jones.strength: must be a positive number, got -1 (a wall that pulls or does nothing is not a wall)",
+        ),
+        (
+            &["--set", "boundary.lennard-jones.r0=0"],
+            "field boundary.lennard-jones.r0: must be a positive number, got 0",
+        ),
+        (
+            &["--set", "boundary.lennard-jones.p1=2", "--set", "boundary.lennard-jones.p2=4"],
+            "field boundary.lennard-jones.p1: needs p1 > p2 > 0 (Monaghan 1994: 4 and 2; 12 and 6 are common); got p1 = 2, p2 = 4",
+        ),
+        (
+            &["--set", "="],
+            "--set: \"=\": the key path \"\" has an empty part (expected key.path=value, e.g. fluid.c0=40)",
+        ),
+        (
+            &["--set", "output.every=1e-9"],
+            "scenes/dam-break.toml (built in):46: field output.every: 0.000000001 s gives 2.143e8 frames to time.end = 0.2143 s (more than 1e6; each frame writes a particle snapshot): choose a longer interval",
+        ),
+        (
+            &["--set", "particles.dx=1e-6"],
+            "field particles.dx: dx = 0.000001 gives about 2.001e10 particles (2.000e10 fluid from the blocks, 7.200e6 wall particles in 4 layers): more than 2^32 − 1",
+        ),
+    ];
+    for (sets, expect) in cases {
+        let mut args = vec!["run", "dam-break", "--no-output"];
+        args.extend_from_slice(sets);
+        let (code, err) = cli(&args);
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains(expect), "expected\n  {expect}\nin\n  {err}");
+    }
+    let (code, err) = cli(&[
+        "run",
+        "dam-break-dynamic",
+        "--no-output",
+        "--set",
+        "boundary.dynamic.layers=0",
+    ]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("field boundary.dynamic.layers: needs at least 1 layer of wall particles"),
+        "{err}"
+    );
+    // The memory estimate (100 000 dynamic wall layers) names the figure and the override.
+    let (code, err) = cli(&[
+        "run",
+        "dam-break-dynamic",
+        "--no-output",
+        "--set",
+        "boundary.dynamic.layers=100000",
+    ]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("7.200e7 wall particles in 100000 layers), about 144.0 GB by the estimate, more than the")
+            && err.contains("set guard.check_memory = false to run anyway"),
+        "{err}"
+    );
+}
+
+#[test]
+fn block_errors_cite_their_own_block_and_line() {
+    let dir = scratch("blocks");
+    let base = builtin("hydrostatic-tank");
+    // A second block whose region is never true: the set-up names block 2 at its own line.
+    let lines = base.lines().count();
+    let text = format!(
+        "{base}\n[[block]]\nshape = \"region\"\nlo = [0.0, 0.55]\nhi = [0.1, 0.6]\nregion = \"x < -1\"\n"
+    );
+    let path = write(&dir, "never.toml", &text);
+    let (code, err) = cli(&["run", &path, "--out", dir.join("o").to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    let expect = format!(
+        "{path}:{}: [[block]] 2: contains no lattice node (dx = 0.0125)",
+        lines + 2
+    );
+    assert!(err.contains(&expect), "expected {expect} in {err}");
+    assert!(err.contains("nothing was written to"), "{err}");
+    assert!(!dir.join("o").join("scene.toml").exists());
+    // A region that uses t, and integer division by zero in a velocity: errors of block 2.
+    for (field, value, expect) in [
+        ("region", "\"t < 1\"", "[[block]] 2"),
+        ("velocity", "[\"1/0\", \"0\"]", "[[block]] 2"),
+    ] {
+        let text = format!(
+            "{base}\n[[block]]\nshape = \"{}\"\nlo = [0.0, 0.55]\nhi = [0.1, 0.6]\n{field} = {value}\n",
+            if field == "region" { "region" } else { "rectangle" }
+        );
+        let path = write(&dir, "bad2.toml", &text);
+        let (code, err) = cli(&["run", &path, "--no-output"]);
+        assert_eq!(code, 2, "{err}");
+        assert!(
+            err.contains(&format!("{path}:{}", lines + 2)) && err.contains(expect),
+            "{err}"
+        );
+    }
+    // A validation error in block 2 cites block 2's line, not block 1's.
+    let text = format!(
+        "{base}\n[[block]]\nshape = \"rectangle\"\nlo = [0.0, 0.55]\nhi = [0.1, 0.6, 1.0]\n"
+    );
+    let path = write(&dir, "dims.toml", &text);
+    let (code, err) = cli(&["run", &path, "--no-output"]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains(&format!(
+            "{path}:{}: [[block]] 2 field hi: needs 2 components, got 3",
+            lines + 5
+        )),
+        "{err}"
+    );
+    // An initial pressure with summation density would be ignored: refused.
+    let tg = builtin("taylor-green").replace(
+        "velocity = [",
+        "pressure = \"-0.25 * (math::cos(4*pi*x) + math::cos(4*pi*y))\"\nvelocity = [",
+    );
+    let path = write(&dir, "tg.toml", &tg);
+    let (code, err) = cli(&["run", &path, "--no-output"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("[[block]] 1 field pressure: an initial pressure sets the density through the equation of state, but physics.density = \"summation\" recomputes"), "{err}");
+    // A deeply nested expression is an error, not a stack overflow.
+    let deep = format!("{}x{}", "(".repeat(100_000), ")".repeat(100_000));
+    let text = base.replace(
+        "hi = [0.5, 0.5]",
+        &format!("hi = [0.5, 0.5]\nvelocity = [\"{deep}\", \"0\"]"),
+    );
+    let path = write(&dir, "deep.toml", &text);
+    let (code, err) = cli(&["run", &path, "--no-output"]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("field velocity: expression of 200001 characters: longer than 2000"),
+        "{err}"
+    );
+    // Headers with a trailing comment keep their lines.
+    let text = base
+        .replace("[time]", "[time]   # adaptive")
+        .replace("end = ", "end = -");
+    let path = write(&dir, "comment.toml", &text);
+    let (code, err) = cli(&["run", &path, "--no-output"]);
+    assert_eq!(code, 2);
+    let line = text.lines().position(|l| l.starts_with("end = -")).unwrap() + 1;
+    assert!(
+        err.contains(&format!("{path}:{line}: field time.end")),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn runs_that_cannot_finish_stop_with_a_report() {
+    // A fixed Δt that would take 2e11 steps.
+    let (code, err) = cli(&["run", "dam-break", "--no-output", "--set", "time.dt=1e-12"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("dt = 1.000e-12 s (limited by fixed) leaves 2.143e11 steps to t = 0.2143 s, more than guard.max_steps = 1e9; likely cause: the scene's fixed time.dt; raise guard.max_steps to run it anyway"), "{err}");
+    // A velocity of 1e160: E_kin overflows; the run stops at t = 0 before writing a NaN.
+    let dir = scratch("fast");
+    let text = builtin("hydrostatic-tank").replace(
+        "hi = [0.5, 0.5]",
+        "hi = [0.5, 0.5]\nvelocity = [\"1e160\", \"0\"]",
+    );
+    let path = write(&dir, "fast.toml", &text);
+    let (code, err) = cli(&["run", &path, "--out", dir.join("o").to_str().unwrap()]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains(
+            "the run went unstable: at step 0, t = 0.000000e0 s: diagnostics kinetic_energy = inf"
+        ),
+        "{err}"
+    );
+    // An adaptive step with the Courant coefficient at 2: the report names time.cfl.
+    let (code, err) = cli(&[
+        "run",
+        "dam-break",
+        "--no-output",
+        "--set",
+        "time.cfl=2.0",
+        "--set",
+        "time.force=2.0",
+    ]);
+    assert_eq!(code, 1);
+    assert!(err.contains("likely cause: time.cfl = 2, time.force = 2 above the explicit schemes' stable range (≲ 0.4; Monaghan 1992 uses 0.3, Morris et al. 1997 0.25): reduce them"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn outputs_are_checked_before_and_replaced_on_rerun() {
+    let dir = scratch("out");
+    let o = dir.join("run");
+    // Twenty frames, then a rerun to a shorter --until with the same folder: no stale frame.
+    let (code, _) = cli(&[
+        "run",
+        "hydrostatic-tank",
+        "--until",
+        "0.02",
+        "--set",
+        "output.every=0.001",
+        "--out",
+        o.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0);
+    let count = |d: &Path| {
+        std::fs::read_dir(d)
+            .unwrap()
+            .filter(|e| {
+                e.as_ref()
+                    .unwrap()
+                    .file_name()
+                    .to_string_lossy()
+                    .starts_with("frame_")
+            })
+            .count()
+    };
+    assert_eq!(count(&o), 21);
+    std::fs::write(o.join("notes.txt"), "mine").unwrap();
+    let (code, _) = cli(&[
+        "run",
+        "hydrostatic-tank",
+        "--until",
+        "0.01",
+        "--set",
+        "output.every=0.005",
+        "--out",
+        o.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0);
+    assert_eq!(count(&o), 3, "stale frames of the first run are left");
+    assert!(
+        o.join("notes.txt").exists(),
+        "a file that is not a run output was removed"
+    );
+    // The written scene is the one that ran: its end time is --until's.
+    let scene = std::fs::read_to_string(o.join("scene.toml")).unwrap();
+    assert!(scene.contains("end = 0.01"), "{scene}");
+    // inspect refuses what is not a recording.
+    let (code, err) = cli(&["inspect", o.join("scene.toml").to_str().unwrap()]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("not an MCAP file (it does not start with the MCAP magic bytes"),
+        "{err}"
+    );
+    let (code, err) = cli(&["inspect", "/dev/zero"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("/dev/zero: not a regular file"), "{err}");
+    // An output folder that cannot be created: refused before the runs.
+    let blocker = dir.join("file");
+    std::fs::write(&blocker, "").unwrap();
+    let bad = blocker.join("sub");
+    for cmd in ["run", "compare", "compare-boundaries"] {
+        let (code, err) = cli(&[cmd, "hydrostatic-tank", "--out", bad.to_str().unwrap()]);
+        assert_eq!(code, 2, "{cmd}");
+        assert!(
+            err.contains(&format!(
+                "--out {}: cannot create the folder",
+                bad.display()
+            )),
+            "{err}"
+        );
+    }
+    // compare validates every variant before the first run.
+    let t = std::time::Instant::now();
+    let (code, err) = cli(&[
+        "compare",
+        "dam-break",
+        "--set",
+        "physics.density_diffusion={model=\"fourtakas\"}",
+        "--out",
+        dir.join("c").to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("the isph variant: scenes/dam-break.toml (built in): field physics.density_diffusion: the implicit mode keeps ρ = ρ0"), "{err}");
+    assert!(!err.contains("forward-euler  "), "a run started: {err}");
+    println!("refused in {:.2} s", t.elapsed().as_secs_f64());
+    std::fs::remove_dir_all(&dir).ok();
+}
