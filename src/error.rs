@@ -70,6 +70,13 @@ pub enum Error {
     #[error("{field}: {reason}")]
     Setting { field: String, reason: String },
 
+    #[error("interrupted at step {step}, t = {t:.6e} s{}", match checkpoint { Some(d) => format!(": checkpoint written; go on with `verisph run --resume {d}`"), None => " (no output folder: nothing to resume from)".to_string() })]
+    Interrupted {
+        t: f64,
+        step: u64,
+        checkpoint: Option<String>,
+    },
+
     #[error("internal error (a bug, please report it): {0}")]
     Internal(&'static str),
 

@@ -56,6 +56,17 @@ enum Command {
         /// Exit after this many frames without finishing the recording (tests interrupted runs).
         #[arg(long, hide = true)]
         abort_after_frames: Option<usize>,
+        /// Write a checkpoint (checkpoint.json in the output folder) every T simulated seconds
+        /// (at the first frame after each T); Ctrl-C and SIGTERM always write one.
+        #[arg(long, value_name = "T")]
+        checkpoint_every: Option<f64>,
+        /// Go on from the checkpoint in this run folder (the scene is the checkpoint's; a
+        /// scene given too, or --set, must not differ from it).
+        #[arg(long, value_name = "DIR")]
+        resume: Option<PathBuf>,
+        /// Stop as Ctrl-C would after this many steps (tests interruption and resume).
+        #[arg(long, hide = true)]
+        stop_after_steps: Option<u64>,
     },
     /// List the built-in scenes.
     Scenes,
@@ -122,14 +133,20 @@ fn main() -> ExitCode {
             sets,
             no_output,
             abort_after_frames,
-        } => run_scene(
-            scene.as_deref(),
+            checkpoint_every,
+            resume,
+            stop_after_steps,
+        } => run_scene(RunArgs {
+            scene: scene.as_deref(),
             out,
             until,
-            &sets,
+            sets: &sets,
             no_output,
             abort_after_frames,
-        ),
+            checkpoint_every,
+            resume,
+            stop_after_steps,
+        }),
         Command::Scenes => {
             for (name, text) in verisph::scene::BUILTIN {
                 let desc = text
@@ -363,40 +380,136 @@ fn run_verify(json: bool, full: bool, list: bool, names: &[String]) -> ExitCode 
     }
 }
 
-fn run_scene(
-    scene: Option<&str>,
+struct RunArgs<'a> {
+    scene: Option<&'a str>,
     out: Option<PathBuf>,
     until: Option<f64>,
-    sets: &[String],
+    sets: &'a [String],
     no_output: bool,
     abort_after_frames: Option<usize>,
-) -> ExitCode {
-    let name = scene.unwrap_or(verisph::scene::DEFAULT_SCENE);
-    let (scene, _src) = match verisph::scene::Scene::load(name, sets) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("verisph run: {e}");
-            return ExitCode::from(2);
+    checkpoint_every: Option<f64>,
+    resume: Option<PathBuf>,
+    stop_after_steps: Option<u64>,
+}
+
+/// The scene and checkpoint of `--resume DIR`: the checkpoint's scene, refused when a scene
+/// named too (or `--set`) differs from it, or when --until or --out would change the run.
+fn resume_scene(
+    dir: &std::path::Path,
+    a: &RunArgs,
+) -> Result<(verisph::scene::Scene, verisph::sim::checkpoint::Checkpoint), String> {
+    use verisph::sim::checkpoint::{scene_differences, Checkpoint, FILE};
+    let cp = Checkpoint::read(dir).map_err(|e| e.to_string())?;
+    let source = verisph::scene::Source {
+        file: dir.join(FILE).display().to_string(),
+        text: cp.scene.clone(),
+    };
+    let given = match a.scene {
+        Some(name) => Some(
+            verisph::scene::Scene::load(name, a.sets)
+                .map_err(|e| e.to_string())?
+                .0,
+        ),
+        None if !a.sets.is_empty() => {
+            Some(verisph::scene::Scene::parse(&source, a.sets).map_err(|e| e.to_string())?)
+        }
+        None => None,
+    };
+    if let Some(mut g) = given {
+        g.time.end = cp.driver.end;
+        let text = toml::to_string(&g).unwrap_or_default();
+        let diff = scene_differences(&cp.scene, &text);
+        if !diff.is_empty() {
+            return Err(format!(
+                "--resume {}: the scene differs from the checkpoint's ({}); resume with the checkpoint's scene (no SCENE, no --set) or start a new run",
+                dir.display(),
+                diff.join("; ")
+            ));
+        }
+    }
+    if let Some(t) = a.until {
+        if t != cp.driver.end {
+            return Err(format!("--resume {}: --until {t} differs from the checkpoint's end time {} (the output cadence depends on it)", dir.display(), cp.driver.end));
+        }
+    }
+    if a.out.as_deref().is_some_and(|o| o != dir) || a.no_output {
+        return Err(format!("--resume {}: a resumed run continues the outputs in its own folder (no --out, no --no-output)", dir.display()));
+    }
+    let scene = verisph::scene::Scene::parse(&source, &[]).map_err(|e| e.to_string())?;
+    Ok((scene, cp))
+}
+
+fn run_scene(a: RunArgs) -> ExitCode {
+    let name = a.scene.unwrap_or(verisph::scene::DEFAULT_SCENE);
+    let mut resume = None;
+    let scene = if let Some(dir) = &a.resume {
+        match resume_scene(dir, &a) {
+            Ok((s, cp)) => {
+                resume = Some(cp);
+                s
+            }
+            Err(e) => {
+                eprintln!("verisph run: {e}");
+                return ExitCode::from(2);
+            }
+        }
+    } else {
+        match verisph::scene::Scene::load(name, a.sets) {
+            Ok((s, _)) => s,
+            Err(e) => {
+                eprintln!("verisph run: {e}");
+                return ExitCode::from(2);
+            }
         }
     };
+    let until = if resume.is_some() { None } else { a.until };
     if let Some(t) = until {
         if !(t.is_finite() && t > 0.0) {
             eprintln!("verisph run: --until {t}: the end time must be a positive number");
             return ExitCode::from(2);
         }
     }
-    let out_dir =
-        (!no_output).then(|| out.unwrap_or_else(|| PathBuf::from("out").join(&scene.name)));
+    if let Some(t) = a.checkpoint_every {
+        if !(t.is_finite() && t > 0.0) {
+            eprintln!(
+                "verisph run: --checkpoint-every {t}: needs a positive number of simulated seconds"
+            );
+            return ExitCode::from(2);
+        }
+    }
+    let out_dir = match &a.resume {
+        Some(d) => Some(d.clone()),
+        None => (!a.no_output).then(|| {
+            a.out
+                .clone()
+                .unwrap_or_else(|| PathBuf::from("out").join(&scene.name))
+        }),
+    };
     if let Some(d) = &out_dir {
         if let Err(e) = writable_dir(d) {
             eprintln!("verisph run: {e}");
             return ExitCode::from(2);
         }
     }
+    // Ctrl-C and SIGTERM (installed explicitly, also when SIGINT was inherited as ignored):
+    // the run finishes its step, writes a checkpoint and closes its outputs.
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        if let Err(e) = ctrlc::set_handler(move || {
+            stop.store(true, std::sync::atomic::Ordering::SeqCst);
+        }) {
+            eprintln!("warning: no Ctrl-C handler ({e}): an interrupted run will not checkpoint");
+        }
+    }
     let opts = verisph::sim::RunOptions {
         out_dir: out_dir.clone(),
         until,
-        abort_after_frames,
+        abort_after_frames: a.abort_after_frames,
+        checkpoint_every: a.checkpoint_every,
+        resume,
+        stop: Some(stop),
+        stop_after_steps: a.stop_after_steps,
     };
     let estimate = scene.estimated_particles();
     eprintln!(
@@ -464,6 +577,7 @@ fn run_scene(
             }
             match e {
                 verisph::Error::Aborted { .. } => return ExitCode::from(3),
+                verisph::Error::Interrupted { .. } => return ExitCode::from(130),
                 // The scene's blocks could not be built: bad input, like a loader error.
                 verisph::Error::Block { .. } | verisph::Error::Setting { .. } => {
                     return ExitCode::from(2)
@@ -476,15 +590,15 @@ fn run_scene(
 }
 
 fn inspect(path: &std::path::Path) -> ExitCode {
-    let file = if path.is_dir() {
-        path.join("run.mcap")
+    let (dir, file) = if path.is_dir() {
+        (Some(path.to_path_buf()), path.join("run.mcap"))
     } else {
-        path.to_path_buf()
+        (None, path.to_path_buf())
     };
     match verisph::output::mcap::read(&file) {
         Ok(r) => {
             println!(
-                "{}: {} frames, {} diagnostics rows, {}",
+                "{}: {} frames, {} diagnostics rows, recording {}",
                 file.display(),
                 r.frames.len(),
                 r.rows.len(),
@@ -492,18 +606,78 @@ fn inspect(path: &std::path::Path) -> ExitCode {
                     "complete".to_string()
                 } else {
                     format!(
-                        "unfinished (recovered the complete chunks; {})",
-                        r.error.unwrap_or_default()
+                        "unfinished (the process was killed; recovered the complete chunks: {})",
+                        r.error.clone().unwrap_or_default()
                     )
                 }
             );
+            if let Some(d) = &dir {
+                if let Ok(text) = std::fs::read_to_string(d.join("scene.toml")) {
+                    if let Ok(scene) = toml::from_str::<verisph::scene::Scene>(&text) {
+                        println!(
+                            "scene {} ({}), {} scheme, {} walls, end t = {} s",
+                            scene.name,
+                            scene.description,
+                            format!("{:?}", scene.integrator.scheme()).to_lowercase(),
+                            scene.boundary_name(),
+                            scene.time.end
+                        );
+                    }
+                }
+            }
             if let (Some(f), Some(l)) = (r.frames.first(), r.frames.last()) {
+                let fluid = l.kind.iter().filter(|k| **k == 0).count();
                 println!(
-                    "t from {} to {} s, {} particles per frame",
+                    "t from {} to {} s (step {}), {} particles per frame ({fluid} fluid)",
                     f.t,
                     l.t,
+                    l.step,
                     l.x.len()
                 );
+            }
+            if !r.rows.is_empty() {
+                let range = |f: fn(&verisph::diagnostics::Row) -> f64| {
+                    r.rows
+                        .iter()
+                        .map(f)
+                        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                            (a.min(v), b.max(v))
+                        })
+                };
+                let (e0, e1) = range(|r| r.total_energy);
+                let (_, v) = range(|r| r.speed_max);
+                let (_, de) = range(|r| r.density_error_max);
+                let (p0, p1) = (range(|r| r.pressure_min).0, range(|r| r.pressure_max).1);
+                println!("E_total in [{e0:.6e}, {e1:.6e}] J, max|v| ≤ {v:.4} m/s, density error ≤ {:.3} %, P in [{p0:.4e}, {p1:.4e}] Pa", 100.0 * de);
+            }
+            if let Some(d) = &dir {
+                let status = std::fs::read(d.join("status.json"))
+                    .ok()
+                    .and_then(|b| serde_json::from_slice::<verisph::sim::RunStatus>(&b).ok());
+                let checkpoint = verisph::sim::checkpoint::Checkpoint::read(d).ok();
+                match (&status, r.complete) {
+                    (Some(s), _) if s.status == "finished" => {
+                        println!("finished at t = {} s, step {}", s.t, s.step)
+                    }
+                    (Some(s), _) => println!(
+                        "{} at t = {} s, step {} (end {} s): {}",
+                        s.status, s.t, s.step, s.end, s.message
+                    ),
+                    (None, false) => println!("killed before it could record how it ended"),
+                    (None, true) => {
+                        println!("no status.json (a run before 2026-12-15 or written elsewhere)")
+                    }
+                }
+                match checkpoint {
+                    Some(cp) if status.as_ref().is_none_or(|s| s.status != "finished") => println!(
+                        "resumable: checkpoint at t = {} s, step {}: verisph run --resume {}",
+                        cp.t,
+                        cp.step,
+                        d.display()
+                    ),
+                    Some(cp) => println!("checkpoint at t = {} s (the run has finished since)", cp.t),
+                    None => println!("not resumable (no checkpoint.json; write one with --checkpoint-every T, or Ctrl-C)"),
+                }
             }
             ExitCode::SUCCESS
         }

@@ -171,7 +171,7 @@ pub fn sample_gauge<K: Kernel<2>>(
 }
 
 /// The recorded series of a run, one per probe and gauge (in scene order).
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Series {
     pub probes: Vec<(ProbeSpec, Vec<ProbeSample>)>,
     pub gauges: Vec<(GaugeSpec, Vec<GaugeSample>)>,

@@ -318,3 +318,356 @@ fn outputs_are_checked_before_and_replaced_on_rerun() {
     println!("refused in {:.2} s", t.elapsed().as_secs_f64());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Frames and rows of a run folder's recording.
+fn recording(dir: &Path) -> verisph::output::mcap::Recording {
+    verisph::output::mcap::read(&dir.join("run.mcap")).unwrap()
+}
+
+/// Everything a user compares between two run folders: the diagnostics CSV and the probe and
+/// gauge CSVs byte for byte, the recording's frames, rows and samples value for value.
+fn assert_same_outputs(a: &Path, b: &Path) {
+    for f in [
+        "diagnostics.csv",
+        "probe_p.csv",
+        "gauge_g.csv",
+        "particles.pvd",
+    ] {
+        let (x, y) = (a.join(f), b.join(f));
+        if x.exists() || y.exists() {
+            assert_eq!(
+                std::fs::read(&x).unwrap(),
+                std::fs::read(&y).unwrap(),
+                "{f} differs between {} and {}",
+                a.display(),
+                b.display()
+            );
+        }
+    }
+    let (ra, rb) = (recording(a), recording(b));
+    assert!(ra.complete && rb.complete);
+    assert_eq!(ra.frames.len(), rb.frames.len());
+    assert!(ra.frames == rb.frames, "frames differ");
+    assert!(ra.rows == rb.rows, "rows differ");
+    assert!(
+        ra.probes == rb.probes && ra.gauges == rb.gauges,
+        "sensor samples differ"
+    );
+}
+
+/// A run stopped at a step (as Ctrl-C stops it) and resumed from its checkpoint gives the
+/// uninterrupted run's outputs bit for bit: explicit (leapfrog, continuity density, dynamic
+/// walls, a probe and a gauge) and implicit (ISPH with its LU solves), on 1 and 2 threads.
+#[test]
+fn a_resumed_run_is_bitwise_identical_to_an_uninterrupted_one() {
+    let dir = scratch("resume");
+    let tank = format!(
+        "{}\n[[probe]]\nname = \"p\"\nposition = [0.25, 0.05]\nevery = 0.0005\n\n[[gauge]]\nname = \"g\"\nfrom = [0.25, 0.0]\nto = [0.25, 0.7]\n",
+        builtin("hydrostatic-tank")
+    );
+    let tank = write(&dir, "tank.toml", &tank);
+    let isph: Vec<&str> = vec![
+        "--set",
+        "integrator.scheme=\"isph\"",
+        "--set",
+        "boundary.model=\"dynamic\"",
+        "--set",
+        "boundary.lennard-jones=",
+        "--set",
+        "particles.dx=0.005",
+    ];
+    let cases: Vec<(&str, Vec<&str>, &str, &str)> = vec![
+        (
+            "explicit",
+            vec![tank.as_str(), "--set", "output.every=0.002"],
+            "0.02",
+            "73",
+        ),
+        (
+            "implicit",
+            [vec!["dam-break"], isph.clone()].concat(),
+            "0.1",
+            "17",
+        ),
+    ];
+    for (label, args, until, stop_at) in &cases {
+        for threads in ["1", "2"] {
+            let a = dir.join(format!("{label}-{threads}-a"));
+            let b = dir.join(format!("{label}-{threads}-b"));
+            let run = |extra: &[&str], out: &Path| {
+                let mut all = vec!["run"];
+                all.extend_from_slice(args);
+                all.extend_from_slice(&["--until", until, "--out", out.to_str().unwrap()]);
+                all.extend_from_slice(extra);
+                let o = Command::new(bin())
+                    .env("RAYON_NUM_THREADS", threads)
+                    .args(&all)
+                    .output()
+                    .unwrap();
+                (
+                    o.status.code(),
+                    String::from_utf8_lossy(&o.stderr).to_string(),
+                )
+            };
+            let (code, err) = run(&[], &a);
+            assert_eq!(code, Some(0), "{err}");
+            let (code, err) = run(&["--stop-after-steps", stop_at], &b);
+            assert_eq!(code, Some(130), "{err}");
+            let expect = format!("interrupted at step {stop_at}, t = ");
+            assert!(
+                err.contains(&expect)
+                    && err.contains(&format!(
+                        "checkpoint written; go on with `verisph run --resume {}`",
+                        b.display()
+                    )),
+                "{err}"
+            );
+            assert!(
+                recording(&b).complete,
+                "the interrupted recording is closed"
+            );
+            let o = Command::new(bin())
+                .env("RAYON_NUM_THREADS", threads)
+                .args(["run", "--resume", b.to_str().unwrap()])
+                .output()
+                .unwrap();
+            assert_eq!(
+                o.status.code(),
+                Some(0),
+                "{}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+            assert_same_outputs(&a, &b);
+            println!("{label}, {threads} thread(s): stopped at step {stop_at}, resumed: outputs identical");
+        }
+    }
+    // Threads do not change the result either.
+    assert_same_outputs(&dir.join("explicit-1-a"), &dir.join("explicit-2-a"));
+    // A resume with another scene says what differs.
+    let b = dir.join("explicit-1-b");
+    let (code, err) = cli(&[
+        "run",
+        &tank,
+        "--resume",
+        b.to_str().unwrap(),
+        "--set",
+        "fluid.c0=40",
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("the scene differs from the checkpoint's (fluid.c0: 32.0 → 40.0; output.every: 0.002 → 0.025)"), "{err}");
+    let (code, err) = cli(&["run", "--resume", b.to_str().unwrap(), "--until", "1"]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("--until 1 differs from the checkpoint's end time 0.02"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// SIGINT to a running process: it finishes the step, writes the checkpoint, closes the
+/// recording (complete, readable) and exits 130 saying how to resume; resumed, it ends with the
+/// outputs of a run that was never interrupted.
+#[test]
+fn ctrl_c_checkpoints_and_the_run_resumes_to_the_same_result() {
+    let dir = scratch("sigint");
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    let args = |out: &Path| {
+        vec![
+            "run".to_string(),
+            "dam-break".into(),
+            "--until".into(),
+            "0.03".into(),
+            "--set".into(),
+            "output.every=0.001".into(),
+            "--out".into(),
+            out.display().to_string(),
+        ]
+    };
+    let o = Command::new(bin()).args(args(&a)).output().unwrap();
+    assert!(o.status.success());
+    let child = Command::new(bin())
+        .args(args(&b))
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    loop {
+        let n = std::fs::read_to_string(b.join("particles.pvd"))
+            .map(|t| t.matches("<DataSet").count())
+            .unwrap_or(0);
+        if n >= 3 {
+            break;
+        }
+        assert!(start.elapsed().as_secs() < 120, "no frames");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let st = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    println!("{err}");
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(
+        err.contains("checkpoint written; go on with `verisph run --resume"),
+        "{err}"
+    );
+    assert!(recording(&b).complete);
+    let o = Command::new(bin())
+        .args(["run", "--resume", b.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_same_outputs(&a, &b);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A periodic checkpoint survives a kill: the process dies with its recording unfinished after
+/// the second checkpoint (`--abort-after-frames`, as SIGKILL leaves it); `inspect` says it is
+/// resumable, and the resumed run ends with the uninterrupted run's outputs.
+#[test]
+fn a_killed_run_resumes_from_its_last_periodic_checkpoint() {
+    let dir = scratch("periodic");
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    let run = |out: &Path, extra: &[&str]| {
+        let mut all = vec![
+            "run",
+            "dam-break",
+            "--until",
+            "0.02",
+            "--set",
+            "output.every=0.002",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        all.extend_from_slice(extra);
+        cli(&all)
+    };
+    assert_eq!(run(&a, &[]).0, 0);
+    let (code, _) = run(
+        &b,
+        &["--checkpoint-every", "0.005", "--abort-after-frames", "8"],
+    );
+    assert_eq!(code, 3);
+    assert!(!recording(&b).complete);
+    let cp = verisph::sim::checkpoint::Checkpoint::read(&b).unwrap();
+    println!("last checkpoint at t = {} s, step {}", cp.t, cp.step);
+    assert!(
+        (cp.t - 0.012).abs() < 1e-9,
+        "checkpoints at the frames after 0.005 and 0.010 s"
+    );
+    let out = Command::new(bin())
+        .args(["inspect", b.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    println!("{text}");
+    assert!(
+        text.contains("aborted at t = ")
+            && text.contains(&format!(
+                "resumable: checkpoint at t = {} s, step {}",
+                cp.t, cp.step
+            )),
+        "{text}"
+    );
+    let (code, err) = cli(&["run", "--resume", b.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert_same_outputs(&a, &b);
+    let out = Command::new(bin())
+        .args(["inspect", b.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&out.stdout).contains("finished at t = 0.02 s"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A full disk mid-run (a 1 MB tmpfs where the machine lets the test mount one, else a folder
+/// made read-only mid-run): the run stops with the failing file and the system's reason, and
+/// what was written before stays valid (the diagnostics CSV parses, the recording's complete
+/// frames are recovered).
+#[test]
+fn a_full_disk_is_a_clear_error_and_keeps_what_was_written() {
+    let dir = scratch("full");
+    let mnt = dir.join("mnt");
+    std::fs::create_dir_all(&mnt).unwrap();
+    let mounted = Command::new("mount")
+        .args([
+            "-t",
+            "tmpfs",
+            "-o",
+            "size=1m",
+            "tmpfs",
+            mnt.to_str().unwrap(),
+        ])
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    let out = mnt.join("run");
+    let child = Command::new(bin())
+        .args([
+            "run",
+            "hydrostatic-tank",
+            "--until",
+            "0.1",
+            "--set",
+            "output.every=0.001",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    if !mounted {
+        // No tmpfs: take the write permission away once a few frames exist.
+        let start = std::time::Instant::now();
+        while !std::fs::read_to_string(out.join("particles.pvd"))
+            .is_ok_and(|t| t.matches("<DataSet").count() >= 3)
+        {
+            assert!(start.elapsed().as_secs() < 120);
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&out, std::fs::Permissions::from_mode(0o555)).unwrap();
+    }
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    println!("tmpfs mounted: {mounted}\n{err}");
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    let reason = if mounted {
+        "No space left on device"
+    } else {
+        "Permission denied"
+    };
+    assert!(
+        err.contains(reason) && err.contains(out.to_str().unwrap()),
+        "{err}"
+    );
+    let csv = std::fs::read_to_string(out.join("diagnostics.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    assert!(
+        !rows.is_empty() && rows.iter().all(|l| l.split(',').count() == 22),
+        "{csv}"
+    );
+    let rec = recording(&out);
+    println!(
+        "kept: {} CSV rows, {} recorded frames",
+        rows.len(),
+        rec.frames.len()
+    );
+    assert!(
+        !rec.frames.is_empty()
+            && rec
+                .frames
+                .iter()
+                .all(|f| f.x.len() == rec.frames[0].x.len())
+    );
+    if mounted {
+        let _ = Command::new("umount").arg(&mnt).status();
+    } else {
+        use std::os::unix::fs::PermissionsExt;
+        let _ = std::fs::set_permissions(&out, std::fs::Permissions::from_mode(0o755));
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

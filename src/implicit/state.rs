@@ -7,7 +7,7 @@ use crate::scene::{IsphSpec, Scene};
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 
 /// Counters and timers of the implicit mode.
-#[derive(Clone, Debug, Default, serde::Serialize)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct IsphStats {
     pub solves: u64,
     /// Iterations summed over the solves (iterative solvers; 1 per LU solve).
@@ -76,7 +76,7 @@ pub struct IsphState {
     pub(crate) symbolic: Option<SymbolicLu<usize>>,
     pub(crate) lu: Option<Lu<usize, f64>>,
     /// The previous volume-correction potential (the iterative solvers' initial guess).
-    pub(crate) q: Vec<f64>,
+    pub q: Vec<f64>,
 }
 
 impl IsphState {

@@ -2,6 +2,7 @@
 //! the scheme's limit at the output times, fixes it when the scene does, and stops a collapse),
 //! the output cadence and the run loop ([`run`], [`run_observed`]).
 
+pub mod checkpoint;
 mod setup;
 pub mod state;
 
@@ -166,6 +167,16 @@ pub struct RunOptions {
     /// Stop after this many frames (used to test interrupted runs): the run returns
     /// [`Error::Aborted`] and leaves the MCAP recording unfinished, as a killed process would.
     pub abort_after_frames: Option<usize>,
+    /// Write a checkpoint (`checkpoint.json` in the output folder) at the first frame at least
+    /// this many simulated seconds after the previous one.
+    pub checkpoint_every: Option<f64>,
+    /// Go on from this checkpoint (the outputs already in `out_dir` are kept and continued).
+    pub resume: Option<checkpoint::Checkpoint>,
+    /// Checked after every step: once set (Ctrl-C, SIGTERM), the run finishes the step, writes
+    /// a checkpoint, closes its outputs and returns [`Error::Interrupted`].
+    pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+    /// Set `stop` after this many steps of this run (tests an interruption at a known step).
+    pub stop_after_steps: Option<u64>,
 }
 
 /// What a run tells its caller while it goes (the library prints nothing): the CLI shows a
@@ -294,6 +305,18 @@ fn is_run_output(name: &str) -> bool {
         || name.ends_with(".tmp")
 }
 
+/// How a run ended, written to `status.json` in its folder.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct RunStatus {
+    /// `finished`, `interrupted`, `unstable`, `aborted` or `error`.
+    pub status: String,
+    pub t: f64,
+    pub step: u64,
+    pub end: f64,
+    /// The report (the error's message), empty when finished.
+    pub message: String,
+}
+
 struct Writers {
     dir: PathBuf,
     mcap: Option<output::mcap::Recorder>,
@@ -305,12 +328,20 @@ impl Writers {
     /// Create the folder, remove the outputs a previous run left there (only the files a run
     /// writes: a reused folder must not mix two runs' frames), write the scene as run (with the
     /// end time actually used) and open the recording.
-    fn open(dir: &Path, scene: &Scene, end: f64) -> Result<Self> {
+    fn open(
+        dir: &Path,
+        scene: &Scene,
+        end: f64,
+        resume: Option<&checkpoint::DriverState>,
+    ) -> Result<Self> {
         let io = |e: std::io::Error| Error::Io {
             path: dir.display().to_string(),
             source: e,
         };
         std::fs::create_dir_all(dir).map_err(io)?;
+        if let Some(driver) = resume {
+            return Writers::reopen(dir, scene, driver);
+        }
         for entry in std::fs::read_dir(dir).map_err(io)? {
             let path = entry.map_err(io)?.path();
             let name = path
@@ -347,6 +378,48 @@ impl Writers {
             mcap,
             vtk: scene.output.vtk,
             pvd: Vec::new(),
+        })
+    }
+
+    /// The writers of a resumed run: the recording so far is read back and written again into
+    /// a new `run.mcap` (an MCAP file cannot be appended to once finished), then continued; the
+    /// VTK series and the CSVs go on from the checkpoint's lists.
+    fn reopen(dir: &Path, scene: &Scene, driver: &checkpoint::DriverState) -> Result<Self> {
+        let mcap = if scene.output.mcap {
+            let path = dir.join("run.mcap");
+            let old = if path.exists() {
+                Some(output::mcap::read(&path)?)
+            } else {
+                None
+            };
+            let probes: Vec<&str> = scene.probes.iter().map(|p| p.name.as_str()).collect();
+            let gauges: Vec<&str> = scene.gauges.iter().map(|g| g.name.as_str()).collect();
+            let mut rec = output::mcap::Recorder::create(&path, &probes, &gauges)?;
+            let n = driver.rows.len();
+            if let Some(old) = old {
+                for (f, r) in old.frames.iter().zip(&old.rows).take(n) {
+                    rec.record(f, r)?;
+                }
+            }
+            for (k, (_, samples)) in driver.series.probes.iter().enumerate() {
+                for smp in samples {
+                    rec.probe(k, smp)?;
+                }
+            }
+            for (k, (_, samples)) in driver.series.gauges.iter().enumerate() {
+                for smp in samples {
+                    rec.gauge(k, smp)?;
+                }
+            }
+            Some(rec)
+        } else {
+            None
+        };
+        Ok(Writers {
+            dir: dir.to_path_buf(),
+            mcap,
+            vtk: scene.output.vtk,
+            pvd: driver.pvd.clone(),
         })
     }
 
@@ -397,6 +470,15 @@ impl Writers {
         }
         Ok(())
     }
+
+    /// `status.json`: how the run ended (what `verisph inspect` reports).
+    fn status(&self, status: &RunStatus) -> Result<()> {
+        let text = serde_json::to_vec_pretty(status).map_err(|e| Error::Io {
+            path: self.dir.join("status.json").display().to_string(),
+            source: std::io::Error::other(e.to_string()),
+        })?;
+        output::write_atomic(&self.dir.join("status.json"), &text)
+    }
 }
 
 /// Run a scene to its end time (or `opts.until`), writing outputs when asked.
@@ -423,30 +505,58 @@ pub fn run_observed(
             ),
         });
     }
+    let mut as_run = scene.clone();
+    as_run.time.end = end;
+    let scene_toml = toml::to_string(&as_run).unwrap_or_default();
     let mut sim = Simulation::new(scene)?;
-    for w in &sim.warnings {
-        observer.warning(w);
+    let resume = opts.resume.as_ref();
+    if let Some(cp) = resume {
+        cp.restore(&mut sim)?;
+    } else {
+        for w in &sim.warnings {
+            observer.warning(w);
+        }
     }
     let mut writers = match &opts.out_dir {
         Some(d) => {
-            let w = Writers::open(d, &sim.scene, end)?;
+            let w = Writers::open(d, &sim.scene, end, resume.map(|c| &c.driver))?;
             observer.output_opened(d);
             Some(w)
         }
         None => None,
     };
-    sim.ensure_rates()?;
-    let mut rows = vec![sim.checked_diagnostics(0.0)?];
     let mut sensors = Sensors::new(&sim.scene, every);
-    sensors.sample(&sim, writers.as_mut())?;
-    if let Some(w) = writers.as_mut() {
-        w.frame(&sim, &rows)?;
-        w.series(&sensors.series)?;
-    }
-    let mut next = every;
-    let mut dt_min = f64::INFINITY;
+    let mut rows;
+    let mut next;
+    let mut dt_min;
     let mut counts: std::collections::BTreeMap<Limiter, u64> = Default::default();
-    let mut warned_c0 = false;
+    let mut warned_c0;
+    let mut last_checkpoint;
+    if let Some(cp) = resume {
+        let d = &cp.driver;
+        rows = d.rows.clone();
+        next = d.next;
+        dt_min = d.dt_min.unwrap_or(f64::INFINITY);
+        counts.extend(d.counts.iter().copied());
+        warned_c0 = d.warned_c0;
+        last_checkpoint = d.last_checkpoint;
+        sensors.series = d.series.clone();
+        sensors.next_p.clone_from(&d.next_probe);
+        sensors.next_g.clone_from(&d.next_gauge);
+    } else {
+        sim.ensure_rates()?;
+        rows = vec![sim.checked_diagnostics(0.0)?];
+        sensors.sample(&sim, writers.as_mut())?;
+        if let Some(w) = writers.as_mut() {
+            w.frame(&sim, &rows)?;
+            w.series(&sensors.series)?;
+        }
+        next = every;
+        dt_min = f64::INFINITY;
+        warned_c0 = false;
+        last_checkpoint = 0.0;
+    }
+    let steps_before = sim.step;
     let result = (|| -> Result<()> {
         while sim.t < end * (1.0 - 1e-12) {
             let target = next.min(end);
@@ -467,7 +577,8 @@ pub fn run_observed(
             dt_min = dt_min.min(dt);
             *counts.entry(lim).or_default() += 1;
             let dt_nominal = sim.params.fixed_dt.unwrap_or(dt);
-            if sim.t >= target - 1e-6 * dt_nominal {
+            let at_frame = sim.t >= target - 1e-6 * dt_nominal;
+            if at_frame {
                 let mut row = sim.checked_diagnostics(dt)?;
                 row.dt_min = dt_min;
                 row.dt_limiter = counts
@@ -499,25 +610,94 @@ pub fn run_observed(
                     return Err(Error::Aborted { frames: rows.len() });
                 }
             }
+            if opts
+                .stop_after_steps
+                .is_some_and(|n| sim.step - steps_before >= n)
+            {
+                if let Some(s) = &opts.stop {
+                    s.store(true, std::sync::atomic::Ordering::SeqCst);
+                }
+            }
+            let stop = opts
+                .stop
+                .as_ref()
+                .is_some_and(|s| s.load(std::sync::atomic::Ordering::SeqCst));
+            let due = at_frame
+                && opts
+                    .checkpoint_every
+                    .is_some_and(|e| sim.t >= last_checkpoint + e * (1.0 - 1e-9));
+            if stop || due {
+                let written = match (&opts.out_dir, writers.as_ref()) {
+                    (Some(dir), Some(w)) => {
+                        last_checkpoint = sim.t;
+                        let driver = checkpoint::DriverState {
+                            end,
+                            every,
+                            next,
+                            dt_min: dt_min.is_finite().then_some(dt_min),
+                            counts: counts.iter().map(|(l, c)| (*l, *c)).collect(),
+                            warned_c0,
+                            rows: rows.clone(),
+                            series: sensors.series.clone(),
+                            next_probe: sensors.next_p.clone(),
+                            next_gauge: sensors.next_g.clone(),
+                            pvd: w.pvd.clone(),
+                            last_checkpoint,
+                        };
+                        checkpoint::Checkpoint::capture(&sim, scene_toml.clone(), driver)
+                            .write(dir)?;
+                        Some(dir.clone())
+                    }
+                    _ => None,
+                };
+                if stop {
+                    return Err(Error::Interrupted {
+                        t: sim.t,
+                        step: sim.step,
+                        checkpoint: written.map(|d| d.display().to_string()),
+                    });
+                }
+            }
         }
         Ok(())
     })();
+    let status = |name: &str, message: String| RunStatus {
+        status: name.into(),
+        t: sim.t,
+        step: sim.step,
+        end,
+        message,
+    };
     if let Err(e) = result {
         if let Error::Aborted { .. } = e {
             // As a killed process leaves it: the recording's last chunk written, no footer.
             if let Some(w) = writers {
+                w.status(&status("aborted", e.to_string()))?;
                 w.abandon();
             }
             return Err(e);
         }
         // Keep everything written so far: frames and CSV are complete files; close the MCAP.
+        // Best effort: when the stop is itself a write failure (a full disk), these may fail
+        // too, and the error to report is the first one.
         if let Some(w) = writers {
-            w.series(&sensors.series)?;
-            w.finish()?;
+            let name = match &e {
+                Error::Interrupted { .. } => "interrupted",
+                Error::Unstable(_) => "unstable",
+                _ => "error",
+            };
+            let closing = w
+                .status(&status(name, e.to_string()))
+                .and_then(|_| w.series(&sensors.series))
+                .and_then(|_| w.finish());
+            if let (Err(c), Error::Interrupted { .. }) = (closing, &e) {
+                return Err(c);
+            }
         }
         return Err(e);
     }
     if let Some(w) = writers {
+        w.status(&status("finished", String::new()))?;
         w.series(&sensors.series)?;
         w.finish()?;
     }

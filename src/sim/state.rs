@@ -25,7 +25,9 @@ type RatesFn = fn(&mut Simulation) -> Result<()>;
 type ContinuityFn = fn(&mut Simulation, Option<&[[f64; 2]]>);
 
 /// Which criterion set the time step.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
 pub enum Limiter {
     Fixed,
     Cfl,
