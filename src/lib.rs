@@ -7,6 +7,17 @@
 
 // Index loops over the D components of a vector read as the formulas do.
 #![allow(clippy::needless_range_loop)]
+// No panic on bad input (issue 13): the library returns errors; `unwrap`/`expect` only in tests.
+#![cfg_attr(
+    not(test),
+    deny(
+        clippy::unwrap_used,
+        clippy::expect_used,
+        clippy::panic,
+        clippy::todo,
+        clippy::unimplemented
+    )
+)]
 
 pub mod boundary;
 pub mod compare;

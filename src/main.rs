@@ -1,5 +1,7 @@
 //! The `verisph` command line.
 
+#![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 mod cli_progress;
 
 use clap::{Parser, Subcommand};

@@ -362,15 +362,8 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
     // (the lattice's kernel sum, ≠ ρ0 by the discretisation) is also the reference density ρ_ref
     // of the density terms, so that they keep the initial volume instead of creating a change
     // of their own (with ρ0 the volume correction lifted the still tank's surface by 0.5 %).
-    let (mut sv, mut cnt) = (0.0, 0usize);
-    for i in 0..nf {
-        if inner[i] {
-            sv += rho0 / st.rho_sum[i];
-            cnt += 1;
-        }
-    }
-    let interior = (cnt > 0).then(|| sv / cnt as f64);
-    let total: f64 = (0..nf).map(|i| mass[i] / st.rho_sum[i]).sum();
+    let interior = state::mean_specific_volume(rho0, &st.rho_sum, &inner);
+    let total = state::fluid_volume(&mass[..nf], &st.rho_sum[..nf]);
     st.stats.record_volumes(interior, total);
     let rho_ref = rho0 / st.stats.v0.unwrap_or(1.0);
     // Unknowns: interior fluid particles, then wall particles with a fluid neighbour.

@@ -59,6 +59,21 @@ impl IsphStats {
     }
 }
 
+/// The mean specific volume ρ0/ρ of the particles flagged `inner` (none when no particle is).
+pub fn mean_specific_volume(rho0: f64, rho: &[f64], inner: &[bool]) -> Option<f64> {
+    let (mut sv, mut cnt) = (0.0, 0usize);
+    for (r, _) in rho.iter().zip(inner).filter(|(_, &i)| i) {
+        sv += rho0 / r;
+        cnt += 1;
+    }
+    (cnt > 0).then(|| sv / cnt as f64)
+}
+
+/// Σ m/ρ.
+pub fn fluid_volume(mass: &[f64], rho: &[f64]) -> f64 {
+    mass.iter().zip(rho).map(|(m, r)| m / r).sum()
+}
+
 /// |x / x0 − 1|.
 fn relative_change(x: f64, x0: f64) -> f64 {
     (x / x0 - 1.0).abs()
@@ -133,6 +148,20 @@ impl IsphState {
 #[cfg(test)]
 mod tests {
     use super::IsphStats;
+
+    /// The two volume measures on values far from 1 (so that ρ0·ρ or m·ρ would not pass):
+    /// ρ0 = 1000 over ρ = 800 and 1250 (the third particle not inner) gives (1.25 + 0.8)/2;
+    /// masses 2 and 3 at ρ = 4 and 0.5 give 0.5 + 6.
+    #[test]
+    fn volume_measures_of_a_known_state() {
+        let v = super::mean_specific_volume(1000.0, &[800.0, 1250.0, 10.0], &[true, true, false]);
+        assert_eq!(v, Some(1.025));
+        assert_eq!(
+            super::mean_specific_volume(1000.0, &[800.0], &[false]),
+            None
+        );
+        assert_eq!(super::fluid_volume(&[2.0, 3.0], &[4.0, 0.5]), 6.5);
+    }
 
     /// An unchanged state measures 0; a 1 % growth and a 3 % shrinkage measure 1 % and 3 %
     /// against references that are not 1 (so that x·x0 or x − x0 would not pass), and the

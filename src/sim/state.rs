@@ -924,6 +924,16 @@ mod tests {
         eprintln!("at rest: dt = {dt:.4e} s ({})", lim.as_str());
         assert_eq!(lim, Limiter::Force);
         assert!(dt.is_finite() && dt <= force * (h / 9.81).sqrt() * (1.0 + 1e-9));
+        // A viscosity whose criterion C_ν h²/ν is a tenth of the force step.
+        let viscous = s.params.viscous;
+        s.prm.nu = viscous * h * h / (0.1 * dt);
+        let (dtv, lim) = scheme.dt_limit(&mut s).unwrap();
+        eprintln!("viscous: dt = {dtv:.4e} s at ν = {:.3e} m²/s", s.prm.nu);
+        assert_eq!(lim, Limiter::Viscous);
+        assert!(
+            (dtv - viscous * h * h / s.prm.nu).abs() <= 1e-12 * dtv,
+            "{dtv}"
+        );
     }
 
     /// The Lennard-Jones strength defaults to D = 5 g H (Monaghan 1994) with H the fluid column
