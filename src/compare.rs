@@ -112,12 +112,7 @@ pub fn compare_boundaries(
             Ok(s) => {
                 let e0 = s.rows[0].total_energy;
                 let e1 = s.rows.last().map(|r| r.total_energy).unwrap_or(e0);
-                // Martin & Moyce's n² = 2 table, or the n² = 1 series for a square column.
-                let file = if scene.reference_number("n2").is_some_and(|n2| n2 > 1.5) {
-                    "dambreak_front_martin_moyce_1952_n2-2_table2_ocellaris.csv"
-                } else {
-                    "dambreak_front_martin_moyce_1952_n2-1_jaxsph.csv"
-                };
+                let file = crate::reference::martin_moyce_file(&scene);
                 let front = crate::reference::scene_front_error(&scene, &s.rows, file)?;
                 let mg = s.rows[0].mass * scene.gravity_magnitude().max(1e-12) * height.max(1e-12);
                 let series = s
@@ -192,7 +187,11 @@ pub fn markdown(scene: &str, rows: &[BoundaryRow], geometry: WallGeometry) -> St
             f(r.wall_pressure_noise),
             f(r.energy_end_ratio),
             r.front_error
-                .map(|e| format!("{:.1} %", 100.0 * e))
+                .map(|e| if e.is_finite() {
+                    format!("{:.1} %", 100.0 * e)
+                } else {
+                    "— (the run ends before the reference window T ∈ [1, 3])".into()
+                })
                 .unwrap_or_else(|| "—".into()),
             opt(r.spurious_ke),
             opt(r.pressure_error),

@@ -52,6 +52,16 @@ pub struct FrontError {
 /// The studies' front comparison on a scene with `reference.a` and `reference.n2` (None
 /// without them): the window 1 ≤ T ≤ 3 and the gate-opening shift 0.175 of the
 /// `solver.dam-break.front` case, against the embedded reference `file`.
+/// The Martin & Moyce series for a scene's column: the n² = 2 table (Ocellaris) or the n² = 1
+/// series (a square column).
+pub fn martin_moyce_file(scene: &Scene) -> &'static str {
+    if scene.reference_number("n2").is_some_and(|n2| n2 > 1.5) {
+        "dambreak_front_martin_moyce_1952_n2-2_table2_ocellaris.csv"
+    } else {
+        "dambreak_front_martin_moyce_1952_n2-1_jaxsph.csv"
+    }
+}
+
 pub fn scene_front_error(
     scene: &Scene,
     rows: &[crate::diagnostics::Row],

@@ -135,7 +135,7 @@ fn finished(label: &str, scene: &Scene, s: &RunSummary) -> Result<SchemeRow> {
             crate::reference::scene_front_error(
                 scene,
                 &s.rows,
-                "dambreak_front_martin_moyce_1952_n2-2_table2_ocellaris.csv",
+                crate::reference::martin_moyce_file(scene),
             )?,
         ),
         (_, _, Some(depth)) => (
@@ -195,7 +195,14 @@ pub fn markdown(scene: &str, walls: &str, rows: &[SchemeRow]) -> String {
             r.steps,
             f(r.mean_dt),
             r.accuracy
-                .map(|a| format!("{a:.4} ({})", r.accuracy_kind))
+                .map(|a| if a.is_finite() {
+                    format!("{a:.4} ({})", r.accuracy_kind)
+                } else {
+                    format!(
+                        "— ({}: the run ends before the reference window T ∈ [1, 3])",
+                        r.accuracy_kind
+                    )
+                })
                 .unwrap_or_else(|| "—".into()),
             f(r.energy_drift),
             f(r.pressure_noise),
