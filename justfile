@@ -33,16 +33,21 @@ mutants:
 mutant_dirs := "-f 'src/kernel/*.rs' -f 'src/ops/*.rs' -f 'src/pairs/*.rs' -f 'src/physics/*.rs' -f 'src/integrate/*.rs' -f 'src/sim/*.rs' -f 'src/boundary/*.rs' -f 'src/geometry/*.rs' -f 'src/implicit/*.rs'"
 
 # The tests a mutant must fail: the library's unit tests of those modules and the mutation
-# profile of the verification cases (tests/verification.rs MUTATION_PROFILE).
-mutant_tests := "-- --lib --test verification -- --include-ignored mutation_profile boundary:: geometry:: kernel:: pairs:: implicit:: sim::"
+# profile of the verification cases (tests/verification.rs MUTATION_PROFILE). `-C` passes the
+# target selection to the build too, so that a mutant builds only the library, its unit tests
+# and the verification binary (not every integration test and the CLI).
+mutant_tests := "-C --lib -C --test=verification -- -- --include-ignored mutation_profile boundary:: geometry:: kernel:: pairs:: implicit:: sim::"
 
 # A systematic sample of the production code's mutants: shard K of N, round-robin (every Nth
 # mutant, not a block of consecutive ones). Outcomes in mutants.out/; summarise with
 # `python3 scripts/mutants_summary.py mutants.out`.
-mutants-sample SHARD="0/10":
-    cargo mutants --in-place --timeout 90 --shard {{SHARD}} --sharding round-robin {{mutant_dirs}} {{mutant_tests}}
+# To go on from a stopped sample, put its lists (verification/mutants/) in mutants.out/ and
+# pass `--iterate` (it skips the mutants listed as caught or unviable).
+# A systematic sample of the production code's mutants (shard K/N round-robin); ARGS go to cargo-mutants.
+mutants-sample SHARD="0/10" *ARGS:
+    cargo mutants --in-place --baseline skip --timeout 150 --build-timeout 400 --shard {{SHARD}} --sharding round-robin {{ARGS}} {{mutant_dirs}} {{mutant_tests}}
 
 # The mutants of what changed in the production directories since BASE (cargo mutants --in-diff).
 mutants-diff BASE="origin/main":
     git diff {{BASE}} -- src/ > target/mutants.diff
-    cargo mutants --in-place --timeout 90 --in-diff target/mutants.diff {{mutant_dirs}} {{mutant_tests}}
+    cargo mutants --in-place --timeout 150 --in-diff target/mutants.diff {{mutant_dirs}} {{mutant_tests}}

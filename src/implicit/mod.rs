@@ -497,14 +497,14 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
     //    dissipated energy (as in the explicit kick): −Σ m_i ½(u^n + u^{n+1})·(a_i − g) Δt, with
     //    a_i the prediction's acceleration before the wall forces.
     if AV || LV {
-        let work: f64 = (0..nf)
-            .map(|i| {
-                let (u0, u1) = (sim.parts.velocity[i], unew[i]);
-                let av = [visc[i][0] - g[0], visc[i][1] - g[1]];
-                sim.parts.mass[i] * 0.5 * ((u0[0] + u1[0]) * av[0] + (u0[1] + u1[1]) * av[1]) * dt
-            })
-            .sum();
-        sim.dissipated -= work;
+        sim.dissipated -= state::viscous_work(
+            &sim.parts.mass[..nf],
+            &sim.parts.velocity[..nf],
+            &unew[..nf],
+            &visc[..nf],
+            g,
+            dt,
+        );
     }
     for i in 0..nf {
         let (u0, u1) = (sim.parts.velocity[i], unew[i]);

@@ -69,6 +69,25 @@ pub fn mean_specific_volume(rho0: f64, rho: &[f64], inner: &[bool]) -> Option<f6
     (cnt > 0).then(|| sv / cnt as f64)
 }
 
+/// The viscous terms' work over a step at the step's mean velocity,
+/// Σ m_i ½(u^n + u^{n+1})·(a_i − g) Δt, with a_i the prediction's acceleration before the wall
+/// forces (gravity included, so it is taken out).
+pub fn viscous_work(
+    mass: &[f64],
+    u0: &[[f64; 2]],
+    u1: &[[f64; 2]],
+    visc: &[[f64; 2]],
+    g: [f64; 2],
+    dt: f64,
+) -> f64 {
+    (0..mass.len())
+        .map(|i| {
+            let av = [visc[i][0] - g[0], visc[i][1] - g[1]];
+            mass[i] * 0.5 * ((u0[i][0] + u1[i][0]) * av[0] + (u0[i][1] + u1[i][1]) * av[1]) * dt
+        })
+        .sum()
+}
+
 /// Σ m/ρ.
 pub fn fluid_volume(mass: &[f64], rho: &[f64]) -> f64 {
     mass.iter().zip(rho).map(|(m, r)| m / r).sum()
@@ -161,6 +180,23 @@ mod tests {
             None
         );
         assert_eq!(super::fluid_volume(&[2.0, 3.0], &[4.0, 0.5]), 6.5);
+    }
+
+    /// The viscous work on two particles by hand: m ½(u0 + u1)·(a − g) Δt with every component
+    /// distinct, so that a sign or a dropped term changes the sum.
+    #[test]
+    fn viscous_work_by_hand() {
+        let w = super::viscous_work(
+            &[2.0, 3.0],
+            &[[1.0, 2.0], [0.5, -1.0]],
+            &[[3.0, 4.0], [1.5, -3.0]],
+            &[[0.5, -9.0], [-1.0, -10.81]],
+            [0.0, -9.81],
+            0.1,
+        );
+        // 2·½·(4·0.5 + 6·0.81)·0.1 + 3·½·(2·(−1) + (−4)·(−1))·0.1
+        let expect = 2.0 * 0.5 * (4.0 * 0.5 + 6.0 * 0.81) * 0.1 + 3.0 * 0.5 * (-2.0 + 4.0) * 0.1;
+        assert!((w - expect).abs() < 1e-12, "{w} vs {expect}");
     }
 
     /// An unchanged state measures 0; a 1 % growth and a 3 % shrinkage measure 1 % and 3 %
