@@ -671,3 +671,104 @@ fn a_full_disk_is_a_clear_error_and_keeps_what_was_written() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// SIGTERM, and SIGINT to a process that inherited SIGINT as ignored (`trap "" INT; exec`), are
+/// handled like Ctrl-C: exit 130, a checkpoint, a closed recording.
+#[test]
+fn sigterm_and_an_inherited_ignored_sigint_are_handled() {
+    let dir = scratch("signals");
+    for (signal, shell) in [("-TERM", false), ("-INT", true)] {
+        let out = dir.join(signal.trim_start_matches('-'));
+        let run = format!(
+            "{} run dam-break --until 0.05 --set output.every=0.001 --out {}",
+            bin().display(),
+            out.display()
+        );
+        let child = if shell {
+            Command::new("sh")
+                .args(["-c", &format!("trap '' INT; exec {run}")])
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap()
+        } else {
+            Command::new("sh")
+                .args(["-c", &format!("exec {run}")])
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap()
+        };
+        let start = std::time::Instant::now();
+        while !std::fs::read_to_string(out.join("particles.pvd"))
+            .is_ok_and(|t| t.matches("<DataSet").count() >= 2)
+        {
+            assert!(start.elapsed().as_secs() < 120, "no frames");
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        let st = Command::new("kill")
+            .args([signal, &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(st.success());
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        println!("{signal} (SIGINT ignored before exec: {shell}): {err}");
+        assert_eq!(o.status.code(), Some(130), "{signal}: {err}");
+        assert!(err.contains("checkpoint written; go on with"), "{err}");
+        assert!(recording(&out).complete);
+        let text = String::from_utf8_lossy(
+            &Command::new(bin())
+                .args(["inspect", out.to_str().unwrap()])
+                .output()
+                .unwrap()
+                .stdout,
+        )
+        .to_string();
+        assert!(
+            text.contains("interrupted at t = ") && text.contains("resumable: checkpoint at t = "),
+            "{text}"
+        );
+    }
+    // A blown-up run: inspect says unstable, with the report, and not resumable.
+    let out = dir.join("blown");
+    let (code, _) = cli(&[
+        "run",
+        "dam-break",
+        "--until",
+        "0.02",
+        "--set",
+        "time.cfl=2.0",
+        "--set",
+        "time.force=2.0",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1);
+    let text = String::from_utf8_lossy(
+        &Command::new(bin())
+            .args(["inspect", out.to_str().unwrap()])
+            .output()
+            .unwrap()
+            .stdout,
+    )
+    .to_string();
+    println!("{text}");
+    assert!(
+        text.contains("unstable at t = ")
+            && text.contains("(end 0.02 s): the run went unstable")
+            && text.contains("not resumable"),
+        "{text}"
+    );
+    // --set errors name the override, not a line of a re-serialised text.
+    let (code, err) = cli(&[
+        "run",
+        "dam-break",
+        "--no-output",
+        "--set",
+        "fluid.c0=40",
+        "--set",
+        "physics.density=\"x\"",
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("--set physics.density=\"x\": unknown variant `x`, expected `summation` or `continuity` (scene scenes/dam-break.toml (built in))"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -799,6 +799,37 @@ fn foreign_model_tables(table: &toml::Table, source: &Source) -> Result<()> {
     Ok(())
 }
 
+/// The error of a scene that does not deserialise with its `--set` overrides: the file's own
+/// error (with its line) when the file alone fails too, else the first override after which it
+/// fails, with the reason but no line of the re-serialised text.
+fn override_error(source: &Source, sets: &[String], combined: toml::de::Error) -> Error {
+    if let Err(e) = toml::from_str::<Scene>(&source.text) {
+        return Error::Parse {
+            file: source.file.clone(),
+            message: e.to_string(),
+        };
+    }
+    for k in 1..=sets.len() {
+        let Ok(mut table) = toml::from_str::<toml::Table>(&source.text) else {
+            break;
+        };
+        if apply_overrides(&mut table, &sets[..k], &source.file).is_err() {
+            break;
+        }
+        let text = toml::to_string(&table).unwrap_or_default();
+        if let Err(e) = toml::from_str::<Scene>(&text) {
+            return Error::Parse {
+                file: format!("--set {}", sets[k - 1]),
+                message: format!("{} (scene {})", e.message(), source.file),
+            };
+        }
+    }
+    Error::Parse {
+        file: format!("{} (with --set {})", source.file, sets.join(" --set ")),
+        message: combined.message().to_string(),
+    }
+}
+
 /// Apply `--set key.path=value` overrides to the TOML text's table.
 fn apply_overrides(table: &mut toml::Table, sets: &[String], file: &str) -> Result<()> {
     for s in sets {
@@ -895,14 +926,19 @@ impl Scene {
         } else {
             toml::to_string(&table).unwrap_or_default()
         };
-        let scene: Scene = toml::from_str(&text).map_err(|e| Error::Parse {
-            file: if sets.is_empty() {
-                source.file.clone()
-            } else {
-                format!("{} (with --set)", source.file)
-            },
-            message: e.to_string(),
-        })?;
+        let scene: Scene = match toml::from_str(&text) {
+            Ok(s) => s,
+            Err(e) if sets.is_empty() => {
+                return Err(Error::Parse {
+                    file: source.file.clone(),
+                    message: e.to_string(),
+                })
+            }
+            // The text with the overrides is a re-serialisation: its line numbers mean nothing
+            // to the user. Name the file's own error at its line, or the first --set that
+            // breaks it.
+            Err(e) => return Err(override_error(source, sets, e)),
+        };
         scene.validate(source)?;
         let mut scene = scene;
         scene.block_origins = (0..scene.blocks.len())
