@@ -800,8 +800,8 @@ fn foreign_model_tables(table: &toml::Table, source: &Source) -> Result<()> {
 }
 
 /// The error of a scene that does not deserialise with its `--set` overrides: the file's own
-/// error (with its line) when the file alone fails too, else the first override after which it
-/// fails, with the reason but no line of the re-serialised text.
+/// error (with its line) when the file alone fails too, else the (last) override without which
+/// it loads, with the reason but no line of the re-serialised text.
 fn override_error(source: &Source, sets: &[String], combined: toml::de::Error) -> Error {
     if let Err(e) = toml::from_str::<Scene>(&source.text) {
         return Error::Parse {
@@ -809,18 +809,24 @@ fn override_error(source: &Source, sets: &[String], combined: toml::de::Error) -
             message: e.to_string(),
         };
     }
-    for k in 1..=sets.len() {
+    // The culprit is an override without which the scene loads (the last such, as a later
+    // override can repair what an earlier one needs, e.g. a model switch and its settings).
+    for i in (0..sets.len()).rev() {
         let Ok(mut table) = toml::from_str::<toml::Table>(&source.text) else {
             break;
         };
-        if apply_overrides(&mut table, &sets[..k], &source.file).is_err() {
-            break;
+        let others: Vec<String> = (0..sets.len())
+            .filter(|&j| j != i)
+            .map(|j| sets[j].clone())
+            .collect();
+        if apply_overrides(&mut table, &others, &source.file).is_err() {
+            continue;
         }
         let text = toml::to_string(&table).unwrap_or_default();
-        if let Err(e) = toml::from_str::<Scene>(&text) {
+        if toml::from_str::<Scene>(&text).is_ok() {
             return Error::Parse {
-                file: format!("--set {}", sets[k - 1]),
-                message: format!("{} (scene {})", e.message(), source.file),
+                file: format!("--set {}", sets[i]),
+                message: format!("{} (scene {})", combined.message(), source.file),
             };
         }
     }
