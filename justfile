@@ -51,3 +51,19 @@ mutants-sample SHARD="0/10" *ARGS:
 mutants-diff BASE="origin/main":
     git diff {{BASE}} -- src/ > target/mutants.diff
     cargo mutants --in-place --timeout 150 --in-diff target/mutants.diff {{mutant_dirs}} {{mutant_tests}}
+
+# The dissertation's figures (issue 14): PNG, SVG and CSV into paper/out/ (`just paper --quick`
+# for a first look in seconds, `just paper --fig 42` for one figure). Index: paper/README.md.
+paper *ARGS:
+    cargo run --release -- paper {{ARGS}}
+
+# Deeper fuzzing outside CI (cargo-fuzz, libFuzzer, nightly): TARGET is `scene` (a scene file:
+# load, build, three steps) or `expr` (a scene expression); SECONDS bounds the run. Seeds: the
+# built-in scenes. A finding lands in fuzz/artifacts/TARGET/ (replay: cargo +nightly fuzz run
+# TARGET fuzz/artifacts/TARGET/FILE).
+fuzz TARGET="scene" SECONDS="600":
+    mkdir -p fuzz/corpus/scene fuzz/corpus/expr
+    cp scenes/*.toml fuzz/corpus/scene/
+    printf 'x*x + y*y <= 1' > fuzz/corpus/expr/disc
+    printf -- '-100*x + math::sin(pi*y)' > fuzz/corpus/expr/field
+    cargo +nightly fuzz run {{TARGET}} -- -max_total_time={{SECONDS}} -rss_limit_mb=4096

@@ -33,6 +33,7 @@ pub mod neighbours;
 pub mod ops;
 pub mod output;
 pub mod pairs;
+pub mod paper;
 pub mod particles;
 pub mod physics;
 pub mod plot;

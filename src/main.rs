@@ -112,6 +112,20 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
     },
+    /// Regenerate the dissertation's figures (paper/figures/*.toml) as PNG, SVG and the CSV of
+    /// the data plotted, into paper/out/ (see paper/README.md for the index).
+    Paper {
+        /// Make only these figure numbers (repeatable, e.g. --fig 8 --fig 35).
+        #[arg(long = "fig", value_name = "N")]
+        figs: Vec<u32>,
+        /// Coarse and short runs (dx = 0.05 m, to 0.15 s): a first look in seconds; the test
+        /// runs this.
+        #[arg(long)]
+        quick: bool,
+        /// Output folder (default paper/out/).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Print what an MCAP recording holds (frames, diagnostics, whether it is complete).
     Inspect {
         /// A run folder or a run.mcap file.
@@ -128,6 +142,7 @@ fn main() -> ExitCode {
             list,
             names,
         } => run_verify(json, full, list, &names),
+        Command::Paper { figs, quick, out } => run_paper(&figs, quick, out),
         Command::Run {
             scene,
             out,
@@ -686,6 +701,35 @@ fn inspect(path: &std::path::Path) -> ExitCode {
         Err(e) => {
             eprintln!("verisph inspect: {e}");
             ExitCode::from(2)
+        }
+    }
+}
+
+fn run_paper(figs: &[u32], quick: bool, out: Option<PathBuf>) -> ExitCode {
+    let out = out.unwrap_or_else(|| PathBuf::from("paper/out"));
+    if let Err(e) = writable_dir(&out) {
+        eprintln!("verisph paper: {e}");
+        return ExitCode::from(2);
+    }
+    let start = std::time::Instant::now();
+    match verisph::paper::make(figs, quick, &out, |m| eprintln!("{m}")) {
+        Ok(made) => {
+            println!(
+                "{} figures in {} ({:.1} s{}): PNG, SVG and the CSV of the plotted data; index in paper/README.md",
+                made.len(),
+                out.display(),
+                start.elapsed().as_secs_f64(),
+                if quick { ", --quick" } else { "" }
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("verisph paper: {e}");
+            if matches!(e, verisph::error::Error::Setting { .. }) {
+                ExitCode::from(2)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
 }
