@@ -125,6 +125,16 @@ enum Command {
         /// Output folder (default paper/out/).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Write the index paper/README.md from the figure definitions instead (no runs).
+        #[arg(long)]
+        index: bool,
+    },
+    /// Write paper/errata.md: the printed equations the verification cases refute, with what
+    /// each case measures now (the cases of paper/errata.toml are run).
+    Errata {
+        /// Output file (default paper/errata.md).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Print what an MCAP recording holds (frames, diagnostics, whether it is complete).
     Inspect {
@@ -142,7 +152,19 @@ fn main() -> ExitCode {
             list,
             names,
         } => run_verify(json, full, list, &names),
-        Command::Paper { figs, quick, out } => run_paper(&figs, quick, out),
+        Command::Paper {
+            figs,
+            quick,
+            out,
+            index,
+        } => {
+            if index {
+                run_index()
+            } else {
+                run_paper(&figs, quick, out)
+            }
+        }
+        Command::Errata { out } => run_errata(out),
         Command::Run {
             scene,
             out,
@@ -730,6 +752,48 @@ fn run_paper(figs: &[u32], quick: bool, out: Option<PathBuf>) -> ExitCode {
             } else {
                 ExitCode::FAILURE
             }
+        }
+    }
+}
+
+fn run_errata(out: Option<PathBuf>) -> ExitCode {
+    let out = out.unwrap_or_else(|| PathBuf::from("paper/errata.md"));
+    let md = verisph::paper::errata::markdown(|r| eprintln!("{}", verify::format_row(r)));
+    match md {
+        Ok((text, passed)) => {
+            if let Err(e) = verisph::output::write_atomic(&out, text.as_bytes()) {
+                eprintln!("verisph errata: {e}");
+                return ExitCode::from(2);
+            }
+            println!("written: {}", out.display());
+            if passed {
+                ExitCode::SUCCESS
+            } else {
+                eprintln!(
+                    "verisph errata: a case that refutes a printed equation fails (see the table)"
+                );
+                ExitCode::FAILURE
+            }
+        }
+        Err(e) => {
+            eprintln!("verisph errata: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run_index() -> ExitCode {
+    let path = PathBuf::from("paper/README.md");
+    let written = verisph::paper::index_markdown()
+        .and_then(|t| verisph::output::write_atomic(&path, t.as_bytes()));
+    match written {
+        Ok(()) => {
+            println!("written: {}", path.display());
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("verisph paper --index: {e}");
+            ExitCode::from(2)
         }
     }
 }

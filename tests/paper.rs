@@ -196,3 +196,53 @@ fn an_unknown_figure_is_refused_with_the_list() {
         "{err}"
     );
 }
+
+/// paper/errata.md is what the cases measure now: regenerated and compared (run `verisph
+/// errata` after a change that moves a figure; a case that stops refuting its printed
+/// equation fails here too).
+#[test]
+fn the_committed_errata_are_what_the_cases_measure() {
+    let (text, passed) =
+        paper::errata::markdown(|r| println!("{} {}", r.name, r.measured)).unwrap();
+    assert!(
+        passed,
+        "a case that refutes a printed equation fails:\n{text}"
+    );
+    let committed = include_str!("../paper/errata.md");
+    assert!(
+        committed == text,
+        "paper/errata.md is stale: run `verisph errata` (first differing line: {:?})",
+        committed.lines().zip(text.lines()).find(|(a, b)| a != b)
+    );
+    // Every equation the issue lists has an entry.
+    for eq in [
+        "(4.36)",
+        "(4.42)",
+        "(2.41)/(2.42)",
+        "(2.44)",
+        "(2.38)",
+        "(D.2)/(D.5)",
+        "(5.1–5.2)",
+        "(5.3)",
+        "(5.4)",
+        "(5.12)/(5.13)",
+        "(C.1)",
+        "quintic σ₃",
+    ] {
+        assert!(text.contains(&format!("| {eq} |")), "no erratum {eq}");
+    }
+}
+
+/// paper/README.md is the index the figure definitions give (`verisph paper --index`), and it
+/// lists every figure file.
+#[test]
+fn the_committed_index_is_generated_from_the_definitions() {
+    let text = paper::index_markdown().unwrap();
+    assert!(
+        include_str!("../paper/README.md") == text,
+        "paper/README.md is stale: run `verisph paper --index`"
+    );
+    for (file, _) in paper::FIGURE_FILES {
+        assert!(text.contains(&format!("(figures/{file})")), "{file}");
+    }
+}

@@ -268,7 +268,7 @@ where
     for (area, p) in areas.iter().zip(&fig.panels) {
         let has_bar = p.coloured.is_some() || p.heat.is_some();
         let (plot_area, bar_area) = if has_bar {
-            let (a, b) = area.split_horizontally(PANEL_W as i32 - 105);
+            let (a, b) = area.split_horizontally(PANEL_W as i32 - 100);
             (a, Some(b))
         } else {
             (area.clone(), None)
@@ -447,7 +447,7 @@ where
                 .margin_top(40)
                 .margin_bottom(52)
                 .margin_right(8)
-                .y_label_area_size(70)
+                .right_y_label_area_size(62)
                 .caption(label, ("sans-serif", 13))
                 .build_cartesian_2d(0.0..1.0, lo..hi)
                 .map_err(e)?;
