@@ -672,6 +672,15 @@ fn a_full_disk_is_a_clear_error_and_keeps_what_was_written() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// What `verisph inspect DIR` prints.
+fn inspect_text(out: &std::path::Path) -> String {
+    let o = Command::new(bin())
+        .args(["inspect", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    String::from_utf8_lossy(&o.stdout).to_string()
+}
+
 /// SIGTERM, and SIGINT to a process that inherited SIGINT as ignored (`trap "" INT; exec`), are
 /// handled like Ctrl-C: exit 130, a checkpoint, a closed recording.
 #[test]
@@ -684,19 +693,16 @@ fn sigterm_and_an_inherited_ignored_sigint_are_handled() {
             bin().display(),
             out.display()
         );
-        let child = if shell {
-            Command::new("sh")
-                .args(["-c", &format!("trap '' INT; exec {run}")])
-                .stderr(std::process::Stdio::piped())
-                .spawn()
-                .unwrap()
+        let script = if shell {
+            format!("trap '' INT; exec {run}")
         } else {
-            Command::new("sh")
-                .args(["-c", &format!("exec {run}")])
-                .stderr(std::process::Stdio::piped())
-                .spawn()
-                .unwrap()
+            format!("exec {run}")
         };
+        let child = Command::new("sh")
+            .args(["-c", &script])
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
         let start = std::time::Instant::now();
         while !std::fs::read_to_string(out.join("particles.pvd"))
             .is_ok_and(|t| t.matches("<DataSet").count() >= 2)
@@ -715,14 +721,7 @@ fn sigterm_and_an_inherited_ignored_sigint_are_handled() {
         assert_eq!(o.status.code(), Some(130), "{signal}: {err}");
         assert!(err.contains("checkpoint written; go on with"), "{err}");
         assert!(recording(&out).complete);
-        let text = String::from_utf8_lossy(
-            &Command::new(bin())
-                .args(["inspect", out.to_str().unwrap()])
-                .output()
-                .unwrap()
-                .stdout,
-        )
-        .to_string();
+        let text = inspect_text(&out);
         assert!(
             text.contains("interrupted at t = ") && text.contains("resumable: checkpoint at t = "),
             "{text}"
@@ -743,14 +742,7 @@ fn sigterm_and_an_inherited_ignored_sigint_are_handled() {
         out.to_str().unwrap(),
     ]);
     assert_eq!(code, 1);
-    let text = String::from_utf8_lossy(
-        &Command::new(bin())
-            .args(["inspect", out.to_str().unwrap()])
-            .output()
-            .unwrap()
-            .stdout,
-    )
-    .to_string();
+    let text = inspect_text(&out);
     println!("{text}");
     assert!(
         text.contains("unstable at t = ")
