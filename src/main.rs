@@ -129,6 +129,21 @@ enum Command {
         #[arg(long)]
         index: bool,
     },
+    /// One self-contained HTML page (images embedded): every verification case grouped by
+    /// family, the dissertation's figures and the errata.
+    Report {
+        /// Only the cases whose name contains one of these strings (all when none).
+        names: Vec<String>,
+        /// The full-resolution versions of the cases that have one.
+        #[arg(long)]
+        full: bool,
+        /// The figures from the coarse, short runs of `verisph paper --quick`.
+        #[arg(long)]
+        quick: bool,
+        /// Output file (default out/report.html; its figures go to report-figures/ beside it).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Write paper/errata.md: the printed equations the verification cases refute, with what
     /// each case measures now (the cases of paper/errata.toml are run).
     Errata {
@@ -165,6 +180,12 @@ fn main() -> ExitCode {
             }
         }
         Command::Errata { out } => run_errata(out),
+        Command::Report {
+            names,
+            full,
+            quick,
+            out,
+        } => run_report(&names, full, quick, out),
         Command::Run {
             scene,
             out,
@@ -794,6 +815,48 @@ fn run_index() -> ExitCode {
         Err(e) => {
             eprintln!("verisph paper --index: {e}");
             ExitCode::from(2)
+        }
+    }
+}
+
+fn run_report(names: &[String], full: bool, quick: bool, out: Option<PathBuf>) -> ExitCode {
+    let out = out.unwrap_or_else(|| PathBuf::from("out/report.html"));
+    let dir = match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    if let Err(e) = writable_dir(&dir) {
+        eprintln!("verisph report: {e}");
+        return ExitCode::from(2);
+    }
+    let figures = dir.join("report-figures");
+    let built = verisph::paper::report::html(names, full, quick, &figures, |m| eprintln!("{m}"));
+    match built {
+        Ok((html, summary)) => {
+            if let Err(e) = verisph::output::write_atomic(&out, html.as_bytes()) {
+                eprintln!("verisph report: {e}");
+                return ExitCode::from(2);
+            }
+            println!(
+                "written: {} ({} cases, {} failed; {} figures; {} errata cases)",
+                out.display(),
+                summary.cases,
+                summary.failed,
+                summary.figures,
+                summary.errata
+            );
+            if summary.failed == 0 {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::FAILURE
+            }
+        }
+        Err(e) => {
+            eprintln!("verisph report: {e}");
+            match e {
+                verisph::error::Error::NoMatchingCase(_) => ExitCode::from(2),
+                _ => ExitCode::FAILURE,
+            }
         }
     }
 }

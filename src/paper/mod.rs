@@ -7,6 +7,7 @@
 
 pub mod draw;
 pub mod errata;
+pub mod report;
 
 use crate::error::{Error, Result};
 use crate::geometry::catenary::{gaps, Catenary, Sampling};
@@ -956,6 +957,8 @@ pub fn index_markdown() -> Result<String> {
          to 0.15 s) for a first look; `--out DIR` writes elsewhere.\n\
          - `verisph errata` regenerates [errata.md](errata.md) from the verification cases that \
          refute the printed equations.\n\
+         - `verisph report` puts the verification table, these figures and the errata in one \
+         self-contained HTML page (`out/report.html`).\n\
          - Each figure's definition is the file named in the table: what it plots, from which \
          run, and what was chosen where the dissertation is silent.\n\n\
          ## Runs\n\n\
