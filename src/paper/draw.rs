@@ -492,23 +492,43 @@ pub fn value_range(v: &[f64]) -> (f64, f64) {
     }
 }
 
-/// An axis label with no needless digits: 10000, 2.5, 0.125, 1.5e-5.
+/// An axis label with four significant digits and no needless zeros: 10000, 2.5, 0.998,
+/// 1.004, 1.5e-5.
 pub fn tick(v: f64) -> String {
     let a = v.abs();
-    let s = if a < 1e-12 {
+    if a < 1e-12 {
         return "0".into();
-    } else if !(1e-3..1e6).contains(&a) {
+    }
+    if !(1e-3..1e6).contains(&a) {
         return format!("{v:.1e}");
-    } else if a >= 100.0 {
-        format!("{v:.0}")
-    } else if a >= 1.0 {
-        format!("{v:.2}")
-    } else {
-        format!("{v:.4}")
-    };
+    }
+    let decimals = (3 - a.log10().floor() as i32).max(0) as usize;
+    let s = format!("{v:.decimals$}");
     if s.contains('.') {
         s.trim_end_matches('0').trim_end_matches('.').to_string()
     } else {
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::tick;
+
+    #[test]
+    fn ticks_keep_four_significant_digits() {
+        for (v, t) in [
+            (10000.0, "10000"),
+            (2450.0, "2450"),
+            (2.5, "2.5"),
+            (0.998, "0.998"),
+            (1.004, "1.004"),
+            (0.125, "0.125"),
+            (-2.2e-16, "0"),
+            (1.5e-5, "1.5e-5"),
+            (-0.5, "-0.5"),
+        ] {
+            assert_eq!(tick(v), t, "{v}");
+        }
     }
 }
