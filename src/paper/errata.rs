@@ -4,7 +4,7 @@
 //! so the report cannot drift from the code (a test compares the committed file with it).
 
 use crate::error::{Error, Result};
-use crate::verify::{all_cases, run_case, CaseResult};
+use crate::verify::{all_cases, fmt_num as num, run_case, CaseResult};
 use serde::Deserialize;
 use std::fmt::Write as _;
 
@@ -40,16 +40,6 @@ pub fn errata() -> Result<Vec<Erratum>> {
 /// A Markdown table cell: `|` (as in |x|²) escaped.
 fn cell(s: &str) -> String {
     s.replace('|', "\\|")
-}
-
-pub fn num(x: f64) -> String {
-    if x == 0.0 {
-        "0".into()
-    } else if x.abs() >= 1e-3 && x.abs() < 1e5 {
-        format!("{x:.4}")
-    } else {
-        format!("{x:.3e}")
-    }
 }
 
 /// One erratum's case, run: the erratum, the case's quantity and its result.

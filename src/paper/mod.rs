@@ -509,18 +509,6 @@ fn shape_curve<K: RadialKernel>(k: K, dim: usize, order: usize, n: usize) -> Vec
         .collect()
 }
 
-/// A deterministic jitter in [−a, a] (64-bit LCG).
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self, a: f64) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        a * (2.0 * ((self.0 >> 11) as f64 / (1u64 << 53) as f64) - 1.0)
-    }
-}
-
 fn percentile_range(v: &mut Vec<f64>) -> (f64, f64) {
     v.retain(|x| x.is_finite());
     if v.is_empty() {
@@ -825,9 +813,7 @@ fn support_panel(truncated: bool, approximation: bool, kernel: KernelName, h_dx:
     let dx = 1.0;
     let r = kernel.support() * h_dx * dx;
     let n = 12;
-    let lattice: Vec<[f64; 2]> = (0..n)
-        .flat_map(|j| (0..n).map(move |i| [(i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx]))
-        .collect();
+    let lattice = crate::lattice::regular([0.0, 0.0], [n, n], dx);
     // Particle i is a lattice node: the middle one, or the second row above the wall.
     let mid = (n as f64 * 0.5 - 0.5) * dx;
     let ci = if truncated {
@@ -873,16 +859,8 @@ fn grid_panel(kernel: KernelName, h_dx: f64, seed: u64) -> Result<Panel> {
     let radius = kernel.support() * h_dx * dx;
     let side = 5.0 * radius;
     let n = (side / dx).floor() as usize;
-    let mut g = Lcg(seed);
-    let pts: Vec<[f64; 2]> = (0..n)
-        .flat_map(|j| (0..n).map(move |i| (i, j)))
-        .map(|(i, j)| {
-            [
-                (i as f64 + 0.5) * dx + g.next(0.3 * dx),
-                (j as f64 + 0.5) * dx + g.next(0.3 * dx),
-            ]
-        })
-        .collect();
+    let mut pts = crate::lattice::regular([0.0, 0.0], [n, n], dx);
+    crate::lattice::jitter(&mut pts, 0.3 * dx, &mut crate::lattice::Rng::new(seed));
     let domain = Domain::bounded([0.0, 0.0], [side, side]);
     let grid = CellGrid::build(&domain, radius, &pts)?;
     let cs = grid.cell_size();

@@ -105,8 +105,8 @@ pub fn html(
                 "<tr class=\"case {}\"><td><code>{}</code></td><td class=\"num\">{}</td><td class=\"num\">{}</td><td>{}</td><td>{}</td></tr>",
                 if r.passed { "pass" } else { "fail" },
                 esc(&r.name),
-                errata::num(r.measured),
-                errata::num(r.bound),
+                crate::verify::fmt_num(r.measured),
+                crate::verify::fmt_num(r.bound),
                 if r.passed { "pass" } else { "FAIL" },
                 esc(&r.detail)
             );
@@ -144,8 +144,8 @@ pub fn html(
             esc(&e.printed),
             esc(&e.correct),
             esc(&r.name),
-            errata::num(r.measured),
-            errata::num(r.bound),
+            crate::verify::fmt_num(r.measured),
+            crate::verify::fmt_num(r.bound),
             if r.passed { "refuted" } else { "case FAILS" },
             esc(&format!("{}. {}", e.reading, r.detail))
         );

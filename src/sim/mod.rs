@@ -363,13 +363,7 @@ impl Writers {
         })?;
         output::write_atomic(&dir.join("scene.toml"), text.as_bytes())?;
         let mcap = if scene.output.mcap {
-            let probes: Vec<&str> = scene.probes.iter().map(|p| p.name.as_str()).collect();
-            let gauges: Vec<&str> = scene.gauges.iter().map(|g| g.name.as_str()).collect();
-            Some(output::mcap::Recorder::create(
-                &dir.join("run.mcap"),
-                &probes,
-                &gauges,
-            )?)
+            Some(Self::recorder(&dir.join("run.mcap"), scene)?)
         } else {
             None
         };
@@ -379,6 +373,13 @@ impl Writers {
             vtk: scene.output.vtk,
             pvd: Vec::new(),
         })
+    }
+
+    /// A new recording with the scene's probe and gauge channels.
+    fn recorder(path: &Path, scene: &Scene) -> Result<output::mcap::Recorder> {
+        let probes: Vec<&str> = scene.probes.iter().map(|p| p.name.as_str()).collect();
+        let gauges: Vec<&str> = scene.gauges.iter().map(|g| g.name.as_str()).collect();
+        output::mcap::Recorder::create(path, &probes, &gauges)
     }
 
     /// The writers of a resumed run: the recording so far is read back and written again into
@@ -392,9 +393,7 @@ impl Writers {
             } else {
                 None
             };
-            let probes: Vec<&str> = scene.probes.iter().map(|p| p.name.as_str()).collect();
-            let gauges: Vec<&str> = scene.gauges.iter().map(|g| g.name.as_str()).collect();
-            let mut rec = output::mcap::Recorder::create(&path, &probes, &gauges)?;
+            let mut rec = Self::recorder(&path, scene)?;
             let n = driver.rows.len();
             if let Some(old) = old {
                 for (f, r) in old.frames.iter().zip(&old.rows).take(n) {

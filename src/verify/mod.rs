@@ -446,7 +446,8 @@ pub fn table_header() -> String {
     )
 }
 
-fn fmt_num(x: f64) -> String {
+/// A table number: four decimals in [1e-3, 1e5), else e-notation with three decimals; — for NaN.
+pub fn fmt_num(x: f64) -> String {
     if x == 0.0 {
         "0".into()
     } else if x.is_nan() {
