@@ -636,14 +636,16 @@ fn run_scene(a: RunArgs) -> ExitCode {
         Ok(s) => {
             let last = s.rows.last();
             eprintln!(
-                "done: {} fluid + {} wall particles, {} steps in {:.1} s ({:.2} M particle-steps/s){}",
+                "done: {} fluid + {} wall particles, {} steps in {:.1} s ({:.2} M particle-steps/s, {:.2} M fluid particle-steps/s){}",
                 s.n_fluid,
                 s.n_wall,
                 s.steps,
                 s.wall_seconds,
                 (s.n_fluid + s.n_wall) as f64 * s.steps as f64 / s.wall_seconds / 1e6,
+                s.n_fluid as f64 * s.steps as f64 / s.wall_seconds / 1e6,
                 out_dir.map(|d| format!("; output in {}", d.display())).unwrap_or_default()
             );
+            eprintln!("time per phase: {}", s.phases.summary());
             if let Some(r) = last {
                 eprintln!(
                     "final: t = {:.5} s, E_total = {:.6e} J (E_kin {:.4e}, dissipated {:.4e}), front_x = {:.4} m, max|v| = {:.4} m/s",

@@ -72,7 +72,16 @@ fn reference_trajectories() {
             &["particles.dx=0.05", "time.end=0.002", "output.every=0.0005"],
         ),
     ];
-    let g = |x: f64| format!("{x:.5e}");
+    // A value below 1e-12 that is not exactly 0 is round-off (the rotating patch's centroid,
+    // 0 by symmetry, is ~1e-17 m): its digits change with the order of a sum, not with the
+    // physics, so it is printed as such.
+    let g = |x: f64| {
+        if x != 0.0 && x.abs() < 1e-12 {
+            "round-off".to_string()
+        } else {
+            format!("{x:.5e}")
+        }
+    };
     for (name, sets) in runs {
         let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
         // A label ending in "-isph" runs its scene in implicit mode.

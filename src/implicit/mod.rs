@@ -115,6 +115,7 @@ impl<K: RadialKernel, const AV: bool, const LV: bool> Scheme for Projection<K, A
         let k = K::default();
         let h = sim.prm.h;
         let radius = Kernel::<2>::support_radius(&k, h);
+        sim.verlet.invalidate();
         sim.nl = find_neighbours(&sim.domain, radius, &sim.parts.position)
             .map_err(|e| unstable_from(sim, e))?;
         let (acc, visc) = predict::<K, AV, LV>(sim);

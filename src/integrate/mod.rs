@@ -42,7 +42,7 @@ impl Scheme for ForwardEuler {
 
     fn advance(&mut self, sim: &mut Simulation, dt: f64) -> Result<()> {
         if sim.params.continuity {
-            (sim.continuity_fn)(sim, None);
+            sim.run_continuity(None);
         }
         sim.drift(dt);
         sim.kick(dt);
@@ -67,7 +67,7 @@ impl Scheme for SymplecticEuler {
     fn advance(&mut self, sim: &mut Simulation, dt: f64) -> Result<()> {
         sim.kick(dt);
         if sim.params.continuity {
-            (sim.continuity_fn)(sim, None);
+            sim.run_continuity(None);
         }
         sim.drift(dt);
         sim.evolve_density(dt);
@@ -105,7 +105,7 @@ impl Scheme for Leapfrog {
                     x[1] + 0.5 * dt * (v[1] + c[1]),
                 ];
             }
-            (sim.continuity_fn)(sim, Some(&half));
+            sim.run_continuity(Some(&half));
             sim.half = half;
         }
         sim.drift(dt);

@@ -49,6 +49,15 @@ impl RadialKernel for Gaussian {
     }
 
     #[inline(always)]
+    fn dw_over_q(&self, _dim: usize, q: f64) -> f64 {
+        if q < GAUSSIAN_TRUNCATION {
+            -2.0 * (-q * q).exp()
+        } else {
+            0.0
+        }
+    }
+
+    #[inline(always)]
     fn d2w(&self, _dim: usize, q: f64) -> f64 {
         if q < GAUSSIAN_TRUNCATION {
             (4.0 * q * q - 2.0) * (-q * q).exp()

@@ -34,6 +34,16 @@ impl RadialKernel for Lucy {
     }
 
     #[inline(always)]
+    fn dw_over_q(&self, _dim: usize, q: f64) -> f64 {
+        if q < 1.0 {
+            let t = 1.0 - q;
+            -12.0 * t * t
+        } else {
+            0.0
+        }
+    }
+
+    #[inline(always)]
     fn d2w(&self, _dim: usize, q: f64) -> f64 {
         if q < 1.0 {
             -12.0 * (1.0 - q) * (1.0 - 3.0 * q)

@@ -55,6 +55,16 @@ pub trait RadialKernel: Copy + Default + Send + Sync + 'static {
     fn dw(&self, dim: usize, q: f64) -> f64;
     /// d²w/dq².
     fn d2w(&self, dim: usize, q: f64) -> f64;
+    /// w′(q)/q, the radial factor of the gradient (its limit w″(0) at q = 0). Kernels whose
+    /// w′/q is a polynomial override it, so that ∇W costs no division by r.
+    #[inline(always)]
+    fn dw_over_q(&self, dim: usize, q: f64) -> f64 {
+        if q > 0.0 {
+            self.dw(dim, q) / q
+        } else {
+            self.d2w(dim, 0.0)
+        }
+    }
     /// σ_d such that ∫ W dV = 1 (for the Gaussian: of the untruncated kernel).
     fn sigma(&self, dim: usize) -> f64;
     /// Exact rational pieces of w(q) for this dimension, when the kernel is piecewise polynomial.
@@ -69,7 +79,7 @@ pub trait RadialKernel: Copy + Default + Send + Sync + 'static {
     /// W(r, h).
     #[inline(always)]
     fn w_r(&self, dim: usize, r: f64, h: f64) -> f64 {
-        self.sigma(dim) / h.powi(dim as i32) * self.w(dim, r / h)
+        self.sigma(dim) / h.powi(dim as i32) * self.w(dim, r * (1.0 / h))
     }
     /// ∂W/∂r.
     #[inline(always)]
@@ -122,7 +132,9 @@ impl<K: RadialKernel, const D: usize> Kernel<D> for K {
         if r <= 0.0 {
             return [0.0; D];
         }
-        let f = self.dw_dr(D, r, h) / r;
+        // (1/r) ∂W/∂r = σ/h^(d+2) · w′(q)/q, with q = r·(1/h): 1/h and σ/h^(d+2) depend on h
+        // only, so a pair loop computes them once (no division per pair).
+        let f = self.sigma(D) / h.powi(D as i32 + 2) * self.dw_over_q(D, r * (1.0 / h));
         x_ij.map(|x| x * f)
     }
     #[inline(always)]
@@ -235,6 +247,45 @@ macro_rules! with_kernel {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// w′(q)/q of every kernel (the polynomial overrides and the default) times q is w′(q), and
+    /// its value at 0 is w″(0); so ∇W = σ/h^(d+2) (w′/q) x is the (x/r) ∂W/∂r it replaced.
+    fn check_dw_over_q<K: RadialKernel>(k: K) {
+        let mut worst: f64 = 0.0;
+        for dim in 1..=3 {
+            for i in 0..=400 {
+                let q = K::SUPPORT * 1.05 * i as f64 / 400.0;
+                let a = k.dw_over_q(dim, q) * q;
+                let b = k.dw(dim, q);
+                let scale = (0..=40)
+                    .map(|m| k.dw(dim, K::SUPPORT * m as f64 / 40.0).abs())
+                    .fold(0.0, f64::max);
+                worst = worst.max((a - b).abs() / scale);
+            }
+            let at0 = k.dw_over_q(dim, 0.0);
+            assert!(
+                (at0 - k.d2w(dim, 0.0)).abs() <= 1e-14 * at0.abs().max(1.0),
+                "{} {dim}D: w′/q at 0 is {at0}, w″(0) = {}",
+                K::NAME,
+                k.d2w(dim, 0.0)
+            );
+        }
+        println!("{}: max |q·(w′/q) − w′| / max|w′| = {worst:.1e}", K::NAME);
+        assert!(
+            worst < 1e-14,
+            "{}: w′/q inconsistent with w′ ({worst:.1e})",
+            K::NAME
+        );
+    }
+
+    #[test]
+    fn the_gradient_factor_is_the_derivative_over_q() {
+        check_dw_over_q(crate::kernel::CubicSpline);
+        check_dw_over_q(crate::kernel::QuinticSpline);
+        check_dw_over_q(crate::kernel::Lucy);
+        check_dw_over_q(crate::kernel::Gaussian);
+        check_dw_over_q(crate::kernel::WendlandC2);
+    }
 
     #[test]
     fn unknown_kernel_lists_valid_names() {

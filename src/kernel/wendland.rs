@@ -42,6 +42,19 @@ impl RadialKernel for WendlandC2 {
     }
 
     #[inline(always)]
+    fn dw_over_q(&self, dim: usize, q: f64) -> f64 {
+        if q >= 2.0 {
+            return 0.0;
+        }
+        let t = 1.0 - 0.5 * q;
+        if dim == 1 {
+            -3.0 * t * t
+        } else {
+            -5.0 * t * t * t
+        }
+    }
+
+    #[inline(always)]
     fn d2w(&self, dim: usize, q: f64) -> f64 {
         if q >= 2.0 {
             return 0.0;

@@ -79,6 +79,9 @@ pub struct Neighbours<'a, K, const D: usize> {
     pub domain: &'a Domain<D>,
     pub positions: &'a [[f64; D]],
     pub list: &'a NeighbourList,
+    /// The kernel support squared: a list with a skin (the Verlet list of the explicit
+    /// solver) holds pairs beyond it, which the pair sources skip.
+    r2_max: f64,
 }
 
 impl<'a, K: Kernel<D>, const D: usize> Neighbours<'a, K, D> {
@@ -89,12 +92,14 @@ impl<'a, K: Kernel<D>, const D: usize> Neighbours<'a, K, D> {
         positions: &'a [[f64; D]],
         list: &'a NeighbourList,
     ) -> Self {
+        let r = kernel.support_radius(h);
         Neighbours {
             kernel,
             h,
             domain,
             positions,
             list,
+            r2_max: r * r,
         }
     }
 
@@ -104,24 +109,74 @@ impl<'a, K: Kernel<D>, const D: usize> Neighbours<'a, K, D> {
             .separation(&self.positions[i], &self.positions[j])
     }
 
-    /// The pairs (i, j ≠ i) with their gradients.
+    /// The pairs (i, j ≠ i) within the support, with their gradients.
     #[inline(always)]
-    pub fn pairs(&self, i: usize) -> impl Iterator<Item = Pair<D>> + '_ {
-        self.list
-            .of(i)
-            .iter()
-            .map(|&j| j as usize)
-            .filter(move |&j| j != i)
-            .map(move |j| Pair::new(self.kernel, self.h, j, self.x_ij(i, j)))
+    pub fn pairs(&self, i: usize) -> PairIter<'_, 'a, K, D, false> {
+        PairIter {
+            src: self,
+            i,
+            js: self.list.of(i).iter(),
+        }
     }
 
-    /// The pairs (i, j), j = i included, with kernel values (summation sums).
+    /// The pairs (i, j) within the support, j = i included, with kernel values (summation
+    /// sums).
     #[inline(always)]
-    pub fn value_pairs(&self, i: usize) -> impl Iterator<Item = Pair<D>> + '_ {
-        self.list
-            .of(i)
-            .iter()
-            .map(move |&j| Pair::value(self.kernel, self.h, j as usize, self.x_ij(i, j as usize)))
+    pub fn value_pairs(&self, i: usize) -> PairIter<'_, 'a, K, D, true> {
+        PairIter {
+            src: self,
+            i,
+            js: self.list.of(i).iter(),
+        }
+    }
+}
+
+/// The pairs of particle i from [`Neighbours`]: `VALUE` = false gives [`Pair::new`] for j ≠ i,
+/// true gives [`Pair::value`] with j = i included; pairs at or beyond the support are skipped.
+/// A hand-written iterator (not a chain of adaptors), so that the skip inlines into the loops.
+pub struct PairIter<'s, 'a, K, const D: usize, const VALUE: bool> {
+    src: &'s Neighbours<'a, K, D>,
+    i: usize,
+    js: std::slice::Iter<'a, u32>,
+}
+
+impl<K: Kernel<D>, const D: usize, const VALUE: bool> Iterator for PairIter<'_, '_, K, D, VALUE> {
+    type Item = Pair<D>;
+
+    #[inline(always)]
+    fn next(&mut self) -> Option<Pair<D>> {
+        let src = self.src;
+        for &j in self.js.by_ref() {
+            let j = j as usize;
+            if !VALUE && j == self.i {
+                continue;
+            }
+            let x = src.x_ij(self.i, j);
+            let r2 = dot(&x, &x);
+            if r2 < src.r2_max {
+                let r_ij = r2.sqrt();
+                return Some(if VALUE {
+                    Pair {
+                        j,
+                        x_ij: x,
+                        r2,
+                        r_ij,
+                        w_ij: src.kernel.value(&x, r_ij, src.h),
+                        grad_w_ij: [f64::NAN; D],
+                    }
+                } else {
+                    Pair {
+                        j,
+                        x_ij: x,
+                        r2,
+                        r_ij,
+                        w_ij: f64::NAN,
+                        grad_w_ij: src.kernel.grad(&x, r_ij, src.h),
+                    }
+                });
+            }
+        }
+        None
     }
 }
 

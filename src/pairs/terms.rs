@@ -26,7 +26,15 @@ pub fn summation<const D: usize>(m_j: f64, pair: &Pair<D>) -> f64 {
 /// A pressure-gradient form as a static type: the coefficient c_ij of ∇_i W_ij in dv_i/dt per
 /// unit m_j (momentum pair term m_j c_ij ∇_i W_ij, [`pressure_acceleration`]).
 pub trait PressureForm: Copy + Default + Send + Sync + 'static {
-    fn coeff(p_i: f64, rho_i: f64, p_j: f64, rho_j: f64) -> f64;
+    /// The per-particle factor of the form (P/ρ² or P/ρ), computed once per particle by the
+    /// rate loops.
+    fn factor(p: f64, rho: f64) -> f64;
+    /// c_ij from the two factors.
+    fn combine(f_i: f64, f_j: f64) -> f64;
+    #[inline(always)]
+    fn coeff(p_i: f64, rho_i: f64, p_j: f64, rho_j: f64) -> f64 {
+        Self::combine(Self::factor(p_i, rho_i), Self::factor(p_j, rho_j))
+    }
 }
 
 /// −(P_i/ρ_i² + P_j/ρ_j²): the form derived in (E.4–E.9) and used in (2.55); its pair terms
@@ -35,8 +43,12 @@ pub trait PressureForm: Copy + Default + Send + Sync + 'static {
 pub struct Symmetric;
 impl PressureForm for Symmetric {
     #[inline(always)]
-    fn coeff(p_i: f64, rho_i: f64, p_j: f64, rho_j: f64) -> f64 {
-        -(p_i / (rho_i * rho_i) + p_j / (rho_j * rho_j))
+    fn factor(p: f64, rho: f64) -> f64 {
+        p / (rho * rho)
+    }
+    #[inline(always)]
+    fn combine(f_i: f64, f_j: f64) -> f64 {
+        -(f_i + f_j)
     }
 }
 
@@ -46,8 +58,12 @@ impl PressureForm for Symmetric {
 pub struct Printed242;
 impl PressureForm for Printed242 {
     #[inline(always)]
-    fn coeff(p_i: f64, rho_i: f64, p_j: f64, rho_j: f64) -> f64 {
-        -(p_i / rho_i - p_j / rho_j)
+    fn factor(p: f64, rho: f64) -> f64 {
+        p / rho
+    }
+    #[inline(always)]
+    fn combine(f_i: f64, f_j: f64) -> f64 {
+        -(f_i - f_j)
     }
 }
 
@@ -56,9 +72,26 @@ impl PressureForm for Printed242 {
 pub struct PrintedD2;
 impl PressureForm for PrintedD2 {
     #[inline(always)]
-    fn coeff(p_i: f64, rho_i: f64, p_j: f64, rho_j: f64) -> f64 {
-        p_i / (rho_i * rho_i) + p_j / (rho_j * rho_j)
+    fn factor(p: f64, rho: f64) -> f64 {
+        p / (rho * rho)
     }
+    #[inline(always)]
+    fn combine(f_i: f64, f_j: f64) -> f64 {
+        f_i + f_j
+    }
+}
+
+/// The pressure pair term from the two per-particle factors of the form `P`
+/// ([`PressureForm::factor`]): m_j c_ij ∇_i W_ij, bit for bit [`pressure_acceleration`].
+#[inline(always)]
+pub fn pressure_acceleration_factors<P: PressureForm, const D: usize>(
+    m_j: f64,
+    f_i: f64,
+    f_j: f64,
+    pair: &Pair<D>,
+) -> [f64; D] {
+    let c = P::combine(f_i, f_j);
+    pair.grad_w_ij.map(|g| m_j * c * g)
 }
 
 /// The pressure pair term of dv_i/dt: m_j c_ij ∇_i W_ij, c_ij from the form `P`.
@@ -127,12 +160,15 @@ pub fn artificial_viscosity<const D: usize>(
 ) -> [f64; D] {
     let vx = dot(v_ij, &pair.x_ij);
     if vx < 0.0 {
-        let phi = h * vx / (pair.r2 + eta2);
+        // One division: φ = h v·x/(r² + η²) and Π = (∓α c̄ φ + β φ²)/ρ̄ from 1/((r² + η²) ρ̄).
+        let inv = 1.0 / ((pair.r2 + eta2) * rho_bar);
+        let phi_over_rho = h * vx * inv;
+        let phi = phi_over_rho * rho_bar;
         let alpha = match av.sign {
             ViscositySign::Dissipative => -av.alpha,
             ViscositySign::Printed => av.alpha,
         };
-        let pi_ij = (alpha * c_bar * phi + av.beta * phi * phi) / rho_bar;
+        let pi_ij = (alpha * c_bar + av.beta * phi) * phi_over_rho;
         pair.grad_w_ij.map(|g| -(m_j * pi_ij * g))
     } else {
         [0.0; D]

@@ -10,6 +10,18 @@ pub mod rates;
 
 use serde::{Deserialize, Serialize};
 
+/// x^e by repeated multiplication (`powi`, a few ulps) when e is a small integer — γ = 7 and
+/// its sound-speed exponent (γ − 1)/2 = 3, the usual case — else `powf`: the EOS is evaluated
+/// for every particle at every step, and `powf` was a fifth of the dam break's step with it.
+#[inline(always)]
+pub fn ratio_pow(x: f64, e: f64) -> f64 {
+    if e.fract() == 0.0 && e.abs() <= 16.0 {
+        x.powi(e as i32)
+    } else {
+        x.powf(e)
+    }
+}
+
 /// Tait equation of state P = B((ρ/ρ0)^γ − 1), B = ρ0 c0²/γ (Monaghan 1994; Batchelor 1967).
 #[derive(Clone, Copy, Debug)]
 pub struct Tait {
@@ -38,20 +50,20 @@ impl Tait {
     #[inline(always)]
     pub fn pressure(&self, rho: f64) -> f64 {
         let r = if self.clamp { rho.max(self.rho0) } else { rho };
-        self.b * ((r / self.rho0).powf(self.gamma) - 1.0) + self.background
+        self.b * (ratio_pow(r / self.rho0, self.gamma) - 1.0) + self.background
     }
 
     /// The wall particles' pressure: never negative, so that walls push and never pull
     /// (the density floor of DualSPHysics' dynamic boundary).
     #[inline(always)]
     pub fn wall_pressure(&self, rho: f64) -> f64 {
-        self.b * ((rho.max(self.rho0) / self.rho0).powf(self.gamma) - 1.0)
+        self.b * (ratio_pow(rho.max(self.rho0) / self.rho0, self.gamma) - 1.0)
     }
 
     /// c(ρ) = √(dP/dρ) = c0 (ρ/ρ0)^((γ−1)/2).
     #[inline(always)]
     pub fn sound_speed(&self, rho: f64) -> f64 {
-        self.c0 * (rho / self.rho0).powf(0.5 * (self.gamma - 1.0))
+        self.c0 * ratio_pow(rho / self.rho0, 0.5 * (self.gamma - 1.0))
     }
 
     /// Density of a given pressure (inverse EOS), for hydrostatic initial states.
@@ -142,8 +154,28 @@ impl<const D: usize> DensityDiffusion<D> for Fourtakas<D> {
     #[inline(always)]
     fn psi(&self, _: usize, _: usize, rho_i: f64, rho_j: f64, x_ij: &[f64; D]) -> f64 {
         let gz: f64 = (0..D).map(|k| self.g_over_b[k] * x_ij[k]).sum();
-        let hydro = self.rho0 * ((1.0 + gz).powf(self.inv_gamma) - 1.0);
+        let hydro = self.rho0 * pow_m1(gz, self.inv_gamma);
         rho_i - rho_j - hydro
+    }
+}
+
+/// (1 + a)^e − 1, accurate to round-off and cheap where the pair terms need it: for |a| <
+/// 10⁻³ (the Fourtakas term's a = ρ0 g·x_ij/B = γ g·x_ij/c0² is ~10⁻⁴ at c0 = 10 √(gH) and
+/// r ≤ 2h) the binomial series Σ_{k=1}^{6} C(e, k) a^k, whose remainder is below |C(e,7)| 10⁻¹⁸
+/// of the first term; else exp_m1(e ln_1p(a)). Both avoid the cancellation of `powf − 1`, and the
+/// series costs no transcendental call (a `powf` per pair was a fifth of the dam break's step).
+#[inline(always)]
+pub fn pow_m1(a: f64, e: f64) -> f64 {
+    if a.abs() < 1e-3 {
+        // Horner form of e a [1 + (e−1)/2 a [1 + (e−2)/3 a [1 + (e−3)/4 a [1 + (e−4)/5 a
+        // [1 + (e−5)/6 a]]]]].
+        let mut s = 1.0;
+        for k in (1..6).rev() {
+            s = 1.0 + (e - k as f64) / (k as f64 + 1.0) * a * s;
+        }
+        e * a * s
+    } else {
+        (e * a.ln_1p()).exp_m1()
     }
 }
 
@@ -226,4 +258,59 @@ pub struct PairParams {
     pub av: ArtificialViscosity,
     /// Kinematic viscosity of the laminar (Cleary–Monaghan) term.
     pub nu: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::pow_m1;
+
+    /// (1 + s)^7 − 1 by the binomial expansion in s (no cancellation): the inverse of
+    /// `pow_m1(·, 1/7)`, an independent path.
+    fn seventh_m1(s: f64) -> f64 {
+        let c = [7.0, 21.0, 35.0, 35.0, 21.0, 7.0, 1.0];
+        c.iter().rev().fold(0.0, |acc, &ck| (acc + ck) * s)
+    }
+
+    #[test]
+    fn pow_m1_inverts_the_seventh_power_on_both_branches() {
+        let mut worst: f64 = 0.0;
+        for k in -60..=60 {
+            // a from ±1e-9 to ±0.5, both branches of pow_m1.
+            let a = (k as f64).signum() * 10f64.powf(-9.0 + 8.7 * (k as f64).abs() / 60.0);
+            if k == 0 {
+                continue;
+            }
+            let s = pow_m1(a, 1.0 / 7.0);
+            let err = ((seventh_m1(s) - a) / a).abs();
+            worst = worst.max(err);
+        }
+        println!("pow_m1(a, 1/7): worst relative error of ((1+s)^7 − 1) against a: {worst:.2e}");
+        // Round-off: a few ulps of the 7-term sum.
+        assert!(worst < 2e-15, "pow_m1 relative error {worst:.2e}");
+    }
+
+    #[test]
+    fn ratio_pow_agrees_with_powf_for_integer_and_fractional_exponents() {
+        for &x in &[0.93, 0.999, 1.0, 1.0004, 1.07] {
+            for &e in &[7.0, 3.0, 1.0, 0.0, 1.4, 0.2] {
+                let (a, b) = (super::ratio_pow(x, e), f64::powf(x, e));
+                assert!(((a - b) / b).abs() < 1e-15, "{x}^{e}: {a} vs {b}");
+            }
+        }
+        // The integer path is taken: x^7 by multiplication equals x·x·x·x·x·x·x closely and
+        // 2^7 exactly.
+        assert_eq!(super::ratio_pow(2.0, 7.0), 128.0);
+    }
+
+    #[test]
+    fn pow_m1_is_the_exact_polynomial_for_an_integer_exponent() {
+        for &a in &[3e-4, -7e-4, 0.02, -0.3] {
+            let exact = 3.0 * a + 3.0 * a * a + a * a * a;
+            let got = pow_m1(a, 3.0);
+            assert!(
+                ((got - exact) / exact).abs() < 1e-14,
+                "a = {a}: {got} vs {exact}"
+            );
+        }
+    }
 }

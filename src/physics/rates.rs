@@ -25,6 +25,14 @@ pub struct Rates<const D: usize> {
     /// The viscous part of `accel` (artificial and laminar): the integrators count its work
     /// during each kick as dissipated energy.
     pub visc: Vec<[f64; D]>,
+    /// c(ρ_i) of every particle, computed once per evaluation by the momentum loop with
+    /// artificial viscosity (one EOS power per particle instead of one per pair).
+    pub sound: Vec<f64>,
+    /// The pressure form's factor of every particle (P/ρ² for the symmetric form), computed
+    /// once per evaluation by the momentum loop.
+    pub press: Vec<f64>,
+    /// V_j = m_j/ρ_j of every particle, computed once per continuity pass with diffusion.
+    pub vol: Vec<f64>,
 }
 
 impl<const D: usize> Rates<D> {
@@ -32,6 +40,9 @@ impl<const D: usize> Rates<D> {
         self.accel.resize(n, [0.0; D]);
         self.drho.resize(n, 0.0);
         self.visc.resize(n, [0.0; D]);
+        self.sound.resize(n, 0.0);
+        self.press.resize(n, 0.0);
+        self.vol.resize(n, 0.0);
     }
 }
 
@@ -58,14 +69,28 @@ pub fn pair_rates<K, P, const AV: bool, const LV: bool, const D: usize>(
     let prs = &parts.pressure;
     let mass = &parts.mass;
     let src = Neighbours::new(kernel, prm.h, domain, pos, nl);
+    if AV {
+        out.sound.resize(rho.len(), 0.0);
+        out.sound
+            .par_iter_mut()
+            .zip(rho.par_iter())
+            .for_each(|(c, &r)| *c = eos.sound_speed(r));
+    }
+    out.press.resize(rho.len(), 0.0);
+    out.press
+        .par_iter_mut()
+        .zip(rho.par_iter().zip(prs.par_iter()))
+        .for_each(|(f, (&r, &p))| *f = P::factor(p, r));
+    let sound = &out.sound;
+    let press = &out.press;
     out.accel
         .par_iter_mut()
         .zip(out.visc.par_iter_mut())
         .enumerate()
         .for_each(|(i, (acc_i, visc_i))| {
-            let (vi, rhoi, pi) = (&vel[i], rho[i], prs[i]);
+            let (vi, rhoi, fi) = (&vel[i], rho[i], press[i]);
             let fluid = i < n_fluid;
-            let ci = if AV { eos.sound_speed(rhoi) } else { 0.0 };
+            let ci = if AV { sound[i] } else { 0.0 };
             let mut acc = [0.0; D];
             let mut visc = [0.0; D];
             if !fluid {
@@ -77,12 +102,12 @@ pub fn pair_rates<K, P, const AV: bool, const LV: bool, const D: usize>(
                 let j = p.j;
                 let mj = mass[j];
                 let vij = sub(vi, &vel[j]);
-                let dp = terms::pressure_acceleration::<P, D>(mj, pi, rhoi, prs[j], rho[j], &p);
+                let dp = terms::pressure_acceleration_factors::<P, D>(mj, fi, press[j], &p);
                 for k in 0..D {
                     acc[k] += dp[k];
                 }
                 if AV {
-                    let cbar = 0.5 * (ci + eos.sound_speed(rho[j]));
+                    let cbar = 0.5 * (ci + sound[j]);
                     let rhobar = 0.5 * (rhoi + rho[j]);
                     let dv = terms::artificial_viscosity(
                         &prm.av, prm.h, prm.eta2, mj, &vij, cbar, rhobar, &p,
@@ -121,7 +146,8 @@ pub fn pair_rates<K, P, const AV: bool, const LV: bool, const D: usize>(
 /// positions: kernels whose gradient vanishes at the support edge lose only O(δ²) from pairs
 /// that enter the support between the list and the evaluation. With a density-diffusion model
 /// `dd`, the δ-term [`terms::density_diffusion`] is added between fluid particles (the first
-/// `n_fluid`; as DualSPHysics, not with wall particles), volumes V_j = m_j/ρ_j.
+/// `n_fluid`; as DualSPHysics, not with wall particles), volumes V_j = m_j/ρ_j (computed once
+/// per particle into the scratch `vol`).
 #[allow(clippy::too_many_arguments)]
 pub fn continuity_rate<K: Kernel<D>, Dd: super::DensityDiffusion<D>, const D: usize>(
     kernel: &K,
@@ -135,10 +161,18 @@ pub fn continuity_rate<K: Kernel<D>, Dd: super::DensityDiffusion<D>, const D: us
     h: f64,
     eta2: f64,
     dd: Dd,
+    vol: &mut Vec<f64>,
     out: &mut [f64],
 ) {
     let src = Neighbours::new(kernel, h, domain, pos, nl);
     let coeff = dd.coeff();
+    if Dd::ON {
+        vol.resize(rho.len(), 0.0);
+        vol.par_iter_mut()
+            .zip(mass.par_iter().zip(rho.par_iter()))
+            .for_each(|(v, (&m, &r))| *v = m / r);
+    }
+    let vol = &vol[..];
     out.par_iter_mut().enumerate().for_each(|(i, d)| {
         let mut s = 0.0;
         let mut diff = 0.0;
@@ -146,7 +180,7 @@ pub fn continuity_rate<K: Kernel<D>, Dd: super::DensityDiffusion<D>, const D: us
             s += terms::continuity(mass[p.j], &sub(&vel[i], &vel[p.j]), &p);
             if Dd::ON && i < n_fluid && p.j < n_fluid {
                 let psi = dd.psi(i, p.j, rho[i], rho[p.j], &p.x_ij);
-                diff += terms::density_diffusion(coeff, mass[p.j] / rho[p.j], psi, &p, eta2);
+                diff += terms::density_diffusion(coeff, vol[p.j], psi, &p, eta2);
             }
         }
         *d = s + diff;

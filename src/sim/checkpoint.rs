@@ -13,7 +13,7 @@ use std::path::Path;
 /// The file name in the run folder.
 pub const FILE: &str = "checkpoint.json";
 /// Bumped when the layout changes: an older checkpoint is refused, not misread.
-pub const FORMAT: u32 = 1;
+pub const FORMAT: u32 = 2;
 
 /// The driver's state between steps.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -66,6 +66,11 @@ pub struct Checkpoint {
     pub crossed: Vec<bool>,
     pub warnings: Vec<String>,
     pub implicit: Option<ImplicitState>,
+    /// The explicit solver's Verlet list: the positions it was built at and its radii (the
+    /// list is rebuilt from them on resume, so its order, and the sums over it, are the same).
+    pub verlet_at: Vec<[f64; 2]>,
+    pub verlet_support: f64,
+    pub verlet_skin: f64,
     pub driver: DriverState,
 }
 
@@ -99,13 +104,16 @@ impl Checkpoint {
                 total0: st.stats.total0,
                 q: st.q.clone(),
             }),
+            verlet_at: sim.verlet.at.clone(),
+            verlet_support: sim.verlet.support,
+            verlet_skin: sim.verlet.skin,
             driver,
         }
     }
 
-    /// Put the saved state into a simulation freshly built from the same scene. The rates are
-    /// evaluated once first (the neighbour list and the walls' prepared state follow from the
-    /// positions), then every saved array overwrites what that evaluation produced: a leapfrog
+    /// Put the saved state into a simulation freshly built from the same scene. The Verlet
+    /// list is rebuilt where it was built, then the rates are evaluated once (the walls'
+    /// prepared state follows from the positions and that list), then every saved array overwrites what that evaluation produced: a leapfrog
     /// step carries the rates of v^(n+½) into the next step, not those of v^(n+1).
     pub fn restore(&self, sim: &mut Simulation) -> Result<()> {
         let n = sim.parts.len();
@@ -126,6 +134,16 @@ impl Checkpoint {
         sim.omega.clone_from(&self.omega);
         sim.t = self.t;
         sim.step = self.step;
+        if !self.verlet_at.is_empty() && self.verlet_at.len() == n {
+            sim.nl = crate::neighbours::find_neighbours(
+                &sim.domain,
+                self.verlet_support + self.verlet_skin,
+                &self.verlet_at,
+            )?;
+            sim.verlet.at.clone_from(&self.verlet_at);
+            sim.verlet.support = self.verlet_support;
+            sim.verlet.skin = self.verlet_skin;
+        }
         if sim.isph.is_none() {
             sim.rates_valid = false;
             sim.ensure_rates()?;

@@ -3,8 +3,10 @@
 //! the output cadence and the run loop ([`run`], [`run_observed`]).
 
 pub mod checkpoint;
+pub mod phases;
 mod setup;
 pub mod state;
+pub mod verlet;
 
 pub use setup::build_particles;
 pub use state::{Instability, Limiter, Scheme, Simulation, StepParams};
@@ -71,6 +73,8 @@ impl Simulation {
             crossed: vec![false; n],
             isph: None,
             scheme: Some(scheme),
+            phases: phases::PhaseTimes::default(),
+            verlet: verlet::VerletState::default(),
         };
         if sim.scene.integrator.scheme() == SchemeName::Isph {
             sim.isph = Some(crate::implicit::state::IsphState::new(
@@ -94,7 +98,9 @@ impl Simulation {
         let mut scheme = self.scheme.take().ok_or(Error::Internal(
             "the simulation has no scheme (a step failed inside the scheme)",
         ))?;
+        let t0 = std::time::Instant::now();
         let out = self.step_with(scheme.as_mut(), dt_cap);
+        self.phases.step += t0.elapsed();
         self.scheme = Some(scheme);
         out
     }
@@ -212,6 +218,8 @@ pub struct RunSummary {
     pub isph: Option<crate::implicit::IsphStats>,
     /// The probes' and gauges' samples.
     pub series: crate::probes::Series,
+    /// Wall time per phase of the step loop.
+    pub phases: phases::PhaseTimes,
 }
 
 /// The probes and gauges of a run and when each samples next.
@@ -572,13 +580,17 @@ pub fn run_observed(
                 observer.warning(&w);
                 sim.warnings.push(w);
             }
+            let t_diag = std::time::Instant::now();
             sensors.sample(&sim, writers.as_mut())?;
+            sim.phases.diagnostics += t_diag.elapsed();
             dt_min = dt_min.min(dt);
             *counts.entry(lim).or_default() += 1;
             let dt_nominal = sim.params.fixed_dt.unwrap_or(dt);
             let at_frame = sim.t >= target - 1e-6 * dt_nominal;
             if at_frame {
+                let t_diag = std::time::Instant::now();
                 let mut row = sim.checked_diagnostics(dt)?;
+                sim.phases.diagnostics += t_diag.elapsed();
                 row.dt_min = dt_min;
                 row.dt_limiter = counts
                     .iter()
@@ -599,8 +611,10 @@ pub fn run_observed(
                 counts.clear();
                 next += every;
                 if let Some(w) = writers.as_mut() {
+                    let t_out = std::time::Instant::now();
                     w.frame(&sim, &rows)?;
                     w.series(&sensors.series)?;
+                    sim.phases.output += t_out.elapsed();
                 }
                 if let Some(row) = rows.last() {
                     observer.frame(sim.t, end, row);
@@ -709,6 +723,7 @@ pub fn run_observed(
         warnings: sim.warnings.clone(),
         isph: sim.isph.as_ref().map(|s| s.stats.clone()),
         series: sensors.series,
+        phases: sim.phases,
         final_state: sim.parts,
         rows,
     })

@@ -19,6 +19,7 @@ use crate::physics::{
     PairParams, PressureForm, PressureFormName, Printed242, PrintedD2, Symmetric, Tait,
 };
 use crate::scene::{BoundaryModel, DensityMode, Scene};
+use std::time::Instant;
 
 type RatesFn = fn(&mut Simulation) -> Result<()>;
 /// dρ/dt at the given positions (None: the current ones) and the current velocities.
@@ -93,6 +94,10 @@ pub struct Simulation {
     pub isph: Option<crate::implicit::state::IsphState>,
     /// The scheme chosen at load (taken out while it steps this state).
     pub(crate) scheme: Option<Box<dyn Scheme>>,
+    /// Wall time per phase of the step loop ([`super::phases`]).
+    pub phases: super::phases::PhaseTimes,
+    /// Where the explicit solver's Verlet list `nl` was built ([`super::verlet`]).
+    pub verlet: super::verlet::VerletState,
 }
 
 /// The scene's settings that the step reads, typed at load: the time-step criteria, the
@@ -177,8 +182,13 @@ where
 {
     let k = K::default();
     let radius = Kernel::<2>::support_radius(&k, sim.prm.h);
-    sim.nl = find_neighbours(&sim.domain, radius, &sim.parts.position)
+    let t0 = Instant::now();
+    let built = sim
+        .verlet
+        .refresh(&mut sim.nl, &sim.domain, radius, &sim.parts.position)
         .map_err(|e| unstable_from(sim, e))?;
+    sim.phases.neighbour_builds += built as u64;
+    sim.phases.neighbours += t0.elapsed();
     if SUM {
         summation_density(
             &k,
@@ -235,14 +245,20 @@ fn add_gravity(sim: &mut Simulation) {
 
 /// Fluid pressure from the EOS; wall particles with the non-negative wall pressure.
 pub(crate) fn update_pressure(parts: &mut Particles<2>, eos: &Tait) {
+    use rayon::prelude::*;
     let n = parts.n_fluid;
-    for (i, (p, rho)) in parts.pressure.iter_mut().zip(&parts.density).enumerate() {
-        *p = if i < n {
-            eos.pressure(*rho)
-        } else {
-            eos.wall_pressure(*rho)
-        };
-    }
+    parts
+        .pressure
+        .par_iter_mut()
+        .zip(parts.density.par_iter())
+        .enumerate()
+        .for_each(|(i, (p, rho))| {
+            *p = if i < n {
+                eos.pressure(*rho)
+            } else {
+                eos.wall_pressure(*rho)
+            };
+        });
 }
 
 /// The variable-h rate evaluation: search at the largest h, solve (h_i, ρ_i, Ω_i), pressure,
@@ -254,8 +270,12 @@ fn rates_gradh_impl<K: RadialKernel, const AV: bool, const LV: bool>(
     let eta = sim.params.h_dx;
     let mut radius = 1.05 * K::SUPPORT * sim.hs.iter().copied().fold(0.0, f64::max);
     for _ in 0..5 {
+        let t0 = Instant::now();
+        sim.verlet.invalidate();
         sim.nl = find_neighbours(&sim.domain, radius, &sim.parts.position)
             .map_err(|e| unstable_from(sim, e))?;
+        sim.phases.neighbours += t0.elapsed();
+        sim.phases.neighbour_builds += 1;
         let mut h = std::mem::take(&mut sim.hs);
         let mut om = std::mem::take(&mut sim.omega);
         solve_h(
@@ -307,12 +327,28 @@ fn pick_gradh<K: RadialKernel>(_k: K, s: &Scene) -> RatesFn {
 }
 
 /// The continuity rate at `pos` with the density-diffusion model `dd`, then the walls' images.
+/// The Verlet list must cover the evaluation positions (x^(n+½) for leapfrog). A failed
+/// rebuild there (a particle already outside the domain) keeps the old list: the guard stops
+/// the run after the drift. No-op unless the explicit rates built the list.
+fn cover<K: RadialKernel>(sim: &mut Simulation, at: Option<&[[f64; 2]]>) {
+    if sim.verlet.support > 0.0 {
+        let t0 = Instant::now();
+        let radius = Kernel::<2>::support_radius(&K::default(), sim.prm.h);
+        let pos = at.unwrap_or(&sim.parts.position);
+        if let Ok(built) = sim.verlet.refresh(&mut sim.nl, &sim.domain, radius, pos) {
+            sim.phases.neighbour_builds += built as u64;
+        }
+        sim.phases.neighbours += t0.elapsed();
+    }
+}
+
 fn continuity_with<K: RadialKernel, Dd: crate::physics::DensityDiffusion<2>>(
     sim: &mut Simulation,
     at: Option<&[[f64; 2]]>,
     dd: Dd,
 ) {
     let k = K::default();
+    cover::<K>(sim, at);
     let pos = at.unwrap_or(&sim.parts.position);
     continuity_rate(
         &k,
@@ -326,6 +362,7 @@ fn continuity_with<K: RadialKernel, Dd: crate::physics::DensityDiffusion<2>>(
         sim.prm.h,
         sim.prm.eta2,
         dd,
+        &mut sim.rates.vol,
         &mut sim.rates.drho,
     );
     sim.boundary
@@ -368,6 +405,7 @@ fn continuity_fourtakas<K: RadialKernel>(sim: &mut Simulation, at: Option<&[[f64
 fn continuity_antuono<K: RadialKernel>(sim: &mut Simulation, at: Option<&[[f64; 2]]>) {
     let k = K::default();
     let coeff = diffusion_coeff(sim);
+    cover::<K>(sim, at);
     let mut grad = std::mem::take(&mut sim.rho_grad);
     grad.resize(sim.parts.len(), [0.0; 2]);
     {
@@ -467,10 +505,20 @@ pub(crate) fn select_rates(s: &Scene) -> RatesFn {
 }
 
 impl Simulation {
+    /// The scene's continuity pass at `at` (default: the current positions), timed.
+    pub(crate) fn run_continuity(&mut self, at: Option<&[[f64; 2]]>) {
+        let t0 = Instant::now();
+        (self.continuity_fn)(self, at);
+        self.phases.continuity += t0.elapsed();
+    }
+
     /// Evaluate the rates at the current state if they are stale.
     pub fn ensure_rates(&mut self) -> Result<()> {
         if !self.rates_valid {
+            let (t0, nb) = (Instant::now(), self.phases.neighbours);
             (self.rates_fn)(self)?;
+            // The force pass: the evaluation less the neighbour search it timed itself.
+            self.phases.forces += t0.elapsed().saturating_sub(self.phases.neighbours - nb);
             self.rates_valid = true;
         }
         Ok(())

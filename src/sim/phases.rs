@@ -1,0 +1,93 @@
+//! Wall time per phase of the step loop, as DualSPHysics prints its own profile at the end of a
+//! run: the neighbour search, the force pass (momentum with its wall terms), the continuity pass,
+//! the rest of the step (integration, the Δt limit, the guard), the sensors and diagnostics, and
+//! the output. Two `Instant` reads per phase per step (tens of ns against a step of ms).
+
+use std::time::{Duration, Instant};
+
+/// Accumulated wall time per phase.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PhaseTimes {
+    /// Neighbour-list builds and the Verlet list's displacement checks.
+    pub neighbours: Duration,
+    /// How many times the neighbour list was built.
+    pub neighbour_builds: u64,
+    /// The momentum pass: pressure, viscosity, wall terms and forces, gravity, XSPH.
+    pub forces: Duration,
+    /// The continuity pass (with density diffusion and its gradient pass).
+    pub continuity: Duration,
+    /// Whole steps (`Simulation::step`), the three passes above included.
+    pub step: Duration,
+    /// Probes, gauges and the diagnostics rows.
+    pub diagnostics: Duration,
+    /// Frames, series and recordings written.
+    pub output: Duration,
+}
+
+impl PhaseTimes {
+    /// The rest of the step: integration, Δt limit, guard (and the implicit solve).
+    pub fn integration(&self) -> Duration {
+        self.step
+            .saturating_sub(self.neighbours + self.forces + self.continuity)
+    }
+
+    /// The phases and their shares of the total, for the end-of-run report.
+    pub fn rows(&self) -> Vec<(&'static str, Duration)> {
+        vec![
+            ("neighbours", self.neighbours),
+            ("forces", self.forces),
+            ("continuity", self.continuity),
+            ("integration", self.integration()),
+            ("diagnostics", self.diagnostics),
+            ("output", self.output),
+        ]
+    }
+
+    /// One line: each phase's seconds and share, e.g. `neighbours 3.1 s (18 %), …`.
+    pub fn summary(&self) -> String {
+        let rows = self.rows();
+        let total: f64 = rows.iter().map(|r| r.1.as_secs_f64()).sum();
+        rows.iter()
+            .map(|(name, d)| {
+                let s = d.as_secs_f64();
+                format!(
+                    "{name} {s:.2} s ({:.0} %)",
+                    if total > 0.0 { 100.0 * s / total } else { 0.0 }
+                )
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+            + &format!("; {} neighbour-list builds", self.neighbour_builds)
+    }
+}
+
+/// Time `f` into `slot`.
+#[inline]
+pub fn timed<T>(slot: &mut Duration, f: impl FnOnce() -> T) -> T {
+    let t0 = Instant::now();
+    let out = f();
+    *slot += t0.elapsed();
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn integration_is_the_rest_of_the_step() {
+        let p = PhaseTimes {
+            neighbours: Duration::from_millis(2),
+            forces: Duration::from_millis(5),
+            continuity: Duration::from_millis(3),
+            step: Duration::from_millis(13),
+            diagnostics: Duration::from_millis(1),
+            output: Duration::from_millis(4),
+            neighbour_builds: 0,
+        };
+        assert_eq!(p.integration(), Duration::from_millis(3));
+        let s = p.summary();
+        assert!(s.contains("forces 0.01 s (28 %)"), "{s}");
+        assert!(s.contains("integration 0.00 s (17 %)"), "{s}");
+    }
+}
