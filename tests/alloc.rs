@@ -2,8 +2,8 @@
 //! installed in this test binary. The wall forces that every step evaluates for every fluid
 //! particle (Lennard-Jones, Monaghan–Kos, Monaghan 2005) must allocate nothing: a buffer per
 //! rayon job (`for_each_init(Vec::new, …)`, what they had) allocates at every evaluation. The
-//! whole explicit step's count is printed: what remains is the neighbour search, rebuilt each
-//! step (issue 11 reuses it).
+//! whole explicit step's count is printed and bounded: with the Verlet list (rebuilt every few
+//! tens of steps on displacement) what remains is a rebuild's share.
 
 use verisph::alloc_stats::{allocations, CountingAlloc};
 use verisph::scene::Scene;
@@ -34,8 +34,11 @@ fn wall_forces_allocate_nothing() {
         let set = format!("boundary.model=\"{model}\"");
         let s = sim(&["particles.dx=0.005", &set, "boundary.lennard-jones="]);
         let mut accel = vec![[0.0; 2]; s.parts.len()];
-        // Warm the rayon pool's own structures.
-        s.boundary.add_forces(&s.parts, &mut accel);
+        // Warm the rayon pool's own structures (its job deques grow once, at a moment that
+        // depends on how the work was split: a one-time allocation that is not the force's).
+        for _ in 0..10 {
+            s.boundary.add_forces(&s.parts, &mut accel);
+        }
         let before = allocations().unwrap();
         for _ in 0..10 {
             s.boundary.add_forces(&s.parts, &mut accel);
@@ -54,8 +57,10 @@ fn allocations_per_explicit_step_are_the_neighbour_searchs() {
     }
     let per = (allocations().unwrap() - before) as f64 / 20.0;
     println!("dam break, Lennard-Jones walls, 800 particles: {per:.1} allocations per step");
-    // The search builds its grid (cell coordinates, cell index, sorted order) and one list per
-    // 2048-particle chunk (counts and indices), plus their concatenation: at most 16 per step
-    // at this size; anything per particle or per pair would be hundreds.
-    assert!(per <= 16.0, "{per} allocations per step");
+    // A rebuild of the list allocates its grid (cell coordinates, cell index, sorted order) and
+    // one list per 2048-particle chunk (counts and indices), plus their concatenation, about
+    // 11 at this size; the Verlet list rebuilds it only when a particle has moved half the
+    // skin (every few tens of steps at this Δt), so a step makes less than one on average. A
+    // bound of 2: a list rebuilt at every step (11) or anything per particle or pair fails.
+    assert!(per <= 2.0, "{per} allocations per step");
 }

@@ -17,13 +17,14 @@ fn explicit_limit(sim: &mut Simulation) -> Result<(f64, Limiter)> {
     sim.ensure_rates()?;
     let (dt_adapt, lim_adapt) = sim.adaptive_dt();
     let dt = sim.params.fixed_dt.unwrap_or(dt_adapt);
+    use rayon::prelude::*;
     let cfl_limit = sim.params.cfl * sim.prm.h
         / (sim
             .parts
             .density
-            .iter()
+            .par_iter()
             .map(|&r| sim.eos.sound_speed(r))
-            .fold(0.0, f64::max));
+            .reduce(|| 0.0, f64::max));
     sim.last_cfl_ratio = dt / cfl_limit;
     Ok((dt_adapt, lim_adapt))
 }
@@ -91,20 +92,23 @@ impl Scheme for Leapfrog {
     fn advance(&mut self, sim: &mut Simulation, dt: f64) -> Result<()> {
         sim.kick(0.5 * dt);
         if sim.params.continuity {
+            use rayon::prelude::*;
             let mut half = std::mem::take(&mut sim.half);
             let xs = sim.params.xsph.is_some();
-            for i in 0..sim.parts.len() {
-                let (x, v) = (sim.parts.position[i], sim.parts.velocity[i]);
-                let c = if xs && i < sim.parts.n_fluid {
-                    sim.xsph[i]
-                } else {
-                    [0.0; 2]
-                };
-                half[i] = [
+            let (pos, vel, xsph, nf) = (
+                &sim.parts.position,
+                &sim.parts.velocity,
+                &sim.xsph,
+                sim.parts.n_fluid,
+            );
+            half.par_iter_mut().enumerate().for_each(|(i, hx)| {
+                let (x, v) = (pos[i], vel[i]);
+                let c = if xs && i < nf { xsph[i] } else { [0.0; 2] };
+                *hx = [
                     x[0] + 0.5 * dt * (v[0] + c[0]),
                     x[1] + 0.5 * dt * (v[1] + c[1]),
                 ];
-            }
+            });
             sim.run_continuity(Some(&half));
             sim.half = half;
         }

@@ -75,6 +75,7 @@ impl Simulation {
             scheme: Some(scheme),
             phases: phases::PhaseTimes::default(),
             verlet: verlet::VerletState::default(),
+            kick_work: Vec::new(),
         };
         if sim.scene.integrator.scheme() == SchemeName::Isph {
             sim.isph = Some(crate::implicit::state::IsphState::new(

@@ -98,7 +98,13 @@ pub struct Simulation {
     pub phases: super::phases::PhaseTimes,
     /// Where the explicit solver's Verlet list `nl` was built ([`super::verlet`]).
     pub verlet: super::verlet::VerletState,
+    /// The kick's per-chunk viscous work (scratch).
+    pub(crate) kick_work: Vec<f64>,
 }
+
+/// Particles per chunk of the kick's work sum (fixed, so the sum has the same bits on any
+/// number of threads).
+const KICK_CHUNK: usize = 4096;
 
 /// The scene's settings that the step reads, typed at load: the time-step criteria, the
 /// guard, the enabled terms outside the pair loop, and what the walls are.
@@ -526,21 +532,23 @@ impl Simulation {
 
     /// The adaptive step and its limiter (from the current rates), ignoring a fixed dt.
     pub fn adaptive_dt(&self) -> (f64, Limiter) {
+        use rayon::prelude::*;
         let n = self.parts.n_fluid;
+        // Maxima in parallel: a maximum is exact in any order.
         let c_max = self
             .parts
             .density
-            .iter()
+            .par_iter()
             .map(|&r| self.eos.sound_speed(r))
-            .fold(0.0, f64::max);
+            .reduce(|| 0.0, f64::max);
         let v_max = self.parts.velocity[..n]
-            .iter()
+            .par_iter()
             .map(|v| (v[0] * v[0] + v[1] * v[1]).sqrt())
-            .fold(0.0, f64::max);
+            .reduce(|| 0.0, f64::max);
         let a_max = self.rates.accel[..n]
-            .iter()
+            .par_iter()
             .map(|a| (a[0] * a[0] + a[1] * a[1]).sqrt())
-            .fold(0.0, f64::max);
+            .reduce(|| 0.0, f64::max);
         let ts = &self.params;
         let mut best = (ts.cfl * self.prm.h / (c_max + v_max), Limiter::Cfl);
         if a_max > 0.0 {
@@ -653,31 +661,49 @@ impl Simulation {
     /// that E_kin + E_pot + E_int + E_dissipated changes only through the integration error of
     /// the conservative part.
     pub(crate) fn kick(&mut self, dt: f64) {
+        use rayon::prelude::*;
         let n = self.parts.n_fluid;
-        let mut work = 0.0;
-        for i in 0..n {
-            let a = self.rates.accel[i];
-            let av = self.rates.visc[i];
-            let v = &mut self.parts.velocity[i];
-            let dv = [dt * a[0], dt * a[1]];
-            let vm = [v[0] + 0.5 * dv[0], v[1] + 0.5 * dv[1]];
-            work += self.parts.mass[i] * (vm[0] * av[0] + vm[1] * av[1]) * dt;
-            v[0] += dv[0];
-            v[1] += dv[1];
-        }
+        let (acc, visc, mass) = (&self.rates.accel, &self.rates.visc, &self.parts.mass);
+        // The work in fixed chunks summed in chunk order: the same bits on any thread count.
+        let mut partial = std::mem::take(&mut self.kick_work);
+        partial.clear();
+        partial.resize(n.div_ceil(KICK_CHUNK), 0.0);
+        self.parts.velocity[..n]
+            .par_chunks_mut(KICK_CHUNK)
+            .zip(partial.par_iter_mut())
+            .enumerate()
+            .for_each(|(c, (vs, w))| {
+                let mut work = 0.0;
+                for (k, v) in vs.iter_mut().enumerate() {
+                    let i = c * KICK_CHUNK + k;
+                    let (a, av) = (acc[i], visc[i]);
+                    let dv = [dt * a[0], dt * a[1]];
+                    let vm = [v[0] + 0.5 * dv[0], v[1] + 0.5 * dv[1]];
+                    work += mass[i] * (vm[0] * av[0] + vm[1] * av[1]) * dt;
+                    v[0] += dv[0];
+                    v[1] += dv[1];
+                }
+                *w = work;
+            });
+        let work: f64 = partial.iter().sum();
+        self.kick_work = partial;
         self.dissipated -= work;
     }
 
     pub(crate) fn drift(&mut self, dt: f64) {
+        use rayon::prelude::*;
         let n = self.parts.n_fluid;
         let xs = self.params.xsph.is_some();
-        for i in 0..n {
-            let v = self.parts.velocity[i];
-            let c = if xs { self.xsph[i] } else { [0.0; 2] };
-            let x = &mut self.parts.position[i];
-            x[0] += dt * (v[0] + c[0]);
-            x[1] += dt * (v[1] + c[1]);
-        }
+        let (vel, xsph) = (&self.parts.velocity, &self.xsph);
+        self.parts.position[..n]
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(i, x)| {
+                let v = vel[i];
+                let c = if xs { xsph[i] } else { [0.0; 2] };
+                x[0] += dt * (v[0] + c[0]);
+                x[1] += dt * (v[1] + c[1]);
+            });
         self.boundary.post_drift(&mut self.parts, &mut self.crossed);
         for a in 0..2 {
             if self.domain.periodic[a] {
@@ -690,10 +716,13 @@ impl Simulation {
     }
 
     pub(crate) fn evolve_density(&mut self, dt: f64) {
+        use rayon::prelude::*;
         if self.params.continuity {
-            for (r, d) in self.parts.density.iter_mut().zip(&self.rates.drho) {
-                *r += dt * d;
-            }
+            self.parts
+                .density
+                .par_iter_mut()
+                .zip(self.rates.drho.par_iter())
+                .for_each(|(r, d)| *r += dt * d);
         }
     }
 
@@ -713,13 +742,19 @@ impl Simulation {
                 cause,
             })))
         };
-        let nonfinite: Vec<usize> = (0..self.parts.len())
-            .filter(|&i| {
-                !(self.parts.position[i].iter().all(|v| v.is_finite())
-                    && self.parts.velocity[i].iter().all(|v| v.is_finite())
-                    && self.parts.density[i].is_finite())
-            })
-            .collect();
+        use rayon::prelude::*;
+        // Each scan is a parallel `any` first; the list of offenders is collected only for the
+        // report.
+        let not_finite = |i: usize| {
+            !(self.parts.position[i].iter().all(|v| v.is_finite())
+                && self.parts.velocity[i].iter().all(|v| v.is_finite())
+                && self.parts.density[i].is_finite())
+        };
+        let nonfinite: Vec<usize> = if (0..self.parts.len()).into_par_iter().any(not_finite) {
+            (0..self.parts.len()).filter(|&i| not_finite(i)).collect()
+        } else {
+            Vec::new()
+        };
         if let Some(&i) = nonfinite.first() {
             return bad(
                 "position/velocity/density",
@@ -732,9 +767,12 @@ impl Simulation {
             );
         }
         let (lo, hi) = self.tank;
-        let out: Vec<usize> = (0..n)
-            .filter(|&i| self.is_outside(self.parts.position[i]))
-            .collect();
+        let outside = |i: usize| self.is_outside(self.parts.position[i]);
+        let out: Vec<usize> = if (0..n).into_par_iter().any(outside) {
+            (0..n).filter(|&i| outside(i)).collect()
+        } else {
+            Vec::new()
+        };
         if let Some(&i) = out.first() {
             let mut cause = if self.params.walls == crate::scene::BoundaryModel::None {
                 "the fluid left the scene's domain (enlarge [domain] for a free flow)".to_string()
@@ -758,12 +796,15 @@ impl Simulation {
             );
         }
         let band = &self.params.density_band;
-        let off: Vec<usize> = (0..n)
-            .filter(|&i| {
-                let r = self.parts.density[i] / self.eos.rho0;
-                r < band[0] || r > band[1]
-            })
-            .collect();
+        let off_band = |i: usize| {
+            let r = self.parts.density[i] / self.eos.rho0;
+            r < band[0] || r > band[1]
+        };
+        let off: Vec<usize> = if (0..n).into_par_iter().any(off_band) {
+            (0..n).filter(|&i| off_band(i)).collect()
+        } else {
+            Vec::new()
+        };
         if let Some(&i) = off.first() {
             return bad(
                 "density",
