@@ -36,7 +36,7 @@ mutant_dirs := "-f 'src/kernel/*.rs' -f 'src/ops/*.rs' -f 'src/pairs/*.rs' -f 's
 # profile of the verification cases (tests/verification.rs MUTATION_PROFILE). `-C` passes the
 # target selection to the build too, so that a mutant builds only the library, its unit tests
 # and the verification binary (not every integration test and the CLI).
-mutant_tests := "-C --lib -C --test=verification -- -- --include-ignored mutation_profile boundary:: geometry:: kernel:: pairs:: implicit:: sim::"
+mutant_tests := "-C --lib -C --test=verification -- -- --include-ignored mutation_profile boundary:: geometry:: kernel:: pairs:: implicit:: sim:: physics::"
 
 # A systematic sample of the production code's mutants: shard K of N, round-robin (every Nth
 # mutant, not a block of consecutive ones), run in shuffled order so that a run stopped early
