@@ -935,6 +935,40 @@ mod tests {
         s
     }
 
+    /// The continuity pass at other positions than the list's (leapfrog's x^(n+½)) checks the
+    /// Verlet list there: within s/2 of the build it is kept, beyond it is rebuilt at those
+    /// positions, and the rate equals the one over a list built there from scratch.
+    #[test]
+    fn the_continuity_pass_rebuilds_the_verlet_list_where_it_evaluates() {
+        let mut s = sim(&["particles.dx=0.05"]);
+        let (builds, skin) = (s.phases.neighbour_builds, s.verlet.skin);
+        assert!(skin > 0.0 && s.verlet.at == s.parts.position);
+        let mut near = s.parts.position.clone();
+        near[3][0] += 0.4 * skin;
+        s.run_continuity(Some(&near));
+        assert_eq!(s.phases.neighbour_builds, builds, "kept within s/2");
+        let mut far = s.parts.position.clone();
+        far[3][0] += 0.6 * skin;
+        s.run_continuity(Some(&far));
+        assert_eq!(s.phases.neighbour_builds, builds + 1, "rebuilt beyond s/2");
+        assert!(s.verlet.at == far);
+        let got = s.rates.drho.clone();
+        // The same pass over a list built at `far` by a fresh simulation's search.
+        s.verlet.invalidate();
+        s.nl = find_neighbours(&s.domain, s.prm.h * 2.0, &far).unwrap();
+        (s.continuity_fn)(&mut s, Some(&far));
+        let fresh = s.rates.drho.clone();
+        let scale = fresh.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        assert!(scale > 0.0);
+        let worst = got
+            .iter()
+            .zip(&fresh)
+            .map(|(a, b)| (a - b).abs() / scale)
+            .fold(0.0, f64::max);
+        println!("continuity over the rebuilt Verlet list vs an exact list: max diff / max |dρ/dt| {worst:.1e}");
+        assert!(worst < 1e-12, "{worst:e}");
+    }
+
     /// The adaptive step is the smallest of the three criteria (Monaghan 1992; SPEC §D): the
     /// CFL C h/(c + |v|), the force C_f √(h/|a|) and the viscous C_ν h²/ν. Each is made to bind
     /// in turn by raising its input, and the step must be that criterion's value.
