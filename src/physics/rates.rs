@@ -142,9 +142,9 @@ pub fn pair_rates<K, P, const AV: bool, const LV: bool, const D: usize>(
 }
 
 /// The continuity equation dρ_i/dt = Σ_j m_j v_ij·∇_i W_ij at the given positions and
-/// velocities (fluid and wall particles alike), over a neighbour list built at nearby
-/// positions: kernels whose gradient vanishes at the support edge lose only O(δ²) from pairs
-/// that enter the support between the list and the evaluation. With a density-diffusion model
+/// velocities (fluid and wall particles alike), over a list that covers every pair within the
+/// support there (the solver's Verlet list is checked at these positions first,
+/// [`crate::sim::verlet`]; pairs beyond the support are skipped). With a density-diffusion model
 /// `dd`, the δ-term [`terms::density_diffusion`] is added between fluid particles (the first
 /// `n_fluid`; as DualSPHysics, not with wall particles), volumes V_j = m_j/ρ_j (computed once
 /// per particle into the scratch `vol`).
