@@ -153,6 +153,23 @@ mod tests {
         );
     }
 
+    /// Another search that overwrites the list (the implicit mode's, variable h's) invalidates
+    /// the state: the next refresh rebuilds even though no particle moved.
+    #[test]
+    fn an_invalidated_list_is_rebuilt() {
+        let domain = Domain::bounded([0.0, 0.0], [1.0, 1.0]);
+        let pos: Vec<[f64; 2]> = (0..100)
+            .map(|k| [0.05 + 0.1 * (k % 10) as f64, 0.05 + 0.1 * (k / 10) as f64])
+            .collect();
+        let mut st = VerletState::default();
+        let mut nl = NeighbourList::default();
+        assert!(st.refresh(&mut nl, &domain, 0.25, &pos).unwrap());
+        assert!(!st.refresh(&mut nl, &domain, 0.25, &pos).unwrap());
+        st.invalidate();
+        assert!(!st.covers(&domain, 0.25, &pos));
+        assert!(st.refresh(&mut nl, &domain, 0.25, &pos).unwrap());
+    }
+
     #[test]
     fn a_short_periodic_box_takes_no_skin() {
         let d = Domain::periodic([0.0, 0.0], [1.0, 1.0]);
