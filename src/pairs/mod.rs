@@ -152,27 +152,11 @@ impl<K: Kernel<D>, const D: usize, const VALUE: bool> Iterator for PairIter<'_, 
                 continue;
             }
             let x = src.x_ij(self.i, j);
-            let r2 = dot(&x, &x);
-            if r2 < src.r2_max {
-                let r_ij = r2.sqrt();
+            if dot(&x, &x) < src.r2_max {
                 return Some(if VALUE {
-                    Pair {
-                        j,
-                        x_ij: x,
-                        r2,
-                        r_ij,
-                        w_ij: src.kernel.value(&x, r_ij, src.h),
-                        grad_w_ij: [f64::NAN; D],
-                    }
+                    Pair::value(src.kernel, src.h, j, x)
                 } else {
-                    Pair {
-                        j,
-                        x_ij: x,
-                        r2,
-                        r_ij,
-                        w_ij: f64::NAN,
-                        grad_w_ij: src.kernel.grad(&x, r_ij, src.h),
-                    }
+                    Pair::new(src.kernel, src.h, j, x)
                 });
             }
         }

@@ -104,8 +104,7 @@ pub fn pressure_acceleration<P: PressureForm, const D: usize>(
     rho_j: f64,
     pair: &Pair<D>,
 ) -> [f64; D] {
-    let c = P::coeff(p_i, rho_i, p_j, rho_j);
-    pair.grad_w_ij.map(|g| m_j * c * g)
+    pressure_acceleration_factors::<P, D>(m_j, P::factor(p_i, rho_i), P::factor(p_j, rho_j), pair)
 }
 
 /// The grad-h pressure pair term (dissertation 2.36–2.40; Springel & Hernquist 2002, Price

@@ -102,6 +102,17 @@ pub struct Simulation {
     pub(crate) kick_work: Vec<f64>,
 }
 
+/// The indices in 0..n where `bad` holds: a parallel `any` first, the list (in order) only
+/// when there is one to report.
+fn offenders(n: usize, bad: impl Fn(usize) -> bool + Sync) -> Vec<usize> {
+    use rayon::prelude::*;
+    if (0..n).into_par_iter().any(&bad) {
+        (0..n).filter(|&i| bad(i)).collect()
+    } else {
+        Vec::new()
+    }
+}
+
 /// Particles per chunk of the kick's work sum (fixed, so the sum has the same bits on any
 /// number of threads).
 const KICK_CHUNK: usize = 4096;
@@ -742,19 +753,12 @@ impl Simulation {
                 cause,
             })))
         };
-        use rayon::prelude::*;
-        // Each scan is a parallel `any` first; the list of offenders is collected only for the
-        // report.
         let not_finite = |i: usize| {
             !(self.parts.position[i].iter().all(|v| v.is_finite())
                 && self.parts.velocity[i].iter().all(|v| v.is_finite())
                 && self.parts.density[i].is_finite())
         };
-        let nonfinite: Vec<usize> = if (0..self.parts.len()).into_par_iter().any(not_finite) {
-            (0..self.parts.len()).filter(|&i| not_finite(i)).collect()
-        } else {
-            Vec::new()
-        };
+        let nonfinite = offenders(self.parts.len(), not_finite);
         if let Some(&i) = nonfinite.first() {
             return bad(
                 "position/velocity/density",
@@ -768,11 +772,7 @@ impl Simulation {
         }
         let (lo, hi) = self.tank;
         let outside = |i: usize| self.is_outside(self.parts.position[i]);
-        let out: Vec<usize> = if (0..n).into_par_iter().any(outside) {
-            (0..n).filter(|&i| outside(i)).collect()
-        } else {
-            Vec::new()
-        };
+        let out = offenders(n, outside);
         if let Some(&i) = out.first() {
             let mut cause = if self.params.walls == crate::scene::BoundaryModel::None {
                 "the fluid left the scene's domain (enlarge [domain] for a free flow)".to_string()
@@ -800,11 +800,7 @@ impl Simulation {
             let r = self.parts.density[i] / self.eos.rho0;
             r < band[0] || r > band[1]
         };
-        let off: Vec<usize> = if (0..n).into_par_iter().any(off_band) {
-            (0..n).filter(|&i| off_band(i)).collect()
-        } else {
-            Vec::new()
-        };
+        let off = offenders(n, off_band);
         if let Some(&i) = off.first() {
             return bad(
                 "density",
