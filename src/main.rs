@@ -272,7 +272,7 @@ fn main() -> ExitCode {
         Command::Buchner { full, out, sets } => {
             let mut all = Vec::new();
             if full {
-                all.push("particles.dx=0.01".to_string());
+                all.push("particles.dx=0.01".to_string()); // H/60
             }
             all.extend(sets);
             let scene = match verisph::scene::Scene::load("buchner", &all) {
@@ -296,6 +296,28 @@ fn main() -> ExitCode {
                             "| {name} | {:.2} | {:.3} | {:.3} | {:.2} |",
                             f.impact, f.plateau, f.noise, f.p_max
                         );
+                    }
+                    if let Some((p, t)) = r.wall_peak {
+                        println!("secondary peak of the `wall` probe (T in [5.5, 7]): {p:.3} at T = {t:.2}");
+                    }
+                    if let Some((mine, bands)) = &r.p1 {
+                        println!();
+                        println!("Sensor P1 (0.160 m) against the experiment and the peer SPH results there (the bands of verification/validation.toml):");
+                        println!("| figure | verisph | band [min, max] | inside | from |");
+                        println!("|---|---|---|---|---|");
+                        for (k, b) in bands.iter().enumerate() {
+                            let inside = mine[k] >= b.lo && mine[k] <= b.hi;
+                            println!(
+                                "| {} | {:.3} | [{:.3}, {:.3}] | {} | {}{} |",
+                                verisph::validation::P1_FIGURES[k],
+                                mine[k],
+                                b.lo,
+                                b.hi,
+                                if inside { "yes" } else { "NO" },
+                                b.listed.join(", "),
+                                b.allowance
+                            );
+                        }
                     }
                     eprintln!(
                         "written: {} (and the run in {})",

@@ -262,10 +262,93 @@ pub fn wall_figures(
     }
 }
 
+/// A digitised curve (T, p) sampled every `step` by linear interpolation, from its first time
+/// to its last, after sorting it and averaging the points that share a time: a digitisation's
+/// points are irregular (dense where the line bends or where two traces of a thick line
+/// interleave), so a plain mean over them would weight those stretches.
+pub fn resample(points: &[(f64, f64)], step: f64) -> Vec<(f64, f64)> {
+    let mut sorted = points.to_vec();
+    sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut merged: Vec<(f64, f64, f64)> = Vec::new();
+    for (t, p) in sorted {
+        match merged.last_mut() {
+            Some(m) if m.0 == t => {
+                m.1 += p;
+                m.2 += 1.0;
+            }
+            _ => merged.push((t, p, 1.0)),
+        }
+    }
+    let curve: Vec<(f64, f64)> = merged.iter().map(|m| (m.0, m.1 / m.2)).collect();
+    let (Some(first), Some(last)) = (curve.first(), curve.last()) else {
+        return Vec::new();
+    };
+    let n = ((last.0 - first.0) / step).floor() as usize;
+    let mut out = Vec::with_capacity(n + 1);
+    let mut k = 0;
+    for i in 0..=n {
+        let t = first.0 + i as f64 * step;
+        while k + 2 < curve.len() && curve[k + 1].0 < t {
+            k += 1;
+        }
+        let (a, b) = (curve[k], curve[(k + 1).min(curve.len() - 1)]);
+        let p = if b.0 > a.0 {
+            a.1 + (b.1 - a.1) * ((t - a.0) / (b.0 - a.0)).clamp(0.0, 1.0)
+        } else {
+            a.1
+        };
+        out.push((t, p));
+    }
+    out
+}
+
+/// The largest p of (T, p) samples over the window and its T (a dam-break probe's secondary
+/// peak, when the overturning wave falls back onto the water at the wall); `None` when no
+/// sample lies in the window.
+pub fn peak_in(points: &[(f64, f64)], window: [f64; 2]) -> Option<(f64, f64)> {
+    points
+        .iter()
+        .filter(|x| x.0 >= window[0] && x.0 <= window[1])
+        .fold(None, |best: Option<(f64, f64)>, &(t, p)| match best {
+            Some((bp, _)) if bp >= p => best,
+            _ => Some((p, t)),
+        })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::kernel::CubicSpline;
+
+    /// A line through irregular, repeated points is resampled on its own grid: the samples lie
+    /// on the line (a linear interpolation of a linear function is exact), repeated times are
+    /// averaged, and the peak of a tent is its apex.
+    #[test]
+    fn resample_and_peak_follow_a_digitised_line() {
+        let pts = [(2.0, 4.0), (1.0, 2.0), (1.0, 2.2), (1.5, 3.1), (3.0, 6.0)];
+        let r = resample(&pts, 0.25);
+        assert_eq!(r.len(), 9);
+        for &(t, p) in &r {
+            // Through (1, 2.1), (1.5, 3.1), (2, 4), (3, 6).
+            let want = if t <= 1.5 {
+                2.1 + 2.0 * (t - 1.0)
+            } else if t <= 2.0 {
+                3.1 + 1.8 * (t - 1.5)
+            } else {
+                4.0 + 2.0 * (t - 2.0)
+            };
+            assert!((p - want).abs() < 1e-12, "{t}: {p} vs {want}");
+        }
+        let tent: Vec<(f64, f64)> = (0..=20)
+            .map(|i| (i as f64 * 0.1, 1.0 - (i as f64 * 0.1 - 1.3).abs()))
+            .collect();
+        let (p, t) = peak_in(&tent, [0.5, 2.0]).unwrap();
+        assert!(
+            (t - 1.3).abs() < 1e-12 && (p - 1.0).abs() < 1e-12,
+            "{p} at {t}"
+        );
+        assert_eq!(peak_in(&tent, [3.0, 4.0]), None);
+    }
     use crate::particles::Kind;
 
     /// A lattice of still water with hydrostatic pressure P = ρ0 g (H − y): a probe in the

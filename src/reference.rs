@@ -169,10 +169,101 @@ const REFERENCE: &[(&str, &str)] = &[
             "../verification/reference/buchner2002_pressure_P1_P2_digitized_trixiparticles.csv"
         ),
     ),
+    (
+        "buchner2002_P1_delta_sph_marrone2011_trixiparticles.csv",
+        include_str!(
+            "../verification/reference/buchner2002_P1_delta_sph_marrone2011_trixiparticles.csv"
+        ),
+    ),
+    (
+        "buchner2002_P1_wcsph_h40_trixiparticles.csv",
+        include_str!("../verification/reference/buchner2002_P1_wcsph_h40_trixiparticles.csv"),
+    ),
+    (
+        "buchner2002_P1_decourcy2024_trixiparticles.csv",
+        include_str!("../verification/reference/buchner2002_P1_decourcy2024_trixiparticles.csv"),
+    ),
 ];
 
 /// A named series of (x, y) points.
 pub type NamedSeries = (String, Vec<(f64, f64)>);
+
+/// The columns of an embedded CSV with a header row (`time,exp,h40,...`) after its `#` lines:
+/// (the header names, the rows of numbers).
+pub fn reference_table(file: &str) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
+    let text = REFERENCE
+        .iter()
+        .find(|(n, _)| *n == file)
+        .map(|(_, t)| *t)
+        .ok_or_else(|| Error::MissingReference(file.to_string()))?;
+    let mut header = Vec::new();
+    let mut rows = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let l = line.trim();
+        if l.is_empty() || l.starts_with('#') {
+            continue;
+        }
+        let cells: Vec<&str> = l.split(',').map(|x| x.trim()).collect();
+        if header.is_empty() {
+            header = cells.iter().map(|c| c.to_string()).collect();
+            continue;
+        }
+        let row = cells
+            .iter()
+            .map(|c| c.parse::<f64>())
+            .collect::<std::result::Result<Vec<f64>, _>>()
+            .map_err(|e| Error::Parse {
+                file: format!("verification/reference/{file}:{}", n + 1),
+                message: format!("not a number: {e}"),
+            })?;
+        if row.len() != header.len() {
+            return Err(Error::Parse {
+                file: format!("verification/reference/{file}:{}", n + 1),
+                message: format!("{} values for {} columns", row.len(), header.len()),
+            });
+        }
+        rows.push(row);
+    }
+    Ok((header, rows))
+}
+
+/// Column `name` of an embedded table against its first column, sorted by time.
+fn reference_column(file: &str, name: &str) -> Result<Vec<(f64, f64)>> {
+    let (header, rows) = reference_table(file)?;
+    let k = header
+        .iter()
+        .position(|h| h == name)
+        .ok_or_else(|| Error::MissingReference(format!("{file}: column {name}")))?;
+    let mut out: Vec<(f64, f64)> = rows.iter().map(|r| (r[0], r[k])).collect();
+    out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Ok(out)
+}
+
+/// Buchner 2002's sensor P1 (centre 0.160 m on the downstream wall) in T = t√(g/H) and
+/// p/(ρ0 g H): the experiment as TrixiParticles digitised it beside Marrone et al.'s curves,
+/// then the published SPH results at that sensor: Marrone et al. 2011's δ-SPH at H/dx = 40, 80,
+/// 320, TrixiParticles' WCSPH at H/40 and De Courcy et al. 2024's δ-SPH at H/400. Names are
+/// what the validation cases list.
+pub fn buchner_sensor_p1() -> Result<Vec<NamedSeries>> {
+    let marrone = "buchner2002_P1_delta_sph_marrone2011_trixiparticles.csv";
+    Ok(vec![
+        ("experiment".to_string(), reference_column(marrone, "exp")?),
+        ("marrone-h40".to_string(), reference_column(marrone, "h40")?),
+        ("marrone-h80".to_string(), reference_column(marrone, "h80")?),
+        (
+            "marrone-h320".to_string(),
+            reference_column(marrone, "h320")?,
+        ),
+        (
+            "trixiparticles-h40".to_string(),
+            reference_column("buchner2002_P1_wcsph_h40_trixiparticles.csv", "pressure")?,
+        ),
+        (
+            "decourcy-h400".to_string(),
+            reference_column("buchner2002_P1_decourcy2024_trixiparticles.csv", "pressure")?,
+        ),
+    ])
+}
 
 /// Buchner 2002's wall pressure, (T = t√(g/H), p/(ρ0 g H)), in its three digitisations: PySPH's
 /// and jax-sph's (of Adami et al. 2012 Fig. 15; probe at 0.2H) and TrixiParticles' sensor P1

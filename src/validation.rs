@@ -12,6 +12,11 @@ use std::path::Path;
 pub struct BuchnerReport {
     pub sph: WallFigures,
     pub experiment: WallFigures,
+    /// At sensor P1 (the scene's probe `P1`, when it has one): the run's four figures
+    /// ([`P1_FIGURES`]) and each one's band, from the experiment and the peers.
+    pub p1: Option<([f64; 4], Vec<Band>)>,
+    /// The secondary peak (p, T) of the `wall` probe over T in [5.5, 7].
+    pub wall_peak: Option<(f64, f64)>,
     pub plot: std::path::PathBuf,
     pub n_fluid: usize,
     pub steps: u64,
@@ -27,6 +32,7 @@ pub fn buchner(scene: Scene, out: &Path) -> Result<BuchnerReport> {
         .ok_or(Error::NoSceneReference { key: "height" })?;
     let g = scene.gravity_magnitude();
     let (ts, ps) = ((g / h).sqrt(), scene.fluid.rho0 * g * h);
+    let scene_dx = scene.particles.dx;
     let opts = RunOptions {
         out_dir: Some(out.to_path_buf()),
         ..Default::default()
@@ -57,21 +63,175 @@ pub fn buchner(scene: Scene, out: &Path) -> Result<BuchnerReport> {
     let experiment = wall_figures(&as_samples, 1.0, 1.0, [3.0, 5.5], 0.2);
     let plot = out.join("probe_vs_experiment.png");
     let line: Vec<(f64, f64)> = rows.iter().map(|r| (r.t * ts, r.pressure / ps)).collect();
-    crate::plot::panels(
-        &plot,
-        &[crate::plot::Panel {
-            title: "Buchner 2002: wall pressure at (5.366H, 0.2H)",
+    let (window, peak_window) = ([3.0, 5.5], [5.5, 7.0]);
+    let wall_peak = crate::probes::peak_in(&line, peak_window);
+    let mut panels = vec![crate::plot::Panel {
+        title: "Buchner 2002: wall pressure at (5.366H, 0.2H)",
+        x_label: "t √(g/H)",
+        y_label: "p / (ρ0 g H)",
+        series: vec![("verisph probe `wall`".to_string(), line)],
+        points: exp,
+    }];
+    let mut p1 = None;
+    if let Some((_, r1)) = s.series.probes.iter().find(|(p, _)| p.name == "P1") {
+        let sph1: Vec<(f64, f64)> = r1.iter().map(|r| (r.t * ts, r.pressure / ps)).collect();
+        let n = h / scene_dx;
+        let bands = (0..P1_FIGURES.len())
+            .map(|k| p1_band(k, p1_peers(k), n, window, peak_window))
+            .collect::<Result<Vec<_>>>()?;
+        p1 = Some((p1_figures(&sph1, window, peak_window), bands));
+        let peers = crate::reference::buchner_sensor_p1()?;
+        let mut series = vec![("verisph probe `P1`".to_string(), sph1)];
+        let mut points = Vec::new();
+        for (name, pts) in peers {
+            if name == "experiment" {
+                points.push(("experiment (Buchner 2002)".to_string(), pts));
+            } else if name != "marrone-h80" {
+                series.push((name, crate::probes::resample(&pts, 0.01)));
+            }
+        }
+        panels.push(crate::plot::Panel {
+            title: "Buchner 2002: sensor P1 (0.160 m), against peer SPH codes",
             x_label: "t √(g/H)",
             y_label: "p / (ρ0 g H)",
-            series: vec![("SPH probe".to_string(), line)],
-            points: exp,
-        }],
-    )?;
+            series,
+            points,
+        });
+    }
+    crate::plot::panels(&plot, &panels)?;
     Ok(BuchnerReport {
         sph,
         experiment,
+        p1,
+        wall_peak,
         plot,
         n_fluid: s.n_fluid,
         steps: s.steps,
     })
+}
+
+/// The four figures of a wall-pressure series in T = t√(g/H) and p/(ρ0gH): the impact (first
+/// p > 0.2), the plateau mean over `window`, and the secondary peak (largest p over
+/// `peak_window`) with its time.
+pub fn p1_figures(points: &[(f64, f64)], window: [f64; 2], peak_window: [f64; 2]) -> [f64; 4] {
+    let rows: Vec<crate::probes::ProbeSample> = points
+        .iter()
+        .map(|&(t, p)| crate::probes::ProbeSample {
+            t,
+            pressure: p,
+            ..Default::default()
+        })
+        .collect();
+    let f = crate::probes::wall_figures(&rows, 1.0, 1.0, window, 0.2);
+    let (peak, at) = crate::probes::peak_in(points, peak_window).unwrap_or((f64::NAN, f64::NAN));
+    [f.impact, f.plateau, peak, at]
+}
+
+/// The impact time a peer's three resolutions H/dx = n0 < n1 < n2 predict at H/dx = n, from
+/// T(n) = T∞ + c n^(−p) fitted through the three (p by bisection on the ratio of successive
+/// differences); `None` when the differences do not shrink monotonically.
+pub fn extrapolate_impact(n: f64, pts: [(f64, f64); 3]) -> Option<(f64, f64)> {
+    let [(n0, t0), (n1, t1), (n2, t2)] = pts;
+    let r = (t0 - t1) / (t1 - t2);
+    if !(r.is_finite() && r > 0.0) {
+        return None;
+    }
+    let ratio = |p: f64| (n0.powf(-p) - n1.powf(-p)) / (n1.powf(-p) - n2.powf(-p));
+    let (mut lo, mut hi) = (0.05, 6.0);
+    if (ratio(lo) - r) * (ratio(hi) - r) > 0.0 {
+        return None;
+    }
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if (ratio(lo) - r) * (ratio(mid) - r) <= 0.0 {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    let p = 0.5 * (lo + hi);
+    let c = (t0 - t1) / (n0.powf(-p) - n1.powf(-p));
+    Some((t1 + c * (n.powf(-p) - n1.powf(-p)), p))
+}
+
+/// The figures of [`p1_figures`], by name (the validation cases' `figure`).
+pub const P1_FIGURES: [&str; 4] = ["impact", "plateau", "peak", "peak-time"];
+
+/// The band of one figure at Buchner's sensor P1: [min, max] over the experiment and the named
+/// peers of [`crate::reference::buchner_sensor_p1`] (each resampled every 0.01 in T), and for
+/// the impact at H/dx = `n` < 40 the later impact Marrone et al.'s three resolutions extrapolate
+/// to at `n` ([`extrapolate_impact`]).
+pub struct Band {
+    pub lo: f64,
+    pub hi: f64,
+    /// "name value" of each member, for the report.
+    pub listed: Vec<String>,
+    /// The extrapolation's sentence, or empty.
+    pub allowance: String,
+}
+
+pub fn p1_band(
+    figure: usize,
+    peers: &[&str],
+    n: f64,
+    window: [f64; 2],
+    peak_window: [f64; 2],
+) -> Result<Band> {
+    let all = crate::reference::buchner_sensor_p1()?;
+    for w in peers {
+        if !all.iter().any(|(name, _)| name == w) {
+            return Err(Error::CaseField {
+                key: "peers",
+                value: w.to_string(),
+                expected: "names of reference::buchner_sensor_p1 (marrone-h40, marrone-h80, marrone-h320, trixiparticles-h40, decourcy-h400)",
+            });
+        }
+    }
+    let mut band = Band {
+        lo: f64::INFINITY,
+        hi: f64::NEG_INFINITY,
+        listed: Vec::new(),
+        allowance: String::new(),
+    };
+    let mut impacts = std::collections::HashMap::new();
+    for (name, pts) in &all {
+        let f = p1_figures(&crate::probes::resample(pts, 0.01), window, peak_window);
+        impacts.insert(name.as_str(), f[0]);
+        if name == "experiment" || peers.contains(&name.as_str()) {
+            band.lo = band.lo.min(f[figure]);
+            band.hi = band.hi.max(f[figure]);
+            band.listed.push(format!("{name} {:.3}", f[figure]));
+        }
+    }
+    if figure == 0 && n < 40.0 {
+        let pts = [
+            (40.0, impacts["marrone-h40"]),
+            (80.0, impacts["marrone-h80"]),
+            (320.0, impacts["marrone-h320"]),
+        ];
+        if let Some((t, p)) = extrapolate_impact(n, pts) {
+            band.hi = band.hi.max(t);
+            band.allowance = format!(
+                "; Marrone et al.'s impact T(H/dx) = T∞ + c (H/dx)^−{p:.2} through H/40, H/80, H/320 gives {t:.3} at H/{n:.0}"
+            );
+        }
+    }
+    Ok(band)
+}
+
+/// The peers whose figures make each band of the validation cases (verification/validation.toml):
+/// the impact leaves out De Courcy et al. (their pressure at P1 rises gradually after the front).
+pub fn p1_peers(figure: usize) -> &'static [&'static str] {
+    const ALL: &[&str] = &[
+        "marrone-h40",
+        "marrone-h80",
+        "marrone-h320",
+        "trixiparticles-h40",
+        "decourcy-h400",
+    ];
+    if figure == 0 {
+        &ALL[..4]
+    } else {
+        ALL
+    }
 }

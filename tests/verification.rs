@@ -72,6 +72,11 @@ fn stability_cases() {
     run_file("stability.toml");
 }
 
+#[test]
+fn validation_cases() {
+    run_file("validation.toml");
+}
+
 /// Every case file in `verification/` is embedded (`CASE_FILES`, what `verisph verify` runs) and
 /// has its test above: a new file that is not wired in fails here.
 #[test]

@@ -24,6 +24,25 @@ pub struct DynamicSpec {
     /// How the wall particles get their pressure (default: `continuity`).
     #[serde(default)]
     pub pressure: WallPressure,
+    /// How the viscous terms see the wall particles (default: `no-slip`).
+    #[serde(default)]
+    pub velocity: WallSlip,
+}
+
+/// Whether the viscous terms (artificial and laminar) act between fluid and wall particles.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum WallSlip {
+    /// The viscous terms sum over wall particles as over fluid ones (the dissertation's dynamic
+    /// wall, 5.1.4; DualSPHysics' default `ViscoBoundFactor = 1`): the wall drags the fluid
+    /// along it, with a numerical boundary layer about h thick.
+    #[default]
+    NoSlip,
+    /// The viscous terms sum over fluid neighbours only; the wall particles still enter the
+    /// pressure and continuity sums, so the wall stays impermeable (Adami, Hu & Adams 2012's
+    /// free-slip wall; DualSPHysics' `ViscoBoundFactor = 0`). What a high-Reynolds-number flow
+    /// along a smooth wall needs when h is far thicker than its viscous boundary layer.
+    FreeSlip,
 }
 
 /// The wall particles' pressure.

@@ -540,7 +540,7 @@ mod tests {
         let eos = Tait::new(1.0, 10.0, 7.0);
         let mut rates = Rates::<2>::default();
         rates.resize(parts.len());
-        crate::physics::rates::pair_rates::<_, Symmetric, false, false, 2>(
+        crate::physics::rates::pair_rates::<_, Symmetric, false, false, false, 2>(
             &k, &parts, &nl, &domain, &eos, &prm, &mut rates,
         );
         let bare = rates
@@ -605,7 +605,7 @@ mod tests {
         let eos = Tait::new(1.0, 10.0, 7.0);
         let mut rates = Rates::<2>::default();
         rates.resize(parts.len());
-        crate::physics::rates::pair_rates::<_, Symmetric, false, true, 2>(
+        crate::physics::rates::pair_rates::<_, Symmetric, false, true, false, 2>(
             &k, &parts, &nl, &domain, &eos, &prm, &mut rates,
         );
         // The particles within the support of the bottom wall only (x away from the side walls,

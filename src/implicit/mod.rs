@@ -184,6 +184,10 @@ fn predict<K: RadialKernel, const AV: bool, const LV: bool>(
     let (pos, vel, mass) = (&sim.parts.position, &sim.parts.velocity, &sim.parts.mass);
     let nl = &sim.nl;
     let dom = &sim.domain;
+    // Free-slip wall particles (`[boundary.dynamic] velocity = "free-slip"`): the viscous terms
+    // over fluid neighbours only. A flag test per pair here, not a monomorphised loop: this
+    // predictor is a few per cent of an implicit step, whose cost is the pressure solve.
+    let fluid_only = sim.scene.boundary.free_slip_particles();
     // 1. Accelerations without pressure.
     let mut acc = vec![[0.0; 2]; n];
     acc[..nf].par_iter_mut().enumerate().for_each(|(i, a)| {
@@ -191,7 +195,7 @@ fn predict<K: RadialKernel, const AV: bool, const LV: bool>(
         if AV || LV {
             for &j in nl.of(i) {
                 let j = j as usize;
-                if j == i {
+                if j == i || (fluid_only && j >= nf) {
                     continue;
                 }
                 let p = Pair::new(&k, h, j, dom.separation(&pos[i], &pos[j]));
@@ -632,4 +636,50 @@ fn shift<K: RadialKernel>(sim: &mut Simulation, st: &mut IsphState, dt: f64, inn
         st.stats.shift_capped += capped as u64;
     }
     st.stats.max_shift = st.stats.max_shift.max(worst);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::CubicSpline;
+    use crate::scene::Scene;
+
+    /// The implicit mode's prediction with free-slip dynamic walls: fluid moving as a whole
+    /// along the walls gets gravity only (no viscous drag from the wall particles), while the
+    /// default no-slip walls drag it backwards.
+    #[test]
+    fn the_prediction_skips_free_slip_wall_particles_in_the_viscous_terms() {
+        let predicted = |extra: &[&str]| {
+            let mut sets: Vec<String> = ["particles.dx=0.025", "integrator.scheme=\"isph\""]
+                .iter()
+                .map(|s| s.to_string())
+                .collect();
+            sets.extend(extra.iter().map(|s| s.to_string()));
+            let (scene, _) = Scene::load("hydrostatic-tank", &sets).unwrap();
+            let mut s = Simulation::new(scene).unwrap();
+            for v in s.parts.velocity[..s.parts.n_fluid].iter_mut() {
+                *v = [0.5, 0.0];
+            }
+            let radius = Kernel::<2>::support_radius(&CubicSpline, s.prm.h);
+            s.nl =
+                crate::neighbours::find_neighbours(&s.domain, radius, &s.parts.position).unwrap();
+            let n = s.parts.n_fluid;
+            let (_, visc) = predict::<CubicSpline, true, false>(&s);
+            let g = s.gravity;
+            visc[..n]
+                .iter()
+                .map(|a| [a[0] - g[0], a[1] - g[1]])
+                .collect::<Vec<_>>()
+        };
+        let no_slip = predicted(&[]);
+        let free = predicted(&["boundary.dynamic.velocity=\"free-slip\""]);
+        let drag: f64 = no_slip.iter().map(|a| a[0]).sum();
+        let worst = free
+            .iter()
+            .map(|a| a[0].abs().max(a[1].abs()))
+            .fold(0.0, f64::max);
+        println!("implicit prediction, Σ viscous a_x: no-slip {drag:.4e} m/s², free-slip max |a| {worst:e}");
+        assert!(drag < -1.0, "{drag:e}");
+        assert_eq!(worst, 0.0);
+    }
 }

@@ -48,9 +48,11 @@ impl<const D: usize> Rates<D> {
 
 /// The momentum pair loop with the chosen terms compiled in (fluid particles only; walls get
 /// zero). The continuity equation is a separate pass, [`continuity_rate`], because the
-/// integrators evaluate it at other states than the momentum equation.
+/// integrators evaluate it at other states than the momentum equation. With `FS` (free-slip
+/// wall particles) the viscous terms sum over fluid neighbours only (j < n_fluid); the pressure
+/// term sums over all.
 #[allow(clippy::too_many_arguments)]
-pub fn pair_rates<K, P, const AV: bool, const LV: bool, const D: usize>(
+pub fn pair_rates<K, P, const AV: bool, const LV: bool, const FS: bool, const D: usize>(
     kernel: &K,
     parts: &Particles<D>,
     nl: &NeighbourList,
@@ -105,6 +107,9 @@ pub fn pair_rates<K, P, const AV: bool, const LV: bool, const D: usize>(
                 let dp = terms::pressure_acceleration_factors::<P, D>(mj, fi, press[j], &p);
                 for k in 0..D {
                     acc[k] += dp[k];
+                }
+                if FS && j >= n_fluid {
+                    continue;
                 }
                 if AV {
                     let cbar = 0.5 * (ci + sound[j]);

@@ -315,6 +315,17 @@ impl BoundarySpec {
     pub fn model(&self) -> BoundaryModel {
         self.choice.model()
     }
+
+    /// Whether the viscous terms skip the wall particles (`[boundary.dynamic] velocity =
+    /// "free-slip"`); every other model keeps its own treatment.
+    pub fn free_slip_particles(&self) -> bool {
+        matches!(
+            &self.choice,
+            crate::boundary::registry::ModelChoice::Dynamic(m)
+                if m.dynamic.as_ref().map(|d| d.velocity)
+                    == Some(crate::boundary::dynamic::WallSlip::FreeSlip)
+        )
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default)]
@@ -1055,6 +1066,13 @@ impl Scene {
                         "boundary.dynamic",
                         "layers",
                         "needs at least 1 layer of wall particles (default: enough to cover the kernel support)",
+                    ));
+                }
+                if self.boundary.free_slip_particles() && self.physics.variable_h {
+                    return Err(src.error(
+                        "boundary.dynamic",
+                        "velocity",
+                        "\"free-slip\" is not implemented with physics.variable_h (the grad-h momentum loop keeps the wall particles in its viscous terms)",
                     ));
                 }
                 None

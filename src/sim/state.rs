@@ -190,7 +190,7 @@ pub trait Scheme: Send + Sync {
     }
 }
 
-fn rates_impl<K, P, const AV: bool, const LV: bool, const SUM: bool>(
+fn rates_impl<K, P, const AV: bool, const LV: bool, const SUM: bool, const FS: bool>(
     sim: &mut Simulation,
 ) -> Result<()>
 where
@@ -222,7 +222,7 @@ where
     update_pressure(&mut sim.parts, &sim.eos);
     sim.boundary
         .prepare(&mut sim.parts, &sim.nl, &sim.domain, &sim.eos);
-    pair_rates::<K, P, AV, LV, 2>(
+    pair_rates::<K, P, AV, LV, FS, 2>(
         &k,
         &sim.parts,
         &sim.nl,
@@ -493,15 +493,23 @@ fn pick_terms<K: RadialKernel, P: PressureForm>(s: &Scene) -> RatesFn {
     let av = s.physics.artificial_viscosity.is_some();
     let lv = s.physics.laminar_viscosity.is_some();
     let sum = s.physics.density == DensityMode::Summation;
-    match (av, lv, sum) {
-        (false, false, false) => rates_impl::<K, P, false, false, false>,
-        (false, false, true) => rates_impl::<K, P, false, false, true>,
-        (false, true, false) => rates_impl::<K, P, false, true, false>,
-        (false, true, true) => rates_impl::<K, P, false, true, true>,
-        (true, false, false) => rates_impl::<K, P, true, false, false>,
-        (true, false, true) => rates_impl::<K, P, true, false, true>,
-        (true, true, false) => rates_impl::<K, P, true, true, false>,
-        (true, true, true) => rates_impl::<K, P, true, true, true>,
+    // Free-slip wall particles change only the viscous terms: without them it is the same loop.
+    let fs = (av || lv) && s.boundary.free_slip_particles();
+    match (av, lv, sum, fs) {
+        (false, false, false, _) => rates_impl::<K, P, false, false, false, false>,
+        (false, false, true, _) => rates_impl::<K, P, false, false, true, false>,
+        (false, true, false, false) => rates_impl::<K, P, false, true, false, false>,
+        (false, true, true, false) => rates_impl::<K, P, false, true, true, false>,
+        (true, false, false, false) => rates_impl::<K, P, true, false, false, false>,
+        (true, false, true, false) => rates_impl::<K, P, true, false, true, false>,
+        (true, true, false, false) => rates_impl::<K, P, true, true, false, false>,
+        (true, true, true, false) => rates_impl::<K, P, true, true, true, false>,
+        (false, true, false, true) => rates_impl::<K, P, false, true, false, true>,
+        (false, true, true, true) => rates_impl::<K, P, false, true, true, true>,
+        (true, false, false, true) => rates_impl::<K, P, true, false, false, true>,
+        (true, false, true, true) => rates_impl::<K, P, true, false, true, true>,
+        (true, true, false, true) => rates_impl::<K, P, true, true, false, true>,
+        (true, true, true, true) => rates_impl::<K, P, true, true, true, true>,
     }
 }
 
@@ -929,6 +937,47 @@ mod tests {
         let mut s = Simulation::new(scene).unwrap();
         s.ensure_rates().unwrap();
         s
+    }
+
+    /// Free-slip dynamic walls (`[boundary.dynamic] velocity = "free-slip"`): fluid moving as
+    /// a whole along the walls of the still tank feels no viscous force at all (fluid pairs have
+    /// v_ij = 0, and the wall pairs are skipped), while the default no-slip wall particles drag
+    /// it backwards through the artificial viscosity; the pressure part of the acceleration is
+    /// the same bit for bit.
+    #[test]
+    fn free_slip_dynamic_walls_drop_the_viscous_drag_and_nothing_else() {
+        let rates = |sets: &[&str]| {
+            let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+            let (scene, _) = Scene::load("hydrostatic-tank", &sets).unwrap();
+            let mut s = Simulation::new(scene).unwrap();
+            for v in s.parts.velocity[..s.parts.n_fluid].iter_mut() {
+                *v = [0.5, 0.0];
+            }
+            s.rates_valid = false;
+            s.ensure_rates().unwrap();
+            (s.rates.clone(), s.parts.n_fluid)
+        };
+        let base = ["particles.dx=0.025"];
+        let (no_slip, n) = rates(&base);
+        let (free, _) = rates(&[base[0], "boundary.dynamic.velocity=\"free-slip\""]);
+        let drag: f64 = no_slip.visc[..n].iter().map(|v| v[0]).sum();
+        let worst = free.visc[..n]
+            .iter()
+            .map(|v| v[0].abs().max(v[1].abs()))
+            .fold(0.0, f64::max);
+        println!("Σ viscous a_x over the fluid: no-slip {drag:.4e} m/s², free-slip max |a_visc| {worst:e}");
+        assert!(
+            drag < -1.0,
+            "the no-slip walls must drag the flow: {drag:e}"
+        );
+        assert_eq!(worst, 0.0);
+        for i in 0..n {
+            for k in 0..2 {
+                let a = no_slip.accel[i][k] - no_slip.visc[i][k];
+                let b = free.accel[i][k] - free.visc[i][k];
+                assert!((a - b).abs() <= 1e-12 * a.abs().max(1.0), "{i}: {a} vs {b}");
+            }
+        }
     }
 
     /// The continuity pass at other positions than the list's (leapfrog's x^(n+½)) checks the

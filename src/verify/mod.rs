@@ -37,6 +37,10 @@ pub const CASE_FILES: &[(&str, &str)] = &[
         include_str!("../../verification/operators.toml"),
     ),
     (
+        "verification/validation.toml",
+        include_str!("../../verification/validation.toml"),
+    ),
+    (
         "verification/solver.toml",
         include_str!("../../verification/solver.toml"),
     ),

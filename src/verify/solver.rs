@@ -22,6 +22,7 @@ pub const CHECKS: &[(&str, Check)] = &[
     ("printed-against-correct", printed_against_correct),
     ("density-diffusion", density_diffusion),
     ("wall-noise", wall_noise),
+    ("buchner-p1", buchner_p1),
 ];
 
 pub(super) fn sets(ctx: &Ctx, key: &str) -> Vec<String> {
@@ -722,6 +723,91 @@ fn wall_noise(ctx: &Ctx) -> Result<Outcome> {
             window[1],
             describe(&on),
             describe(&off)
+        ),
+    ))
+}
+
+/// One run per scene and overrides, kept for the other cases that read it (the Buchner cases
+/// read the same run for four figures).
+fn shared_run(name: &str, sets: &[String]) -> Result<(Scene, std::sync::Arc<RunSummary>)> {
+    use std::collections::HashMap;
+    use std::sync::{Arc, Mutex, OnceLock};
+    type Runs = Mutex<HashMap<String, (Scene, Arc<RunSummary>)>>;
+    static RUNS: OnceLock<Runs> = OnceLock::new();
+    let key = format!("{name}\u{1f}{}", sets.join("\u{1f}"));
+    let mut runs = RUNS
+        .get_or_init(|| Mutex::new(HashMap::new()))
+        .lock()
+        .unwrap_or_else(|e| e.into_inner());
+    if let Some((scene, s)) = runs.get(&key) {
+        return Ok((scene.clone(), s.clone()));
+    }
+    let (scene, _) = Scene::load(name, sets)?;
+    let s = Arc::new(run(scene.clone(), &RunOptions::default())?);
+    runs.insert(key, (scene.clone(), s.clone()));
+    Ok((scene, s))
+}
+
+/// A validation figure of the Buchner 2002 dam break at the experiment's sensor P1 (centre
+/// 0.160 m on the downstream wall) against the band that the experiment and the published SPH
+/// results at that sensor span ([`crate::reference::buchner_sensor_p1`]): the case passes when
+/// the run's figure lies within [min, max] of the experiment and the listed peers. For the
+/// impact time, a run coarser than the peers' coarsest (H/40) is also allowed the later impact
+/// that Marrone et al.'s own three resolutions extrapolate to at the run's H/dx.
+fn buchner_p1(ctx: &Ctx) -> Result<Outcome> {
+    let (scene, s) = shared_run(ctx.str("scene")?, &sets(ctx, "set"))?;
+    let probe = ctx.str("probe")?;
+    let figure = ctx.str("figure")?;
+    let k = crate::validation::P1_FIGURES
+        .iter()
+        .position(|f| *f == figure)
+        .ok_or_else(|| Error::CaseField {
+            key: "figure",
+            value: figure.to_string(),
+            expected: "impact, plateau, peak or peak-time",
+        })?;
+    let window = ctx.f64_list("window")?;
+    let peak_window = ctx.f64_list("peak_window")?;
+    let (window, peak_window) = ([window[0], window[1]], [peak_window[0], peak_window[1]]);
+    let h = scene
+        .reference_number("height")
+        .ok_or(Error::NoSceneReference { key: "height" })?;
+    let g = scene.gravity_magnitude();
+    let (ts, ps) = ((g / h).sqrt(), scene.fluid.rho0 * g * h);
+    let rows = s
+        .series
+        .probes
+        .iter()
+        .find(|(p, _)| p.name == probe)
+        .map(|(_, r)| r)
+        .ok_or_else(|| Error::CaseField {
+            key: "probe",
+            value: probe.to_string(),
+            expected: "the name of one of the scene's [[probe]]s",
+        })?;
+    let sph: Vec<(f64, f64)> = rows.iter().map(|r| (r.t * ts, r.pressure / ps)).collect();
+    let t_end = sph.last().map_or(0.0, |x| x.0);
+    if t_end < peak_window[1] {
+        return Err(Error::CaseField {
+            key: "peak_window",
+            value: format!("{peak_window:?}"),
+            expected: "a window that the run covers (time.end of the scene)",
+        });
+    }
+    let mine = crate::validation::p1_figures(&sph, window, peak_window)[k];
+    let n = h / scene.particles.dx;
+    let band =
+        crate::validation::p1_band(k, crate::validation::p1_peers(k), n, window, peak_window)?;
+    let (lo, hi) = (band.lo, band.hi);
+    let listed = band.listed;
+    let allowance = band.allowance;
+    let (centre, half) = (0.5 * (lo + hi), 0.5 * (hi - lo));
+    Ok(Outcome::at_most(
+        (mine - centre).abs(),
+        half,
+        format!(
+            "probe {probe}, H/dx = {n:.0}, run to T = {t_end:.2}: {figure} {mine:.3}; band [{lo:.3}, {hi:.3}] from {}{allowance}",
+            listed.join(", ")
         ),
     ))
 }
