@@ -116,9 +116,10 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
     },
-    /// The Buchner 2002 dam break (scene buchner): run it, plot its wall probe against the
-    /// experiment's three digitisations (PNG) and print the impact time, plateau and noise
-    /// against the experiment's.
+    /// The Buchner 2002 dam break (scene buchner): run it, plot its wall probes against the
+    /// experiment's digitisations and the peer SPH codes at sensor P1 (PNG), print the impact
+    /// time, plateau and noise against the experiment's and the P1 figures against their bands
+    /// (the cases of verification/validation.toml).
     Buchner {
         /// Full resolution, H/dx = 60 (default: the CI size, H/20).
         #[arg(long)]

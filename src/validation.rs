@@ -235,3 +235,45 @@ pub fn p1_peers(figure: usize) -> &'static [&'static str] {
         ALL
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The fit through three resolutions recovers a known convergence law exactly: T(n) =
+    /// 2.5 + 4 n^(−0.8) gives p = 0.8 and T(20) = 2.5 + 4·20^(−0.8); differences that do not
+    /// shrink give no extrapolation.
+    #[test]
+    fn the_impact_extrapolation_recovers_a_power_law() {
+        let law = |n: f64| 2.5 + 4.0 * n.powf(-0.8);
+        let pts = [(40.0, law(40.0)), (80.0, law(80.0)), (320.0, law(320.0))];
+        let (t, p) = extrapolate_impact(20.0, pts).unwrap();
+        println!("p = {p:.12}, T(20) = {t:.12} (exact {:.12})", law(20.0));
+        assert!((p - 0.8).abs() < 1e-9, "{p}");
+        assert!((t - law(20.0)).abs() < 1e-9, "{t}");
+        assert!(extrapolate_impact(20.0, [(40.0, 2.6), (80.0, 2.7), (320.0, 2.5)]).is_none());
+    }
+
+    /// The band of each figure holds the experiment's figure and every listed peer's; only the
+    /// impact at a run coarser than H/40 is extended, to Marrone et al.'s extrapolated impact,
+    /// which lies after their H/40 impact (SPH fronts arrive later at coarser resolution).
+    #[test]
+    fn bands_span_the_experiment_and_the_peers() {
+        let (w, pw) = ([3.0, 5.5], [5.5, 7.0]);
+        let at40 = p1_band(0, p1_peers(0), 40.0, w, pw).unwrap();
+        let at20 = p1_band(0, p1_peers(0), 20.0, w, pw).unwrap();
+        println!(
+            "impact band at H/40 [{}, {}], at H/20 [{}, {}]",
+            at40.lo, at40.hi, at20.lo, at20.hi
+        );
+        assert!(at40.allowance.is_empty() && !at20.allowance.is_empty());
+        assert_eq!(at20.lo, at40.lo);
+        assert!(at20.hi > at40.hi + 0.01, "{} vs {}", at20.hi, at40.hi);
+        for k in 0..4 {
+            let b = p1_band(k, p1_peers(k), 60.0, w, pw).unwrap();
+            assert_eq!(b.listed.len(), 1 + p1_peers(k).len());
+            assert!(b.lo < b.hi, "{k}: {} {}", b.lo, b.hi);
+        }
+        assert!(p1_band(1, &["no-such-peer"], 20.0, w, pw).is_err());
+    }
+}

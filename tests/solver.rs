@@ -620,5 +620,15 @@ fn buchner_validation_writes_the_probe_plot() {
         r.experiment
     );
     assert!(r.sph.impact.is_finite() && r.sph.plateau.is_finite());
+    // Sensor P1: the run's four figures and the bands, which contain the experiment's figures
+    // (the experiment is a member of every band): six curves, five for the impact.
+    let (mine, bands) = r.p1.expect("the scene has a probe P1");
+    println!("P1 {mine:?}");
+    assert_eq!(bands.len(), 4);
+    assert!(mine.iter().all(|x| x.is_finite()), "{mine:?}");
+    assert!(bands[0].lo <= 2.515 && 2.515 <= bands[0].hi);
+    assert!(bands[1].lo <= 0.543 && 0.543 <= bands[1].hi);
+    assert_eq!(bands[0].listed.len(), 5, "{:?}", bands[0].listed);
+    assert_eq!(bands[1].listed.len(), 6, "{:?}", bands[1].listed);
     std::fs::remove_dir_all(&dir).ok();
 }
