@@ -132,3 +132,58 @@ pub fn reflect(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The reflection across a catenary wall is the mirror image across the tangent line at the
+    /// point's abscissa: the offset from the foot P = (x0, f(x0)) keeps its tangential part and
+    /// flips its normal part, the approaching normal velocity is reversed and the tangential
+    /// one kept; a point above the curve is left alone. Across a box face, the mirror image.
+    #[test]
+    fn reflection_is_the_mirror_image_across_the_wall() {
+        let c = Catenary::default();
+        for x0 in [-0.6, -0.2, 0.0, 0.35, 0.7] {
+            let (t, e) = c.frame(x0);
+            let foot = [x0, c.f(x0)];
+            let mut x = [x0, foot[1] - 0.01];
+            let mut v = [0.3, -1.0];
+            let (d0, v0) = ([x[0] - foot[0], x[1] - foot[1]], v);
+            assert!(reflect(&mut x, &mut v, [-2.0, 0.0], [2.0, 3.0], Some(&c)));
+            let d1 = [x[0] - foot[0], x[1] - foot[1]];
+            let dot = |a: [f64; 2], b: [f64; 2]| a[0] * b[0] + a[1] * b[1];
+            assert!(
+                (dot(d1, e) + dot(d0, e)).abs() < 1e-15,
+                "x0 = {x0}: normal part"
+            );
+            assert!(
+                (dot(d1, t) - dot(d0, t)).abs() < 1e-15,
+                "x0 = {x0}: tangential part"
+            );
+            let vn0 = dot(v0, e);
+            if vn0 < 0.0 {
+                assert!(
+                    (dot(v, e) + vn0).abs() < 1e-15,
+                    "x0 = {x0}: normal velocity"
+                );
+            }
+            assert!(
+                (dot(v, t) - dot(v0, t)).abs() < 1e-15,
+                "x0 = {x0}: tangential velocity"
+            );
+            let mut above = [x0, foot[1] + 0.01];
+            let mut va = [0.0, -1.0];
+            assert!(!reflect(
+                &mut above,
+                &mut va,
+                [-2.0, 0.0],
+                [2.0, 3.0],
+                Some(&c)
+            ));
+        }
+        let (mut x, mut v) = ([-0.1, 1.2], [-2.0, 1.0]);
+        assert!(reflect(&mut x, &mut v, [0.0, 0.0], [1.0, 1.0], None));
+        assert_eq!((x, v), ([0.1, 0.8], [2.0, -1.0]));
+    }
+}

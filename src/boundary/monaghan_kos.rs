@@ -117,4 +117,32 @@ mod tests {
             );
         }
     }
+    /// The printed (5.1–5.2), kept as the named variant `monaghan-kos-printed`, evaluated by
+    /// hand at the same scales: A = (0.01c + βc v·n)/h only while approaching, R = A(1 − q)/√q
+    /// for every q > 0 (attractive beyond q = 1), P for every x < p0.
+    #[test]
+    fn printed_magnitude_is_the_printed_law() {
+        let s = Scales {
+            p0: 0.5,
+            h: 1.0,
+            c: 10.0,
+            beta: 1.0,
+        };
+        let law = MonaghanKosPrinted {};
+        let r = |q: f64| (1.0 - q) / q.sqrt();
+        for (y, x, vn, want) in [
+            (0.5, 0.0, -2.0, (0.1 - 20.0) * r(0.5)), // A = 0.01c + βc·vn = 0.1 − 20
+            (0.25, 0.0, -1.0, (0.1 - 10.0) * r(0.25)),
+            (1.5, 0.0, -1.0, (0.1 - 10.0) * r(1.5)), // q = 1.5: no cut-off
+            (0.5, 0.25, -1.0, (0.1 - 10.0) * r(0.5) * 0.5),
+            (0.5, 0.0, 1.0, 0.0),  // receding: off
+            (0.5, 0.6, -1.0, 0.0), // x ≥ p0
+        ] {
+            let got = law.magnitude(&s, y, x, vn);
+            assert!(
+                (got - want).abs() < 1e-12 * want.abs().max(1.0),
+                "y = {y}, x = {x}, vn = {vn}: {got} vs {want}"
+            );
+        }
+    }
 }

@@ -404,3 +404,38 @@ pub fn apply<const D: usize>(l: &[[f64; D]; D], v: &[f64; D]) -> [f64; D] {
         s
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each pressure form's coefficient c_ij, evaluated by hand at P_i = 3, ρ_i = 2, P_j = 5,
+    /// ρ_j = 4: the correct symmetric form −(P_i/ρ_i² + P_j/ρ_j²) = −(3/4 + 5/16), and the two
+    /// printed variants kept by name, (2.42) −(P_i/ρ_i − P_j/ρ_j) = −(3/2 − 5/4) and (D.2)
+    /// +(3/4 + 5/16). The verification cases measure what each does to a run; this pins that
+    /// each variant is what the dissertation printed.
+    #[test]
+    fn each_pressure_form_is_its_printed_or_derived_coefficient() {
+        let (pi, ri, pj, rj) = (3.0, 2.0, 5.0, 4.0);
+        let forms = [
+            (
+                "symmetric",
+                Symmetric::coeff(pi, ri, pj, rj),
+                -(0.75 + 0.3125),
+            ),
+            (
+                "printed (2.42)",
+                Printed242::coeff(pi, ri, pj, rj),
+                -(1.5 - 1.25),
+            ),
+            (
+                "printed (D.2)",
+                PrintedD2::coeff(pi, ri, pj, rj),
+                0.75 + 0.3125,
+            ),
+        ];
+        for (name, got, want) in forms {
+            assert!((got - want).abs() < 1e-15, "{name}: {got} vs {want}");
+        }
+    }
+}

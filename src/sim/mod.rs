@@ -761,4 +761,33 @@ mod tests {
             assert!((gap - 0.01).abs() <= dt_max + 1e-12, "{times:?}");
         }
     }
+
+    /// The run warns once when the flow outruns a tenth of the sound speed (density errors
+    /// grow as (v/c0)², Monaghan 1994): the dam break's front reaches about 2 m/s, so c0 =
+    /// 5 m/s warns and c0 = 40 m/s does not.
+    #[test]
+    fn the_sound_speed_warning_fires_above_a_tenth_of_c0() {
+        let warnings = |c0: &str| {
+            let sets: Vec<String> = ["particles.dx=0.02", "time.end=0.25", c0]
+                .iter()
+                .map(|s| s.to_string())
+                .collect();
+            let (scene, _) = Scene::load("dam-break", &sets).unwrap();
+            let s = run(scene, &RunOptions::default()).unwrap();
+            let speed = s.rows.iter().map(|r| r.speed_max).fold(0.0, f64::max);
+            let n = s
+                .warnings
+                .iter()
+                .filter(|w| w.contains("exceeds c0/10"))
+                .count();
+            (n, speed)
+        };
+        let (slow_c0, v1) = warnings("fluid.c0=5.0");
+        let (fast_c0, v2) = warnings("fluid.c0=40.0");
+        eprintln!(
+            "max|v| {v1:.2} m/s at c0 = 5: {slow_c0} warning(s); {v2:.2} m/s at c0 = 40: {fast_c0}"
+        );
+        assert!(v1 > 0.5 && v2 < 4.0, "{v1} {v2}");
+        assert_eq!((slow_c0, fast_c0), (1, 0));
+    }
 }

@@ -980,6 +980,70 @@ mod tests {
         }
     }
 
+    /// Counting mode puts crossed particles back: one beyond the end of the catenary wall (above
+    /// its top) returns to the wall's abscissa, its x-velocity stopped; one behind the curve
+    /// within it is mirrored across the tangent line, its tangential velocity kept. (A particle
+    /// beyond the end and far below the top is mirrored across the steep end's tangent and can
+    /// stay behind the curve: not covered here, noted in the closing note of 2026-12-15.)
+    #[test]
+    fn crossed_particles_are_put_back_inside_the_catenary_well() {
+        let (scene, _) = Scene::load("catenary-n4", &["particles.dx=0.08".to_string()]).unwrap();
+        let mut s = Simulation::new(scene).unwrap();
+        let c = s.catenary.expect("a catenary scene");
+        let hw = c.half_width();
+        s.parts.position[0] = [hw + 0.05, c.height + 0.02];
+        s.parts.velocity[0] = [1.0, -0.5];
+        s.parts.position[1] = [0.3, c.f(0.3) - 0.01];
+        s.parts.velocity[1] = [0.3, -1.0];
+        s.put_back_crossed();
+        let (p0, v0) = (s.parts.position[0], s.parts.velocity[0]);
+        let (p1, v1) = (s.parts.position[1], s.parts.velocity[1]);
+        println!("beyond the end → {p0:?} {v0:?}; behind the curve → {p1:?} {v1:?}");
+        assert!(s.crossed[0] && s.crossed[1]);
+        assert!(
+            !s.is_outside(p0) && p0[0] < hw && v0[0] == 0.0,
+            "{p0:?} {v0:?}"
+        );
+        assert!(!s.is_outside(p1) && v1[0] != 0.0, "{p1:?} {v1:?}");
+    }
+
+    /// XSPH (Monaghan 1989) averages the velocity over fluid neighbours only: fluid moving as
+    /// a whole beside the resting wall particles of the tank gets no correction at all, and a
+    /// shear gets one (the wall particles, at rest, would otherwise pull the near-wall fluid
+    /// towards zero).
+    #[test]
+    fn xsph_averages_over_fluid_neighbours_only() {
+        let (scene, _) = Scene::load(
+            "hydrostatic-tank",
+            &[
+                "particles.dx=0.025".to_string(),
+                "physics.xsph=0.5".to_string(),
+            ],
+        )
+        .unwrap();
+        let mut s = Simulation::new(scene).unwrap();
+        let n = s.parts.n_fluid;
+        assert!(s.parts.len() > n, "the tank has wall particles");
+        for v in s.parts.velocity[..n].iter_mut() {
+            *v = [0.5, 0.0];
+        }
+        s.rates_valid = false;
+        s.ensure_rates().unwrap();
+        let worst = s.xsph[..n]
+            .iter()
+            .map(|v| v[0].abs().max(v[1].abs()))
+            .fold(0.0, f64::max);
+        println!("XSPH correction of a uniform flow beside the walls: max {worst:e}");
+        assert_eq!(worst, 0.0);
+        for (v, x) in s.parts.velocity[..n].iter_mut().zip(&s.parts.position[..n]) {
+            *v = [x[1], 0.0];
+        }
+        s.rates_valid = false;
+        s.ensure_rates().unwrap();
+        let sheared = s.xsph[..n].iter().map(|v| v[0].abs()).fold(0.0, f64::max);
+        assert!(sheared > 0.0, "a shear is corrected");
+    }
+
     /// The continuity pass at other positions than the list's (leapfrog's x^(n+½)) checks the
     /// Verlet list there: within s/2 of the build it is kept, beyond it is rebuilt at those
     /// positions, and the rate equals the one over a list built there from scratch.
