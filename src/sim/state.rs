@@ -1007,6 +1007,31 @@ mod tests {
         assert!(!s.is_outside(p1) && v1[0] != 0.0, "{p1:?} {v1:?}");
     }
 
+    /// The guard's density band: a fluid density above or below the band stops the run with
+    /// a report naming the quantity and the particle; inside it, the guard passes.
+    #[test]
+    fn the_guard_stops_on_a_density_outside_its_band_on_either_side() {
+        let mut s = sim(&["particles.dx=0.1"]);
+        let band = s.params.density_band;
+        assert!(s.guard().is_ok());
+        for (k, factor) in [(0, band[1] * 1.01), (1, band[0] * 0.99)] {
+            let keep = s.parts.density[k];
+            s.parts.density[k] = factor * s.eos.rho0;
+            match s.guard() {
+                Err(Error::Unstable(r)) => {
+                    println!("{}", r);
+                    assert_eq!(
+                        (r.quantity.as_str(), r.particles.as_slice()),
+                        ("density", &[k][..])
+                    );
+                }
+                other => panic!("ρ/ρ0 = {factor}: {other:?}"),
+            }
+            s.parts.density[k] = keep;
+        }
+        assert!(s.guard().is_ok());
+    }
+
     /// XSPH (Monaghan 1989) averages the velocity over fluid neighbours only: fluid moving as
     /// a whole beside the resting wall particles of the tank gets no correction at all, and a
     /// shear gets one (the wall particles, at rest, would otherwise pull the near-wall fluid
