@@ -56,6 +56,9 @@ enum Command {
     },
     /// List the kernels and their support radii.
     Kernels,
+    /// List the wall models: equations and reference, how each acts, where it applies (box,
+    /// catenary, implicit mode) and its table (a Markdown table).
+    Boundaries,
     /// Run a scene (a built-in name or a TOML file; default: the dam break in the n = 36 catenary well, scene catenary-n36).
     Run {
         /// Built-in scene name or path to a scene file.
@@ -429,6 +432,10 @@ fn main() -> ExitCode {
                     ExitCode::from(2)
                 }
             }
+        }
+        Command::Boundaries => {
+            print!("{}", verisph::boundary::registry::describe());
+            ExitCode::SUCCESS
         }
         Command::Kernels => {
             for k in verisph::kernel::KernelName::ALL {

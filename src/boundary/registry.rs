@@ -180,9 +180,66 @@ pub fn not_applicable(geometry: WallGeometry) -> Vec<(&'static str, &'static str
         .collect()
 }
 
+/// The wall models as a Markdown table (`verisph boundaries`): each model's scene name, its
+/// equations and reference, how it acts on the fluid, where it applies (box, catenary, implicit
+/// mode) and its own table.
+pub fn describe() -> String {
+    let mut s = String::from(
+        "| model | equations, reference | acts through | box | catenary | implicit mode | table |\n|---|---|---|---|---|---|---|\n",
+    );
+    for m in MODELS {
+        let c = &m.caps;
+        let yes = |r: Option<&str>| r.map_or("yes".to_string(), |why| format!("no: {why}"));
+        s.push_str(&format!(
+            "| `{}` | {} | {} | {} | {} | {} | {} |\n",
+            m.name,
+            c.reference,
+            c.acts_through,
+            yes(c.box_walls),
+            yes(c.catenary_walls),
+            c.implicit.unwrap_or("refused at load"),
+            c.table
+                .map_or("—".to_string(), |t| format!("`[boundary.{t}]`")),
+        ));
+    }
+    s
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `verisph boundaries` lists every model with its reference and how it acts (each model
+    /// states both), and the geometries each applies to.
+    #[test]
+    fn every_model_is_described_with_its_reference_and_action() {
+        let table = describe();
+        print!("{table}");
+        for m in MODELS {
+            let line = table
+                .lines()
+                .find(|l| l.starts_with(&format!("| `{}` |", m.name)))
+                .unwrap_or_else(|| panic!("{} missing", m.name));
+            assert!(
+                !m.caps.reference.is_empty() && line.contains(m.caps.reference),
+                "{}: no reference",
+                m.name
+            );
+            assert!(
+                !m.caps.acts_through.is_empty() && line.contains(m.caps.acts_through),
+                "{}: no action",
+                m.name
+            );
+        }
+        let ghost = table
+            .lines()
+            .find(|l| l.starts_with("| `ghost` |"))
+            .unwrap();
+        assert!(
+            ghost.contains("no: "),
+            "ghost is refused on the catenary: {ghost}"
+        );
+    }
 
     /// Every model has exactly one line, and the lines' names are the scene's names.
     #[test]
