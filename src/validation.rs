@@ -81,15 +81,19 @@ pub fn buchner(scene: Scene, out: &Path) -> Result<BuchnerReport> {
             .collect::<Result<Vec<_>>>()?;
         p1 = Some((p1_figures(&sph1, window, peak_window), bands));
         let peers = crate::reference::buchner_sensor_p1()?;
+        // All as lines, the run first (underneath), the experiment last (on top): markers
+        // would hide the peers' curves, which follow the experiment's closely in places.
         let mut series = vec![("verisph probe `P1`".to_string(), sph1)];
-        let mut points = Vec::new();
+        let mut experiment = Vec::new();
         for (name, pts) in peers {
             if name == "experiment" {
-                points.push(("experiment (Buchner 2002)".to_string(), pts));
+                experiment = pts;
             } else if name != "marrone-h80" {
                 series.push((name, crate::probes::resample(&pts, 0.01)));
             }
         }
+        series.push(("experiment (Buchner 2002)".to_string(), experiment));
+        let points = Vec::new();
         panels.push(crate::plot::Panel {
             title: "Buchner 2002: sensor P1 (0.160 m), against peer SPH codes",
             x_label: "t √(g/H)",
