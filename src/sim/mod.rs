@@ -774,6 +774,9 @@ mod tests {
                 .collect();
             let (scene, _) = Scene::load("dam-break", &sets).unwrap();
             let s = run(scene, &RunOptions::default()).unwrap();
+            // The step counter advances once per step: the last row's step is the run's count.
+            assert!(s.steps > 100, "{} steps", s.steps);
+            assert_eq!(s.rows.last().map(|r| r.step), Some(s.steps));
             let speed = s.rows.iter().map(|r| r.speed_max).fold(0.0, f64::max);
             let n = s
                 .warnings
