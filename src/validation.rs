@@ -256,6 +256,9 @@ mod tests {
         assert!((p - 0.8).abs() < 1e-9, "{p}");
         assert!((t - law(20.0)).abs() < 1e-9, "{t}");
         assert!(extrapolate_impact(20.0, [(40.0, 2.6), (80.0, 2.7), (320.0, 2.5)]).is_none());
+        // Differences shrinking faster than any order in [0.05, 6] can fit (ratio 1000, the
+        // bracket's ratios reach about 63): no extrapolation rather than a bisection to an end.
+        assert!(extrapolate_impact(20.0, [(40.0, 3.0), (80.0, 2.0), (320.0, 1.999)]).is_none());
     }
 
     /// The band of each figure holds the experiment's figure and every listed peer's; only the
