@@ -32,11 +32,13 @@ mutants:
 # The production directories that the mutation sample and the diff run cover.
 mutant_dirs := "-f 'src/kernel/*.rs' -f 'src/ops/*.rs' -f 'src/pairs/*.rs' -f 'src/physics/*.rs' -f 'src/integrate/*.rs' -f 'src/sim/*.rs' -f 'src/boundary/*.rs' -f 'src/geometry/*.rs' -f 'src/implicit/*.rs'"
 
-# The tests a mutant must fail: the library's unit tests of those modules and the mutation
-# profile of the verification cases (tests/verification.rs MUTATION_PROFILE). `-C` passes the
-# target selection to the build too, so that a mutant builds only the library, its unit tests
-# and the verification binary (not every integration test and the CLI).
-mutant_tests := "-C --lib -C --test=verification -- -- --include-ignored mutation_profile boundary:: geometry:: kernel:: pairs:: implicit:: sim:: physics::"
+# The tests a mutant must fail: the library's unit tests of those modules, the mutation
+# profile of the verification cases (tests/verification.rs MUTATION_PROFILE) and the run
+# driver's robustness tests (tests/robustness.rs: load errors, stops, reruns, resumes, signals,
+# a full disk; they run the CLI). `-C` passes the target selection to the build too, so that a
+# mutant builds only the library, its unit tests, the CLI and those two test binaries. The
+# filters after `--` are test-name substrings (OR'ed over every binary).
+mutant_tests := "-C --lib -C --test=verification -C --test=robustness -- -- --include-ignored mutation_profile boundary:: geometry:: kernel:: pairs:: implicit:: sim:: physics:: refused_at_load block_errors cannot_finish replaced_on_rerun resumed_run ctrl_c killed_run_resumes full_disk sigterm"
 
 # A systematic sample of the production code's mutants: shard K of N, round-robin (every Nth
 # mutant, not a block of consecutive ones), run in shuffled order so that a run stopped early
@@ -44,13 +46,15 @@ mutant_tests := "-C --lib -C --test=verification -- -- --include-ignored mutatio
 # `python3 scripts/mutants_summary.py mutants.out`. ARGS go to cargo-mutants.
 # To go on from a stopped sample, put its lists (verification/mutants/) in mutants.out/ and
 # pass `--iterate` (it skips the mutants listed as caught or unviable).
+# Two jobs, each in a copy of the tree with a copy of target/ (`--copy-target`): a mutant's
+# build is one rustc on one core for most of its ~4 min, so two jobs use both cores.
 mutants-sample SHARD="0/10" *ARGS:
-    cargo mutants --in-place --profile mutants --baseline skip --timeout 150 --build-timeout 400 --shard {{SHARD}} --sharding round-robin --shuffle {{ARGS}} {{mutant_dirs}} {{mutant_tests}}
+    cargo mutants -j 2 --copy-target true --profile mutants --baseline skip --timeout 300 --build-timeout 900 --shard {{SHARD}} --sharding round-robin --shuffle {{ARGS}} {{mutant_dirs}} {{mutant_tests}}
 
 # The mutants of what changed in the production directories since BASE (cargo mutants --in-diff).
 mutants-diff BASE="origin/main":
     git diff {{BASE}} -- src/ > target/mutants.diff
-    cargo mutants --in-place --profile mutants --timeout 150 --in-diff target/mutants.diff {{mutant_dirs}} {{mutant_tests}}
+    cargo mutants -j 2 --copy-target true --profile mutants --timeout 300 --build-timeout 900 --in-diff target/mutants.diff {{mutant_dirs}} {{mutant_tests}}
 
 # The dissertation's figures (issue 14): PNG, SVG and CSV into paper/out/ (`just paper --quick`
 # for a first look in seconds, `just paper --fig 42` for one figure). Index: paper/README.md.

@@ -161,6 +161,8 @@ pub const MUTATION_PROFILE: &[&str] = &[
     "solver.energy.variable-h-order",
     "solver.energy.printed-d2",
     "solver.viscosity",
+    "solver.density-diffusion.hydrostatic-rate",
+    "solver.density-diffusion.volume-sum",
     "isph.ppe",
     "isph.projection",
     "isph.hydrostatic-tank.at-rest",

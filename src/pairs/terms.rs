@@ -438,4 +438,30 @@ mod tests {
             assert!((got - want).abs() < 1e-15, "{name}: {got} vs {want}");
         }
     }
+
+    /// XSPH's pair term ε (m_j/ρ̄_ij)(v_j − v_i) W_ij (Monaghan 1989) by hand: ε = 0.5,
+    /// m_j = 2, ρ̄ = (1000 + 1200)/2, W_ij = 0.3, v_j − v_i = (3, −4). (The scene-level test
+    /// `xsph_averages_over_fluid_neighbours_only` runs a uniform flow, where any factor gives 0.)
+    #[test]
+    fn xsph_is_the_monaghan_1989_pair_term() {
+        let pair = Pair {
+            j: 1,
+            x_ij: [0.01, 0.0],
+            r2: 1e-4,
+            r_ij: 0.01,
+            w_ij: 0.3,
+            grad_w_ij: [f64::NAN; 2],
+        };
+        let got = xsph(0.5, 2.0, 1000.0, 1200.0, &[1.0, 2.0], &[4.0, -2.0], &pair);
+        let f = 0.5 * 2.0 / 1100.0 * 0.3;
+        let want = [3.0 * f, -4.0 * f];
+        for k in 0..2 {
+            assert!(
+                (got[k] - want[k]).abs() < 1e-18,
+                "component {k}: {} vs {}",
+                got[k],
+                want[k]
+            );
+        }
+    }
 }

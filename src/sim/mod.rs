@@ -861,6 +861,12 @@ mod tests {
                 .iter()
                 .filter(|w| w.contains("exceeds c0/10"))
                 .count();
+            // A run of a few thousand steps is not "a long run" (the driver warns above 1e6).
+            assert!(
+                !s.warnings.iter().any(|w| w.contains("a long run")),
+                "{:?}",
+                s.warnings
+            );
             (n, speed)
         };
         let (slow_c0, v1) = warnings("fluid.c0=5.0");
@@ -870,5 +876,61 @@ mod tests {
         );
         assert!(v1 > 0.5 && v2 < 4.0, "{v1} {v2}");
         assert_eq!((slow_c0, fast_c0), (1, 0));
+    }
+
+    /// An observer that keeps the warnings.
+    struct Warnings(Vec<String>);
+    impl Observer for Warnings {
+        fn warning(&mut self, m: &str) {
+            self.0.push(m.to_string());
+        }
+    }
+
+    /// The dam break at dx = 0.02 run to `until` and stopped after its first step, so that a
+    /// driver that let a run through would stop there (Interrupted), not run for hours.
+    fn one_step_to(until: f64) -> (Result<RunSummary>, Vec<String>) {
+        let (scene, _) = Scene::load("dam-break", &["particles.dx=0.02".to_string()]).unwrap();
+        let opts = RunOptions {
+            until: Some(until),
+            stop: Some(Default::default()),
+            stop_after_steps: Some(1),
+            ..Default::default()
+        };
+        let mut w = Warnings(Vec::new());
+        let r = run_observed(scene, &opts, &mut w);
+        (r, w.0)
+    }
+
+    /// The driver checks `--until` itself (the scene's load checks only time.end): frames every
+    /// 5 ms to t = 1e5 s are 2e7 frames, refused naming output.every before any step.
+    #[test]
+    fn the_driver_refuses_too_many_frames_to_until() {
+        match one_step_to(1e5) {
+            (Err(Error::Setting { field, reason }), _) => {
+                println!("refused: {field}: {reason}");
+                assert_eq!(field, "output.every");
+                assert!(reason.contains("2.000e7 frames"), "{reason}");
+            }
+            (r, _) => panic!("not refused: {:?}", r.map(|s| s.steps)),
+        }
+    }
+
+    /// To t = 1e3 s (2e5 frames, allowed) the first Δt (~1e-4 s) leaves ~1e7 steps: the driver
+    /// warns "a long run" once (above 1e6 steps; a short run does not warn, see
+    /// `the_sound_speed_warning_fires_above_a_tenth_of_c0`).
+    #[test]
+    fn the_driver_warns_of_a_long_run() {
+        let (r, warnings) = one_step_to(1e3);
+        assert!(
+            matches!(r, Err(Error::Interrupted { step: 1, .. })),
+            "{:?}",
+            r.err()
+        );
+        let long: Vec<&String> = warnings
+            .iter()
+            .filter(|w| w.contains("a long run"))
+            .collect();
+        println!("{long:?}");
+        assert_eq!(long.len(), 1, "{warnings:?}");
     }
 }

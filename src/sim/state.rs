@@ -1030,6 +1030,48 @@ mod tests {
         }
     }
 
+    /// The density diffusion's coefficient is δ h c0 (Molteni & Colagrossi 2009; Fourtakas et
+    /// al. 2019), and the diffusion part of dρ/dt is linear in δ: on the still tank with its
+    /// densities perturbed by ±1 %, the continuity rate at δ = 0.2 minus the rate without
+    /// diffusion is twice that at δ = 0.1, to round-off, and not zero.
+    #[test]
+    fn density_diffusion_is_delta_h_c0_and_linear_in_delta() {
+        let drho = |delta: Option<&str>| {
+            let mut sets = vec!["particles.dx=0.05".to_string()];
+            if let Some(d) = delta {
+                sets.push("physics.density_diffusion.model=\"molteni-colagrossi\"".into());
+                sets.push(format!("physics.density_diffusion.delta={d}"));
+            }
+            let (scene, _) = Scene::load("hydrostatic-tank", &sets).unwrap();
+            let mut s = Simulation::new(scene).unwrap();
+            for (i, r) in s.parts.density.iter_mut().enumerate() {
+                *r *= 1.0 + 0.01 * (i as f64 * 0.7).sin();
+            }
+            s.rates_valid = false;
+            s.ensure_rates().unwrap();
+            // The continuity pass (the leapfrog runs it at x^(n+½); here at x^n).
+            (s.continuity_fn)(&mut s, None);
+            let coeff = diffusion_coeff(&s);
+            (s.rates.drho.clone(), coeff, s.prm.h, s.eos.c0)
+        };
+        let (plain, c_plain, ..) = drho(None);
+        let (one, c1, h, c0) = drho(Some("0.1"));
+        let (two, c2, ..) = drho(Some("0.2"));
+        println!("δ h c0 at δ = 0.1: {c1} (h = {h}, c0 = {c0}); without diffusion {c_plain}");
+        assert_eq!(c_plain, 0.0);
+        assert!((c1 - 0.1 * h * c0).abs() <= 1e-15 * c1, "{c1}");
+        assert!((c2 - 2.0 * c1).abs() <= 1e-15 * c2, "{c2}");
+        let (mut worst, mut size) = (0.0f64, 0.0f64);
+        for i in 0..plain.len() {
+            let (d1, d2) = (one[i] - plain[i], two[i] - plain[i]);
+            worst = worst.max((d2 - 2.0 * d1).abs());
+            size = size.max(d1.abs());
+        }
+        println!("max |Δ₂ − 2Δ₁| = {worst:e}, max |Δ₁| = {size:e} kg/m³/s");
+        assert!(size > 1.0, "the diffusion did not act: {size}");
+        assert!(worst <= 1e-9 * size, "{worst} against {size}");
+    }
+
     /// Counting mode puts crossed particles back: one beyond the end of the catenary wall (above
     /// its top) returns to the wall's abscissa, its x-velocity stopped; one behind the curve
     /// within it is mirrored across the tangent line, its tangential velocity kept. (A particle
