@@ -878,6 +878,31 @@ mod tests {
         assert_eq!((slow_c0, fast_c0), (1, 0));
     }
 
+    /// `checkpoint_every = 0.02` over frames every 5 ms to t = 0.05 s: checkpoints at the frames
+    /// of t = 0.02 and 0.04 (the first frame at least the interval after the previous one), so
+    /// the one left on disk is t = 0.04's, not the last frame's.
+    #[test]
+    fn periodic_checkpoints_are_written_at_their_interval() {
+        let dir = std::env::temp_dir().join(format!("verisph-periodic-cp-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let (scene, _) = Scene::load("dam-break", &["particles.dx=0.02".to_string()]).unwrap();
+        let opts = RunOptions {
+            out_dir: Some(dir.clone()),
+            until: Some(0.05),
+            checkpoint_every: Some(0.02),
+            ..Default::default()
+        };
+        run(scene, &opts).unwrap();
+        let cp = checkpoint::Checkpoint::read(&dir).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        println!(
+            "checkpoint at t = {} (last_checkpoint {})",
+            cp.t, cp.driver.last_checkpoint
+        );
+        assert!((cp.t - 0.04).abs() < 1e-9, "{}", cp.t);
+        assert_eq!(cp.driver.last_checkpoint, cp.t);
+    }
+
     /// An observer that keeps the warnings.
     struct Warnings(Vec<String>);
     impl Observer for Warnings {

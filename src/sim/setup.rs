@@ -238,3 +238,39 @@ pub fn build_particles(scene: &Scene) -> Result<Built> {
         warnings,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::scene::Scene;
+    use crate::sim::state::Simulation;
+
+    /// A `hydrostatic = true` block starts at the hydrostatic pressure ρ0 g (top − y) of its own
+    /// top (through the inverse Tait equation): the still tank's 100 particles, 0.5 m deep, each
+    /// within round-off of it, the deepest at ρ0 g (0.5 − dx/2).
+    #[test]
+    fn a_hydrostatic_block_starts_at_the_pressure_of_its_depth() {
+        let (scene, _) =
+            Scene::load("hydrostatic-tank", &["particles.dx=0.05".to_string()]).unwrap();
+        let (top, g) = (scene.blocks[0].hi[1], scene.gravity_magnitude());
+        let s = Simulation::new(scene).unwrap();
+        let n = s.parts.n_fluid;
+        let rho0 = s.eos.rho0;
+        let mut worst = 0.0f64;
+        let mut deepest = 0.0f64;
+        for i in 0..n {
+            let want = rho0 * g * (top - s.parts.position[i][1]);
+            let got = s.eos.pressure(s.parts.density[i]);
+            worst = worst.max((got - want).abs());
+            deepest = deepest.max(got);
+        }
+        println!(
+            "{n} particles, max |P − ρ0 g (top − y)| = {worst:e} Pa, deepest P = {deepest} Pa"
+        );
+        assert_eq!(n, 100);
+        assert!(worst <= 1e-9 * rho0 * g * top, "{worst}");
+        assert!(
+            (deepest - rho0 * g * (top - 0.025)).abs() < 1e-6,
+            "{deepest}"
+        );
+    }
+}
