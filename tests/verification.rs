@@ -132,6 +132,7 @@ pub const PAIR_LAYER_CASES: &[&str] = &[
     "isph.ppe.manufactured",
     "isph.projection",
     "isph.hydrostatic-tank.at-rest",
+    "isph.hydrostatic-tank.extended",
     "isph.dam-break.release-pressure",
 ];
 
@@ -170,6 +171,7 @@ pub const MUTATION_PROFILE: &[&str] = &[
     "isph.dam-break.volume",
     "boundary.high-speed-impact",
     "boundary.lennard-jones",
+    "validation.buchner.isph",
 ];
 
 #[test]

@@ -5,7 +5,9 @@
 //! 1. u* = u^n + Δt (g + ν-term + wall forces): the prediction without pressure;
 //! 2. free surface: ∇·r_i = −Σ_j V_j x_ij·∇_i W_ij (walls and images included) below
 //!    `free_surface` (default 1.5 against 2 in the interior of a 2D fluid; Lee et al. 2008)
-//!    makes P_i = 0 (Dirichlet);
+//!    makes P_i = 0 (Dirichlet; `surface = "dirichlet"`, default), or, with `surface =
+//!    "extended"`, makes i an unknown whose row has the missing part of its support at P = 0
+//!    and no source ([`Ppe::surface_row`]), P ≥ 0 kept by an active set of re-solves;
 //! 3. the pressure Poisson equation (C.1) for the other fluid particles,
 //!    Σ_j (2V_j/ρ_j)(P_i − P_j) x_ij·∇_iW_ij/(r_ij² + η²) = s_i, η² = 0.01h², with the source
 //!    s_i = ∇·u*_i/Δt, ∇·u*_i = −Σ_j V_j u*_ij·∇_iW_ij (SPEC §6: the printed (C.1) has the
@@ -64,7 +66,7 @@ use crate::kernel::{Kernel, RadialKernel};
 use crate::neighbours::find_neighbours;
 use crate::pairs::terms::{self, ArtificialViscosity};
 use crate::pairs::{dot, Pair};
-use crate::scene::{BoundaryModel, Shifting};
+use crate::scene::{BoundaryModel, Shifting, SurfaceCondition};
 use crate::sim::state::{unstable_from, Limiter, Scheme, Simulation};
 use faer::sparse::SparseColMat;
 use rayon::prelude::*;
@@ -307,11 +309,14 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
         .map(|i| ppe.moments(i, &us, form))
         .collect();
     let mut surface: Vec<bool> = per.iter().map(|p| p.divr < st.spec.free_surface).collect();
+    // Under the extended condition every fluid particle is an unknown and the surface rows are
+    // strictly diagonally dominant (their missing support is at P = 0): no group needs a pin.
+    let extended = st.spec.surface == SurfaceCondition::Extended;
     // Every group of interior particles must reach a free-surface particle through the
     // neighbour graph, or its pressure is defined up to a constant (a singular matrix): a
     // splash or a drop with no particle flagged by ∇·r gets its lowest-∇·r particle pinned to
     // P = 0. (Wall rows extrapolate from the fluid, so fluid connectivity decides.)
-    {
+    if !extended {
         let mut reached: Vec<bool> = surface.clone();
         let mut queue: std::collections::VecDeque<usize> =
             (0..nf).filter(|&i| surface[i]).collect();
@@ -371,15 +376,9 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
     let total = state::fluid_volume(&mass[..nf], &st.rho_sum[..nf]);
     st.stats.record_volumes(interior, total);
     let rho_ref = rho0 / st.stats.v0.unwrap_or(1.0);
-    // Unknowns: interior fluid particles, then wall particles with a fluid neighbour.
-    let mut idx = vec![usize::MAX; n];
-    let mut m = 0;
-    for i in 0..nf {
-        if !surface[i] {
-            idx[i] = m;
-            m += 1;
-        }
-    }
+    // Unknowns: interior fluid particles (all fluid particles under the extended condition,
+    // less those its active set has set to P = 0), then wall particles with a fluid neighbour.
+    let fluid_unknown = |i: usize, zero: &[bool]| !surface[i] || (extended && !zero[i]);
     // A wall row needs a positive weight Σ_f W_wf (a fluid particle strictly inside its
     // support), or it is singular.
     let w0 = Kernel::<2>::value(&k, &[0.0; 2], 0.0, h);
@@ -397,62 +396,121 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
             sw > 1e-6 * w0
         })
         .collect();
-    for w in nf..n {
-        if has_fluid[w - nf] {
-            idx[w] = m;
-            m += 1;
-        }
-    }
     let t_asm = Instant::now();
     // 3. Assembly, row by row in parallel: −Σ_j c_ij (P_i − P_j) = −s_i (diagonal > 0).
     let source = st.spec.source;
     let alpha = st.spec.density_relaxation;
     let laplacian = st.spec.laplacian;
-    let rows: Vec<ppe::Row> = (0..n)
-        .into_par_iter()
-        .filter(|&i| idx[i] != usize::MAX)
-        .map(|i| {
-            if i < nf {
-                let err = if inner[i] {
-                    (rho_ref - per[i].rho) / rho_ref
-                } else {
-                    0.0
-                };
-                let s = ppe::source_term(source, &per[i], dt, alpha, err, inner[i], rho_ref);
-                // The volume correction: L q = (ρ_i − ρ_ref)/ρ_ref on the complete supports.
-                let (t, rhs) = ppe.fluid_row(i, idx[i], &idx, &per[i], laplacian, s, None);
-                (t, rhs, err)
-            } else {
-                let (t, rhs) = ppe.wall_row(i, idx[i], &idx);
-                (t, rhs, 0.0)
-            }
-        })
-        .collect();
-    let mut trips = Vec::with_capacity(rows.iter().map(|r| r.0.len()).sum());
-    let mut b = Vec::with_capacity(m);
-    let mut bq = Vec::with_capacity(m);
-    for (t, r, rq) in rows {
-        trips.extend(t);
-        b.push(r);
-        bq.push(rq);
-    }
-    let a = SparseColMat::<usize, f64>::try_new_from_triplets(m, m, &trips).map_err(|e| {
-        crate::error::SolverFailure::error(
-            "assembly",
-            m,
-            crate::error::SolverFailureKind::Assembly(format!("{e:?}")),
-        )
-    })?;
-    let t_solve = Instant::now();
-    let guess: Vec<f64> = (0..n)
-        .filter(|&i| idx[i] != usize::MAX)
-        .map(|i| sim.parts.pressure[i])
-        .collect();
-    let x = if m > 0 {
-        solve(st, &a, &b, &guess, true)?
+    // The full-support diagonal of the extended surface rows (one lattice sum per volume).
+    let full: Vec<f64> = if extended {
+        let mut cache: Vec<(f64, f64)> = Vec::new();
+        (0..nf)
+            .map(|i| {
+                let vol = mass[i] / rho0;
+                match cache.iter().find(|c| c.0 == vol) {
+                    Some(c) => c.1,
+                    None => {
+                        let d = ppe.full_support_diagonal(vol);
+                        cache.push((vol, d));
+                        d
+                    }
+                }
+            })
+            .collect()
     } else {
         Vec::new()
     };
+    // The active set of the extended condition: surface particles solved to P < 0 are set to
+    // P = 0 and the system solved again (P ≥ 0 on the surface; a negative one comes from a
+    // negative interior neighbour, a suction the scene clamps anyway).
+    let mut zero = vec![false; nf];
+    let mut passes = 0;
+    let mut t_solve;
+    let (mut idx, mut m, mut a, mut bq, mut x);
+    loop {
+        idx = vec![usize::MAX; n];
+        m = 0;
+        for i in 0..nf {
+            if fluid_unknown(i, &zero) {
+                idx[i] = m;
+                m += 1;
+            }
+        }
+        for w in nf..n {
+            if has_fluid[w - nf] {
+                idx[w] = m;
+                m += 1;
+            }
+        }
+        let rows: Vec<ppe::Row> = (0..n)
+            .into_par_iter()
+            .filter(|&i| idx[i] != usize::MAX)
+            .map(|i| {
+                if i < nf {
+                    let err = if inner[i] {
+                        (rho_ref - per[i].rho) / rho_ref
+                    } else {
+                        0.0
+                    };
+                    let s = ppe::source_term(source, &per[i], dt, alpha, err, inner[i], rho_ref);
+                    // The volume correction: L q = (ρ_i − ρ_ref)/ρ_ref on the complete supports.
+                    let (t, rhs) = if surface[i] {
+                        ppe.surface_row(i, idx[i], &idx, &per[i], full[i])
+                    } else {
+                        ppe.fluid_row(i, idx[i], &idx, &per[i], laplacian, s, None)
+                    };
+                    (t, rhs, err)
+                } else {
+                    let (t, rhs) = ppe.wall_row(i, idx[i], &idx);
+                    (t, rhs, 0.0)
+                }
+            })
+            .collect();
+        let mut trips = Vec::with_capacity(rows.iter().map(|r| r.0.len()).sum());
+        let mut b = Vec::with_capacity(m);
+        bq = Vec::with_capacity(m);
+        for (t, r, rq) in rows {
+            trips.extend(t);
+            b.push(r);
+            bq.push(rq);
+        }
+        a = SparseColMat::<usize, f64>::try_new_from_triplets(m, m, &trips).map_err(|e| {
+            crate::error::SolverFailure::error(
+                "assembly",
+                m,
+                crate::error::SolverFailureKind::Assembly(format!("{e:?}")),
+            )
+        })?;
+        t_solve = Instant::now();
+        let guess: Vec<f64> = (0..n)
+            .filter(|&i| idx[i] != usize::MAX)
+            .map(|i| sim.parts.pressure[i])
+            .collect();
+        x = if m > 0 {
+            solve(st, &a, &b, &guess, true)?
+        } else {
+            Vec::new()
+        };
+        if !extended {
+            break;
+        }
+        let mut changed = false;
+        for i in 0..nf {
+            if surface[i] && !zero[i] && x[idx[i]] < 0.0 {
+                zero[i] = true;
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+        passes += 1;
+        if passes >= state::ACTIVE_SET_PASSES {
+            st.stats.active_set_unfinished += 1;
+            break;
+        }
+        st.stats.active_set_passes += 1;
+    }
     let beta = st.spec.volume_correction;
     let mut q = vec![0.0; n];
     if beta > 0.0 && m > 0 {

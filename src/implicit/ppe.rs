@@ -221,6 +221,52 @@ impl<K: Kernel<2>> Ppe<'_, K> {
         (t, rhs)
     }
 
+    /// The diagonal −Σ_j c_ij of a full support: the square lattice of spacing √V (V = m/ρ0 of
+    /// the particle, the lattice the scenes are seeded on) summed over the kernel's support,
+    /// Cleary–Monaghan coefficients (the correction term vanishes on a full support).
+    pub fn full_support_diagonal(&self, vol: f64) -> f64 {
+        let (k, h) = (&self.kernel, self.h);
+        let s = vol.sqrt();
+        let radius = k.support_radius(h);
+        let n = (radius / s).ceil() as i64;
+        let mut diag = 0.0;
+        for a in -n..=n {
+            for b in -n..=n {
+                let x = [a as f64 * s, b as f64 * s];
+                let r2 = x[0] * x[0] + x[1] * x[1];
+                if (a, b) == (0, 0) || r2 >= radius * radius {
+                    continue;
+                }
+                let p = Pair::new(k, h, 0, x);
+                diag -= self.coefficient(vol, &p, &[0.0; 2]);
+            }
+        }
+        diag
+    }
+
+    /// The row of free-surface unknown i under [`SurfaceCondition::Extended`]: the
+    /// Cleary–Monaghan row over its neighbours (and images) with the missing part of its support
+    /// at P = 0, i.e. its diagonal raised to `full` ([`Ppe::full_support_diagonal`]) where the
+    /// neighbours sum to less, and no source: −Σ_j c_ij (P_i − P_j) + (full − Σ_j |c_ij|) P_i = 0.
+    /// The truncated support's ∇·u* is not imposed (it is inconsistent there, O(|u|/h) off
+    /// for a linear velocity).
+    ///
+    /// [`SurfaceCondition::Extended`]: crate::scene::SurfaceCondition::Extended
+    pub fn surface_row(
+        &self,
+        i: usize,
+        row: usize,
+        idx: &[usize],
+        mom: &Moments,
+        full: f64,
+    ) -> (Vec<Triplet<usize, usize, f64>>, f64) {
+        let (mut t, rhs) = self.fluid_row(i, row, idx, mom, Laplacian::ClearyMonaghan, 0.0, None);
+        if let Some(d) = t.last_mut() {
+            d.val = d.val.max(full);
+        }
+        (t, rhs)
+    }
+
     /// The row of wall unknown w (Adami, Hu & Adams 2012): P_w Σ_f W_wf − Σ_f W_wf P_f =
     /// Σ_f W_wf ρ0 g·(x_w − x_f) over the fluid neighbours f.
     pub fn wall_row(
@@ -285,5 +331,85 @@ impl<K: Kernel<2>> Ppe<'_, K> {
             }
         }
         (terms::apply(l, &gp), terms::apply(l, &gq))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::CubicSpline;
+    use crate::neighbours::find_neighbours;
+
+    /// A 12 × 12 lattice of spacing dx (h = 1.3 dx), every particle a fluid unknown.
+    fn lattice() -> (Vec<[f64; 2]>, f64, f64) {
+        let dx = 0.1;
+        let pos = (0..144)
+            .map(|k| [(k % 12) as f64 * dx + 0.05, (k / 12) as f64 * dx + 0.05])
+            .collect();
+        (pos, dx, 1.3 * dx)
+    }
+
+    #[test]
+    fn the_full_support_diagonal_is_an_interior_rows_and_a_surface_row_gets_it() {
+        let (pos, dx, h) = lattice();
+        let k = CubicSpline;
+        let domain = Domain::bounded([-1.0, -1.0], [3.0, 3.0]);
+        let nl = find_neighbours(&domain, Kernel::<2>::support_radius(&k, h), &pos).unwrap();
+        let rho0 = 1000.0;
+        let mass = vec![rho0 * dx * dx; pos.len()];
+        let ppe = Ppe {
+            kernel: k,
+            h,
+            eta2: crate::pairs::ETA2_FACTOR * h * h,
+            rho0,
+            gravity: [0.0, -9.81],
+            domain: &domain,
+            positions: &pos,
+            mass: &mass,
+            list: &nl,
+            n_fluid: pos.len(),
+            images: &[],
+        };
+        let idx: Vec<usize> = (0..pos.len()).collect();
+        let rest = vec![[0.0; 2]; pos.len()];
+        let full = ppe.full_support_diagonal(dx * dx);
+        assert!(
+            full > 0.0,
+            "the full-support diagonal must be positive: {full}"
+        );
+        let diag = |i: usize, surface: bool| {
+            let mom = ppe.moments(i, &rest, DivergenceForm::Correct);
+            let (t, rhs) = if surface {
+                ppe.surface_row(i, i, &idx, &mom, full)
+            } else {
+                ppe.fluid_row(i, i, &idx, &mom, Laplacian::ClearyMonaghan, 0.0, None)
+            };
+            let d = t.last().unwrap();
+            assert_eq!(
+                (d.row, d.col),
+                (i, i),
+                "the diagonal is the row's last entry"
+            );
+            (d.val, rhs, t.len())
+        };
+        // An interior particle (6, 6): its neighbours sum to the lattice's full support.
+        let (d_in, _, _) = diag(6 * 12 + 6, false);
+        println!("full-support diagonal {full:.9e}, interior row {d_in:.9e}");
+        assert!(
+            ((d_in - full) / full).abs() < 1e-12,
+            "interior {d_in} against full {full}"
+        );
+        // A corner particle: truncated, so its neighbours sum to less; the surface row lifts
+        // its diagonal to the full one, keeps its off-diagonal entries, and has no source.
+        let (d_plain, _, n_plain) = diag(0, false);
+        let (d_surf, rhs, n_surf) = diag(0, true);
+        println!("corner: neighbours {d_plain:.6e}, surface row {d_surf:.6e}");
+        assert!(
+            d_plain < 0.5 * full,
+            "a corner has less than half a support: {d_plain}"
+        );
+        assert_eq!(d_surf, full);
+        assert_eq!(n_plain, n_surf);
+        assert_eq!(rhs, 0.0, "the surface row has no source");
     }
 }

@@ -28,6 +28,14 @@ pub struct IsphStats {
     pub free_surface: usize,
     /// Particles pinned to P = 0 because their group had no free-surface particle.
     pub pinned: u64,
+    #[serde(default)]
+    /// Extra solves of the extended surface condition's active set (a surface particle solved to
+    /// P < 0 set to P = 0, the system solved again).
+    pub active_set_passes: u64,
+    #[serde(default)]
+    /// Steps whose active set was still changing after [`ACTIVE_SET_PASSES`] solves (the
+    /// remaining negative surface pressures clamped to 0).
+    pub active_set_unfinished: u64,
     /// Particles the contact safeguard put back inside the walls.
     pub reflected: u64,
     /// Largest shifting displacement |δr|/h of a step (Fickian shifting).
@@ -42,6 +50,9 @@ pub struct IsphStats {
     #[serde(skip)]
     pub total0: Option<f64>,
 }
+
+/// The most solves of one step's active set (extended surface condition).
+pub const ACTIVE_SET_PASSES: u64 = 16;
 
 impl IsphStats {
     /// Records a step's volume measures: the mean interior specific volume (none when no

@@ -388,6 +388,28 @@ pub enum Laplacian {
     Corrected,
 }
 
+/// The pressure condition of the implicit mode at its free-surface particles (∇·r below
+/// `free_surface`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum SurfaceCondition {
+    /// P = 0 at every free-surface particle (Dirichlet at the particle; Cummins & Rudman 1999,
+    /// Lee et al. 2008).
+    #[default]
+    Dirichlet,
+    /// Every fluid particle is an unknown. A free-surface particle's row takes the missing part
+    /// of its kernel support at P = 0 (its diagonal raised to that of a full lattice support:
+    /// the Dirichlet condition moved out from the particle to its missing neighbours, one
+    /// spacing beyond it, as a finite-difference free surface puts P = 0 in the air cells next to
+    /// the fluid, the first-order variant Gibou et al. 2002 set against their ghost-fluid condition) and no source (the truncated support's ∇·u* is
+    /// inconsistent, O(|u|/h) off for a linear velocity): its pressure is the one its
+    /// neighbours and the air around it give. P ≥ 0 on the surface by an active set (a surface
+    /// particle solved to P < 0 is set to P = 0 and the system solved again). A front
+    /// compressed against a wall then carries pressure over its particles instead of over the
+    /// one in the corner.
+    Extended,
+}
+
 /// Particle shifting in implicit mode.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -415,6 +437,9 @@ pub struct IsphSpec {
     /// Free surface: ∇·r below this (2 in the interior of a 2D fluid; Lee et al. 2008 use 1.5).
     #[serde(default = "free_surface")]
     pub free_surface: f64,
+    /// The pressure condition at the free-surface particles.
+    #[serde(default)]
+    pub surface: SurfaceCondition,
     /// α of the density-error term added to the divergence source, α (ρ0 − ρ_i)/(ρ0 Δt²) on
     /// the particles with a complete support (Asai et al. 2012; 0 = pure (C.1)).
     #[serde(default = "density_relaxation")]
@@ -442,6 +467,7 @@ impl Default for IsphSpec {
             tolerance: ppe_tol(),
             max_iterations: ppe_iters(),
             free_surface: free_surface(),
+            surface: SurfaceCondition::default(),
             density_relaxation: density_relaxation(),
             volume_correction: volume_correction(),
             laplacian: Laplacian::default(),
