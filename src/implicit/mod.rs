@@ -401,19 +401,15 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
     let source = st.spec.source;
     let alpha = st.spec.density_relaxation;
     let laplacian = st.spec.laplacian;
-    // The full-support diagonal of the extended surface rows (one lattice sum per volume).
+    // The full-support diagonal of the extended surface rows (a lattice sum of a few dozen
+    // points per surface particle).
     let full: Vec<f64> = if extended {
-        let mut cache: Vec<(f64, f64)> = Vec::new();
         (0..nf)
             .map(|i| {
-                let vol = mass[i] / rho0;
-                match cache.iter().find(|c| c.0 == vol) {
-                    Some(c) => c.1,
-                    None => {
-                        let d = ppe.full_support_diagonal(vol);
-                        cache.push((vol, d));
-                        d
-                    }
+                if surface[i] {
+                    ppe.full_support_diagonal(mass[i] / rho0)
+                } else {
+                    0.0
                 }
             })
             .collect()
