@@ -419,9 +419,14 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
     // The active set of the extended condition: surface particles solved to P < 0 are set to
     // P = 0 and the system solved again (P ≥ 0 on the surface; a negative one comes from a
     // negative interior neighbour, a suction the scene clamps anyway).
-    let mut zero = vec![false; nf];
+    let mut zero = if extended {
+        vec![false; nf]
+    } else {
+        Vec::new()
+    };
     let mut passes = 0;
-    let mut t_solve;
+    // Assembly and solve times summed over the passes; `t_pass` starts the next pass's assembly.
+    let (mut asm_seconds, mut solve_seconds, mut t_pass) = (0.0, 0.0, t_asm);
     let (mut idx, mut m, mut a, mut bq, mut x);
     loop {
         idx = vec![usize::MAX; n];
@@ -477,7 +482,8 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
                 crate::error::SolverFailureKind::Assembly(format!("{e:?}")),
             )
         })?;
-        t_solve = Instant::now();
+        let t_solve = Instant::now();
+        asm_seconds += (t_solve - t_pass).as_secs_f64();
         let guess: Vec<f64> = (0..n)
             .filter(|&i| idx[i] != usize::MAX)
             .map(|i| sim.parts.pressure[i])
@@ -487,6 +493,8 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
         } else {
             Vec::new()
         };
+        t_pass = Instant::now();
+        solve_seconds += (t_pass - t_solve).as_secs_f64();
         if !extended {
             break;
         }
@@ -589,8 +597,9 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
         sim.put_back_crossed();
         st.stats.reflected += (sim.crossed.iter().filter(|c| **c).count() - before) as u64;
     }
-    st.stats.assembly_seconds += (t_solve - t_asm).as_secs_f64();
-    st.stats.solve_seconds += (t_rest - t_solve).as_secs_f64();
+    // The volume correction's solve (after the last pass) counts as solve time.
+    st.stats.assembly_seconds += asm_seconds;
+    st.stats.solve_seconds += solve_seconds + (t_rest - t_pass).as_secs_f64();
     st.stats.other_seconds += (t_asm - t_start).as_secs_f64() + t_rest.elapsed().as_secs_f64();
     sim.rates_valid = false;
     Ok(())

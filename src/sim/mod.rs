@@ -554,12 +554,9 @@ pub fn run_observed(
             ),
         });
     }
-    let mut as_run = scene.clone();
-    as_run.time.end = end;
-    let scene_toml = toml::to_string(&as_run).unwrap_or_default();
     let sim = Simulation::new(scene)?;
     threads::for_particles(sim.parts.len(), move || {
-        drive(sim, opts, observer, start, end, every, scene_toml)
+        drive(sim, opts, observer, start, end, every)
     })
 }
 
@@ -571,8 +568,11 @@ fn drive(
     start: std::time::Instant,
     end: f64,
     every: f64,
-    scene_toml: String,
 ) -> Result<RunSummary> {
+    // The scene as run (its end time), for the checkpoints.
+    let mut as_run = sim.scene.clone();
+    as_run.time.end = end;
+    let scene_toml = toml::to_string(&as_run).unwrap_or_default();
     let resume = opts.resume.as_ref();
     if let Some(cp) = resume {
         cp.restore(&mut sim)?;
