@@ -359,7 +359,9 @@ fn assert_same_outputs(a: &Path, b: &Path) {
 
 /// A run stopped at a step (as Ctrl-C stops it) and resumed from its checkpoint gives the
 /// uninterrupted run's outputs bit for bit: explicit (leapfrog, continuity density, dynamic
-/// walls, a probe and a gauge) and implicit (ISPH with its LU solves), on 1 and 2 threads.
+/// walls, a probe and a gauge; and the Verlet scheme, whose v^(n−1), ρ^(n−1) the checkpoint
+/// carries, stopped between its Euler steps) and implicit (ISPH with its LU solves), on 1 and 2
+/// threads.
 #[test]
 fn a_resumed_run_is_bitwise_identical_to_an_uninterrupted_one() {
     let dir = scratch("resume");
@@ -382,6 +384,20 @@ fn a_resumed_run_is_bitwise_identical_to_an_uninterrupted_one() {
         (
             "explicit",
             vec![tank.as_str(), "--set", "output.every=0.002"],
+            "0.02",
+            "73",
+        ),
+        (
+            "verlet",
+            vec![
+                tank.as_str(),
+                "--set",
+                "output.every=0.002",
+                "--set",
+                "integrator.scheme=\"verlet\"",
+                "--set",
+                "integrator.verlet.euler_every=7",
+            ],
             "0.02",
             "73",
         ),

@@ -29,6 +29,16 @@ fn bitwise_identical_on_one_and_two_threads() {
         ),
         ("free-patch", vec!["time.end=0.02"]),
         (
+            "dam-break-dynamic",
+            vec![
+                "particles.dx=0.005",
+                "time.end=0.01",
+                "integrator.scheme=\"verlet\"",
+                "physics.density_diffusion.model=\"fourtakas\"",
+                "physics.density_diffusion.delta=0.1",
+            ],
+        ),
+        (
             "taylor-green",
             vec!["time.end=0.02", "physics.density=\"summation\""],
         ),

@@ -120,3 +120,134 @@ impl Scheme for Leapfrog {
         Ok(())
     }
 }
+
+/// Steps between the Euler steps of [`Verlet`] (DualSPHysics' `VerletSteps`, 40 by default).
+pub const VERLET_EULER_EVERY: u32 = 40;
+
+/// The two-step state of [`Verlet`]: v^(n−1) and ρ^(n−1) of every particle, and v^n as the
+/// scheme wrote it (a particle whose velocity differs at the next step was corrected by a
+/// wall's put-back and takes an Euler step). Empty under the other schemes.
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+pub struct TwoStep {
+    pub velocity: Vec<[f64; 2]>,
+    pub density: Vec<f64>,
+    pub written: Vec<[f64; 2]>,
+    /// Steps taken by the scheme (the Euler steps are those with `steps % every == 0`).
+    pub steps: u64,
+    /// The rates (acceleration and dρ/dt) were evaluated together at the current state.
+    #[serde(skip)]
+    pub fresh: bool,
+}
+
+/// The Verlet scheme of DualSPHysics (Verlet 1967; Crespo et al. 2015, Comput. Phys. Commun.
+/// 187:204, eqs. 21–23): one evaluation of the acceleration a^n and of dρ/dt^n at the state n,
+/// then
+///
+/// v^(n+1) = v^(n−1) + 2Δt a^n,  r^(n+1) = r^n + Δt v^n + ½Δt² a^n,  ρ^(n+1) = ρ^(n−1) + 2Δt Dρ^n,
+///
+/// and every `every`-th step (and the first) the Euler step v^(n+1) = v^n + Δt a^n,
+/// ρ^(n+1) = ρ^n + Δt Dρ^n, which ties the two interleaved sequences together. Where the scene
+/// allows, the momentum and continuity sums are one pass over the pairs
+/// ([`crate::physics::rates::pair_rates_fused`]); otherwise the two passes at the same state.
+/// The viscous work over a step is counted as in [`Simulation::kick`], at the velocity
+/// v^n + ½Δt a^n.
+pub struct Verlet {
+    pub every: u32,
+}
+
+impl Verlet {
+    fn evaluate(sim: &mut Simulation) -> Result<()> {
+        if !(sim.rates_valid && sim.two_step.fresh) {
+            sim.evaluate_together()?;
+        }
+        Ok(())
+    }
+}
+
+impl Scheme for Verlet {
+    fn name(&self) -> &'static str {
+        "verlet"
+    }
+
+    fn dt_limit(&mut self, sim: &mut Simulation) -> Result<(f64, Limiter)> {
+        Self::evaluate(sim)?;
+        explicit_limit(sim)
+    }
+
+    fn advance(&mut self, sim: &mut Simulation, dt: f64) -> Result<()> {
+        use rayon::prelude::*;
+        Self::evaluate(sim)?;
+        let n = sim.parts.len();
+        let nf = sim.parts.n_fluid;
+        let ts = &mut sim.two_step;
+        let euler_all = ts.velocity.len() != n || ts.steps % u64::from(self.every.max(1)) == 0;
+        if ts.velocity.len() != n {
+            ts.velocity.clear();
+            ts.velocity.resize(n, [0.0; 2]);
+            ts.written.clear();
+            ts.written.resize(n, [0.0; 2]);
+            ts.density.clear();
+            ts.density.resize(n, 0.0);
+        }
+        let (acc, visc, mass) = (&sim.rates.accel, &sim.rates.visc, &sim.parts.mass);
+        let xs = sim.params.xsph.is_some();
+        let xsph = &sim.xsph;
+        const C: usize = crate::sim::state::KICK_CHUNK;
+        let mut partial = std::mem::take(&mut sim.kick_work);
+        partial.clear();
+        partial.resize(nf.div_ceil(C), 0.0);
+        sim.parts.position[..nf]
+            .par_chunks_mut(C)
+            .zip(sim.parts.velocity[..nf].par_chunks_mut(C))
+            .zip(ts.velocity[..nf].par_chunks_mut(C))
+            .zip(ts.written[..nf].par_chunks_mut(C))
+            .zip(partial.par_iter_mut())
+            .enumerate()
+            .for_each(|(c, ((((xs_c, vs), prev), written), w))| {
+                let mut work = 0.0;
+                for k in 0..xs_c.len() {
+                    let i = c * C + k;
+                    let (a, av, v) = (acc[i], visc[i], vs[k]);
+                    let euler = euler_all || v != written[k];
+                    let vm = [v[0] + 0.5 * dt * a[0], v[1] + 0.5 * dt * a[1]];
+                    work += mass[i] * (vm[0] * av[0] + vm[1] * av[1]) * dt;
+                    let base = if euler { v } else { prev[k] };
+                    let f = if euler { dt } else { 2.0 * dt };
+                    let vnew = [base[0] + f * a[0], base[1] + f * a[1]];
+                    let cx = if xs { xsph[i] } else { [0.0; 2] };
+                    let x = &mut xs_c[k];
+                    x[0] += dt * (v[0] + cx[0]) + 0.5 * dt * dt * a[0];
+                    x[1] += dt * (v[1] + cx[1]) + 0.5 * dt * dt * a[1];
+                    prev[k] = v;
+                    vs[k] = vnew;
+                    written[k] = vnew;
+                }
+                *w = work;
+            });
+        let work: f64 = partial.iter().sum();
+        sim.kick_work = partial;
+        sim.dissipated -= work;
+        if sim.params.continuity {
+            let drho = &sim.rates.drho;
+            sim.parts
+                .density
+                .par_iter_mut()
+                .zip(ts.density.par_iter_mut())
+                .zip(drho.par_iter())
+                .for_each(|((r, prev), d)| {
+                    let rnew = if euler_all {
+                        *r + dt * d
+                    } else {
+                        *prev + 2.0 * dt * d
+                    };
+                    *prev = *r;
+                    *r = rnew;
+                });
+        }
+        ts.steps += 1;
+        ts.fresh = false;
+        sim.after_drift();
+        sim.rates_valid = false;
+        Ok(())
+    }
+}

@@ -48,9 +48,10 @@ impl<const D: usize> Rates<D> {
 
 /// The momentum pair loop with the chosen terms compiled in (fluid particles only; walls get
 /// zero). The continuity equation is a separate pass, [`continuity_rate`], because the
-/// integrators evaluate it at other states than the momentum equation. With `FS` (free-slip
-/// wall particles) the viscous terms sum over fluid neighbours only (j < n_fluid); the pressure
-/// term sums over all.
+/// leapfrog and symplectic Euler schemes evaluate it at other states than the momentum
+/// equation; the two-step Verlet scheme, which takes both at one state, calls
+/// [`pair_rates_fused`]. With `FS` (free-slip wall particles) the viscous terms sum over fluid
+/// neighbours only (j < n_fluid); the pressure term sums over all.
 #[allow(clippy::too_many_arguments)]
 pub fn pair_rates<K, P, const AV: bool, const LV: bool, const FS: bool, const D: usize>(
     kernel: &K,
@@ -63,6 +64,66 @@ pub fn pair_rates<K, P, const AV: bool, const LV: bool, const FS: bool, const D:
 ) where
     K: Kernel<D>,
     P: PressureForm,
+{
+    pair_loop::<K, P, super::NoDiffusion, AV, LV, FS, false, D>(
+        kernel,
+        parts,
+        nl,
+        domain,
+        eos,
+        prm,
+        super::NoDiffusion,
+        out,
+    );
+}
+
+/// Momentum and continuity in one pass over the pairs, at one state: for a fluid particle the
+/// terms of [`pair_rates`] and of [`continuity_rate`] are summed in the same iteration of its
+/// neighbours, for a wall particle the continuity terms only. Each sum is taken in the same
+/// order as in the two separate passes, so the rates are bitwise those of [`pair_rates`]
+/// followed by [`continuity_rate`] at the same positions and velocities (tested).
+#[allow(clippy::too_many_arguments)]
+pub fn pair_rates_fused<K, P, Dd, const AV: bool, const LV: bool, const FS: bool, const D: usize>(
+    kernel: &K,
+    parts: &Particles<D>,
+    nl: &NeighbourList,
+    domain: &Domain<D>,
+    eos: &Tait,
+    prm: &PairParams,
+    dd: Dd,
+    out: &mut Rates<D>,
+) where
+    K: Kernel<D>,
+    P: PressureForm,
+    Dd: super::DensityDiffusion<D>,
+{
+    pair_loop::<K, P, Dd, AV, LV, FS, true, D>(kernel, parts, nl, domain, eos, prm, dd, out);
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn pair_loop<
+    K,
+    P,
+    Dd,
+    const AV: bool,
+    const LV: bool,
+    const FS: bool,
+    const CONT: bool,
+    const D: usize,
+>(
+    kernel: &K,
+    parts: &Particles<D>,
+    nl: &NeighbourList,
+    domain: &Domain<D>,
+    eos: &Tait,
+    prm: &PairParams,
+    dd: Dd,
+    out: &mut Rates<D>,
+) where
+    K: Kernel<D>,
+    P: PressureForm,
+    Dd: super::DensityDiffusion<D>,
 {
     let n_fluid = parts.n_fluid;
     let pos = &parts.position;
@@ -83,27 +144,42 @@ pub fn pair_rates<K, P, const AV: bool, const LV: bool, const FS: bool, const D:
         .par_iter_mut()
         .zip(rho.par_iter().zip(prs.par_iter()))
         .for_each(|(f, (&r, &p))| *f = P::factor(p, r));
-    let sound = &out.sound;
-    let press = &out.press;
+    if CONT && Dd::ON {
+        volumes(mass, rho, &mut out.vol);
+    }
+    let coeff = dd.coeff();
+    let (sound, press, vol) = (&out.sound, &out.press, &out.vol);
+    out.drho.resize(rho.len(), 0.0);
     out.accel
         .par_iter_mut()
-        .zip(out.visc.par_iter_mut())
+        .zip(out.visc.par_iter_mut().zip(out.drho.par_iter_mut()))
         .enumerate()
-        .for_each(|(i, (acc_i, visc_i))| {
+        .for_each(|(i, (acc_i, (visc_i, drho_i)))| {
             let (vi, rhoi, fi) = (&vel[i], rho[i], press[i]);
             let fluid = i < n_fluid;
             let ci = if AV { sound[i] } else { 0.0 };
             let mut acc = [0.0; D];
             let mut visc = [0.0; D];
+            let (mut s, mut diff) = (0.0, 0.0);
             if !fluid {
                 *acc_i = acc;
                 *visc_i = visc;
+                if CONT {
+                    *drho_i = continuity_of(&src, i, vel, mass, rho, n_fluid, prm.eta2, &dd, vol);
+                }
                 return;
             }
             for p in src.pairs(i) {
                 let j = p.j;
                 let mj = mass[j];
                 let vij = sub(vi, &vel[j]);
+                if CONT {
+                    s += terms::continuity(mj, &vij, &p);
+                    if Dd::ON && j < n_fluid {
+                        let psi = dd.psi(i, j, rhoi, rho[j], &p.x_ij);
+                        diff += terms::density_diffusion(coeff, vol[j], psi, &p, prm.eta2);
+                    }
+                }
                 let dp = terms::pressure_acceleration_factors::<P, D>(mj, fi, press[j], &p);
                 for k in 0..D {
                     acc[k] += dp[k];
@@ -143,7 +219,46 @@ pub fn pair_rates<K, P, const AV: bool, const LV: bool, const FS: bool, const D:
             }
             *acc_i = acc;
             *visc_i = visc;
+            if CONT {
+                *drho_i = s + diff;
+            }
         });
+}
+
+/// V_j = m_j/ρ_j of every particle, into the scratch `vol`.
+fn volumes(mass: &[f64], rho: &[f64], vol: &mut Vec<f64>) {
+    vol.resize(rho.len(), 0.0);
+    vol.par_iter_mut()
+        .zip(mass.par_iter().zip(rho.par_iter()))
+        .for_each(|(v, (&m, &r))| *v = m / r);
+}
+
+/// dρ_i/dt of particle i: Σ_j m_j v_ij·∇_i W_ij, plus the diffusion term between fluid
+/// particles when `Dd` is on (its volumes in `vol`).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn continuity_of<K: Kernel<D>, Dd: super::DensityDiffusion<D>, const D: usize>(
+    src: &Neighbours<'_, K, D>,
+    i: usize,
+    vel: &[[f64; D]],
+    mass: &[f64],
+    rho: &[f64],
+    n_fluid: usize,
+    eta2: f64,
+    dd: &Dd,
+    vol: &[f64],
+) -> f64 {
+    let coeff = dd.coeff();
+    let mut s = 0.0;
+    let mut diff = 0.0;
+    for p in src.pairs(i) {
+        s += terms::continuity(mass[p.j], &sub(&vel[i], &vel[p.j]), &p);
+        if Dd::ON && i < n_fluid && p.j < n_fluid {
+            let psi = dd.psi(i, p.j, rho[i], rho[p.j], &p.x_ij);
+            diff += terms::density_diffusion(coeff, vol[p.j], psi, &p, eta2);
+        }
+    }
+    s + diff
 }
 
 /// The continuity equation dρ_i/dt = Σ_j m_j v_ij·∇_i W_ij at the given positions and
@@ -170,25 +285,12 @@ pub fn continuity_rate<K: Kernel<D>, Dd: super::DensityDiffusion<D>, const D: us
     out: &mut [f64],
 ) {
     let src = Neighbours::new(kernel, h, domain, pos, nl);
-    let coeff = dd.coeff();
     if Dd::ON {
-        vol.resize(rho.len(), 0.0);
-        vol.par_iter_mut()
-            .zip(mass.par_iter().zip(rho.par_iter()))
-            .for_each(|(v, (&m, &r))| *v = m / r);
+        volumes(mass, rho, vol);
     }
     let vol = &vol[..];
     out.par_iter_mut().enumerate().for_each(|(i, d)| {
-        let mut s = 0.0;
-        let mut diff = 0.0;
-        for p in src.pairs(i) {
-            s += terms::continuity(mass[p.j], &sub(&vel[i], &vel[p.j]), &p);
-            if Dd::ON && i < n_fluid && p.j < n_fluid {
-                let psi = dd.psi(i, p.j, rho[i], rho[p.j], &p.x_ij);
-                diff += terms::density_diffusion(coeff, vol[p.j], psi, &p, eta2);
-            }
-        }
-        *d = s + diff;
+        *d = continuity_of(&src, i, vel, mass, rho, n_fluid, eta2, &dd, vol);
     });
 }
 

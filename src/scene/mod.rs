@@ -344,6 +344,8 @@ pub enum Scheme {
     SymplecticEuler,
     /// Kick–drift–kick (velocity Verlet).
     Leapfrog,
+    /// DualSPHysics' two-step Verlet (one evaluation per step; see `[integrator.verlet]`).
+    Verlet,
     /// Incompressible SPH projection (App. C; Cummins & Rudman 1999): see `[integrator.isph]`.
     Isph,
 }
@@ -505,7 +507,28 @@ pub enum IntegratorSpec {
     ForwardEuler(ExplicitTable),
     SymplecticEuler(ExplicitTable),
     Leapfrog(ExplicitTable),
+    Verlet(VerletTable),
     Isph(ImplicitTable),
+}
+
+/// The Verlet scheme's optional `[integrator.verlet]` table.
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct VerletTable {
+    #[serde(default)]
+    pub verlet: Option<VerletSpec>,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct VerletSpec {
+    /// Every `euler_every`-th step is an Euler step (DualSPHysics' `VerletSteps`, 40).
+    #[serde(default = "verlet_euler_every")]
+    pub euler_every: u32,
+}
+
+fn verlet_euler_every() -> u32 {
+    crate::integrate::VERLET_EULER_EVERY
 }
 
 /// An explicit scheme takes no table.
@@ -534,6 +557,7 @@ impl IntegratorSpec {
             Scheme::ForwardEuler => IntegratorSpec::ForwardEuler(ExplicitTable {}),
             Scheme::SymplecticEuler => IntegratorSpec::SymplecticEuler(ExplicitTable {}),
             Scheme::Leapfrog => IntegratorSpec::Leapfrog(ExplicitTable {}),
+            Scheme::Verlet => IntegratorSpec::Verlet(VerletTable::default()),
             Scheme::Isph => IntegratorSpec::Isph(ImplicitTable::default()),
         }
     }
@@ -543,6 +567,7 @@ impl IntegratorSpec {
             IntegratorSpec::ForwardEuler(_) => Scheme::ForwardEuler,
             IntegratorSpec::SymplecticEuler(_) => Scheme::SymplecticEuler,
             IntegratorSpec::Leapfrog(_) => Scheme::Leapfrog,
+            IntegratorSpec::Verlet(_) => Scheme::Verlet,
             IntegratorSpec::Isph(_) => Scheme::Isph,
         }
     }
@@ -552,6 +577,14 @@ impl IntegratorSpec {
         match self {
             IntegratorSpec::Isph(t) => t.isph.as_ref(),
             _ => None,
+        }
+    }
+
+    /// The Verlet scheme's Euler-step interval (its default under any other scheme).
+    pub fn verlet_euler_every(&self) -> u32 {
+        match self {
+            IntegratorSpec::Verlet(VerletTable { verlet: Some(v) }) => v.euler_every,
+            _ => verlet_euler_every(),
         }
     }
 
@@ -1621,6 +1654,13 @@ impl Scene {
         let any_periodic = self.domain.periodic.iter().any(|p| *p);
         if any_periodic && self.boundary.model() != BoundaryModel::None {
             return Err(src.error("boundary", "model", format!("boundary.model = \"{}\" puts walls on the domain faces, but domain.periodic makes some of them periodic", self.boundary_name())));
+        }
+        if self.integrator.verlet_euler_every() == 0 {
+            return Err(src.error(
+                "integrator.verlet",
+                "euler_every",
+                "euler_every = 0: needs ≥ 1 (every euler_every-th step is an Euler step; 1 makes every step one, DualSPHysics' VerletSteps is 40)",
+            ));
         }
         if self.integrator.scheme() == Scheme::Isph {
             if model.caps.implicit.is_none() {

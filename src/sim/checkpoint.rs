@@ -75,6 +75,9 @@ pub struct Checkpoint {
     pub verlet_at: Vec<[f64; 2]>,
     pub verlet_support: f64,
     pub verlet_skin: f64,
+    /// The Verlet scheme's v^(n−1), ρ^(n−1) (empty under the other schemes).
+    #[serde(default)]
+    pub two_step: crate::integrate::TwoStep,
     pub driver: DriverState,
 }
 
@@ -112,6 +115,7 @@ impl Checkpoint {
             verlet_at: sim.verlet.at.clone(),
             verlet_support: sim.verlet.support,
             verlet_skin: sim.verlet.skin,
+            two_step: sim.two_step.clone(),
             driver,
         }
     }
@@ -166,6 +170,8 @@ impl Checkpoint {
         sim.dissipated = self.dissipated;
         sim.dt_first = self.dt_first;
         sim.crossed.clone_from(&self.crossed);
+        sim.two_step = self.two_step.clone();
+        sim.two_step.fresh = false;
         sim.warnings.clone_from(&self.warnings);
         if let (Some(st), Some(saved)) = (sim.isph.as_mut(), &self.implicit) {
             st.stats = saved.stats.clone();

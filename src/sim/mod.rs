@@ -49,6 +49,10 @@ impl Simulation {
             outflow,
             rates_fn: select_rates(&scene),
             continuity_fn: crate::with_kernel!(scene.particles.kernel, k => pick_continuity(k, &scene)),
+            fused_fn: (scene.integrator.scheme() == SchemeName::Verlet)
+                .then(|| state::select_fused(&scene))
+                .flatten(),
+            two_step: Default::default(),
             rho_grad: Vec::new(),
             half: vec![[0.0; 2]; n],
             params: StepParams::from_scene(&scene),
@@ -197,6 +201,9 @@ fn build_scheme(scene: &Scene) -> Box<dyn Scheme> {
         SchemeName::ForwardEuler => Box::new(crate::integrate::ForwardEuler),
         SchemeName::SymplecticEuler => Box::new(crate::integrate::SymplecticEuler),
         SchemeName::Leapfrog => Box::new(crate::integrate::Leapfrog),
+        SchemeName::Verlet => Box::new(crate::integrate::Verlet {
+            every: scene.integrator.verlet_euler_every(),
+        }),
         SchemeName::Isph => {
             let av = scene.physics.artificial_viscosity.is_some();
             let lv = scene.physics.laminar_viscosity.is_some();

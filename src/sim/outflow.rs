@@ -98,6 +98,11 @@ impl Simulation {
         retain_by(&mut self.hs, &keep);
         retain_by(&mut self.omega, &keep);
         retain_by(&mut self.crossed, &keep);
+        let ts = &mut self.two_step;
+        retain_by(&mut ts.velocity, &keep);
+        retain_by(&mut ts.density, &keep);
+        retain_by(&mut ts.written, &keep);
+        ts.fresh = false;
         // The neighbour list and the rates refer to the old numbering.
         self.verlet.invalidate();
         self.rates_valid = false;

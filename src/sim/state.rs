@@ -13,7 +13,8 @@ use crate::kernel::{Kernel, RadialKernel};
 use crate::neighbours::{find_neighbours, Domain, NeighbourList};
 use crate::particles::Particles;
 use crate::physics::rates::{
-    continuity_rate, pair_rates, pair_rates_gradh, solve_h, summation_density, xsph, Rates,
+    continuity_rate, pair_rates, pair_rates_fused, pair_rates_gradh, solve_h, summation_density,
+    xsph, Rates,
 };
 use crate::physics::{
     PairParams, PressureForm, PressureFormName, Printed242, PrintedD2, Symmetric, Tait,
@@ -102,6 +103,11 @@ pub struct Simulation {
     pub(crate) kick_work: Vec<f64>,
     /// What has left through an open top (`domain.open_top`).
     pub outflow: Outflow,
+    /// The two-step state of the Verlet scheme ([`crate::integrate::Verlet`]).
+    pub two_step: crate::integrate::TwoStep,
+    /// Momentum and continuity in one pass over the pairs, for the schemes that take both at
+    /// one state (Verlet), when the scene's terms have a fused loop ([`select_fused`]).
+    pub(crate) fused_fn: Option<RatesFn>,
 }
 
 /// What has left through the open top.
@@ -146,7 +152,7 @@ fn offenders(n: usize, bad: impl Fn(usize) -> bool + Sync) -> Vec<usize> {
 
 /// Particles per chunk of the kick's work sum (fixed, so the sum has the same bits on any
 /// number of threads).
-const KICK_CHUNK: usize = 4096;
+pub(crate) const KICK_CHUNK: usize = 4096;
 
 /// The scene's settings that the step reads, typed at load: the time-step criteria, the
 /// guard, the enabled terms outside the pair loop, and what the walls are.
@@ -278,6 +284,99 @@ where
         );
     }
     Ok(())
+}
+
+/// The rates of [`rates_impl`] (continuity density, symmetric pressure form) and the
+/// continuity pass of [`continuity_with`] at the current state, in one pass over the pairs
+/// ([`pair_rates_fused`]): the same functions, the same sums, one neighbour iteration.
+fn fused_impl<K, Dd, const AV: bool, const LV: bool, const FS: bool>(
+    sim: &mut Simulation,
+) -> Result<()>
+where
+    K: RadialKernel,
+    Dd: DiffusionOf,
+{
+    let k = K::default();
+    let radius = Kernel::<2>::support_radius(&k, sim.prm.h);
+    let t0 = Instant::now();
+    let built = sim
+        .verlet
+        .refresh(&mut sim.nl, &sim.domain, radius, &sim.parts.position)
+        .map_err(|e| unstable_from(sim, e))?;
+    sim.phases.neighbour_builds += built as u64;
+    sim.phases.neighbours += t0.elapsed();
+    update_pressure(&mut sim.parts, &sim.eos);
+    sim.boundary
+        .prepare(&mut sim.parts, &sim.nl, &sim.domain, &sim.eos);
+    let dd = Dd::of(sim);
+    pair_rates_fused::<K, Symmetric, Dd, AV, LV, FS, 2>(
+        &k,
+        &sim.parts,
+        &sim.nl,
+        &sim.domain,
+        &sim.eos,
+        &sim.prm,
+        dd,
+        &mut sim.rates,
+    );
+    sim.boundary
+        .add_rates(&sim.parts, &sim.nl, &sim.eos, &mut sim.rates);
+    sim.boundary.add_continuity(
+        &sim.parts.position,
+        &sim.parts,
+        &sim.nl,
+        &mut sim.rates.drho,
+    );
+    add_gravity(sim);
+    sim.boundary.add_forces(&sim.parts, &mut sim.rates.accel);
+    if let Some(eps) = sim.params.xsph {
+        xsph(
+            &k,
+            &sim.parts,
+            &sim.nl,
+            &sim.domain,
+            sim.prm.h,
+            eps,
+            &mut sim.xsph,
+        );
+    }
+    Ok(())
+}
+
+fn fused_with<K: RadialKernel, Dd: DiffusionOf>(s: &Scene) -> Option<RatesFn> {
+    let fs = s.boundary.free_slip_particles();
+    Some(if fs {
+        fused_impl::<K, Dd, true, false, true>
+    } else {
+        fused_impl::<K, Dd, true, false, false>
+    })
+}
+
+fn pick_fused<K: RadialKernel>(_k: K, s: &Scene) -> Option<RatesFn> {
+    use crate::physics::{Fourtakas, MolteniColagrossi, NoDiffusion};
+    use crate::scene::DensityDiffusionModel as M;
+    match s.physics.density_diffusion.as_ref().map(|d| d.model) {
+        None => fused_with::<K, NoDiffusion>(s),
+        Some(M::MolteniColagrossi) => fused_with::<K, MolteniColagrossi>(s),
+        Some(M::Fourtakas) => fused_with::<K, Fourtakas<2>>(s),
+        Some(M::Antuono) => None,
+    }
+}
+
+/// The fused momentum-and-continuity evaluation of a scene, where one is compiled: the
+/// weakly compressible set of DualSPHysics (continuity density, constant h, the symmetric
+/// pressure form, artificial viscosity, no laminar viscosity; no diffusion, Molteni–Colagrossi
+/// or Fourtakas). Other scenes take the two passes at the same state (the same result).
+pub(crate) fn select_fused(s: &Scene) -> Option<RatesFn> {
+    let ok = !s.physics.variable_h
+        && s.physics.density == DensityMode::Continuity
+        && s.physics.pressure == PressureFormName::Symmetric
+        && s.physics.artificial_viscosity.is_some()
+        && s.physics.laminar_viscosity.is_none();
+    if !ok {
+        return None;
+    }
+    crate::with_kernel!(s.particles.kernel, k => pick_fused(k, s))
 }
 
 /// Gravity on the fluid particles (skipped when there is none).
@@ -433,20 +532,43 @@ fn continuity_impl<K: RadialKernel>(sim: &mut Simulation, at: Option<&[[f64; 2]]
     continuity_with::<K, _>(sim, at, crate::physics::NoDiffusion);
 }
 
+/// A density-diffusion model built from the simulation's coefficients.
+trait DiffusionOf: crate::physics::DensityDiffusion<2> {
+    fn of(sim: &Simulation) -> Self;
+}
+
+impl DiffusionOf for crate::physics::NoDiffusion {
+    fn of(_: &Simulation) -> Self {
+        crate::physics::NoDiffusion
+    }
+}
+
+impl DiffusionOf for crate::physics::MolteniColagrossi {
+    fn of(sim: &Simulation) -> Self {
+        crate::physics::MolteniColagrossi {
+            coeff: diffusion_coeff(sim),
+        }
+    }
+}
+
+impl DiffusionOf for crate::physics::Fourtakas<2> {
+    fn of(sim: &Simulation) -> Self {
+        crate::physics::Fourtakas {
+            coeff: diffusion_coeff(sim),
+            rho0: sim.eos.rho0,
+            g_over_b: sim.gravity.map(|g| sim.eos.rho0 * g / sim.eos.b),
+            inv_gamma: 1.0 / sim.eos.gamma,
+        }
+    }
+}
+
 fn continuity_mc<K: RadialKernel>(sim: &mut Simulation, at: Option<&[[f64; 2]]>) {
-    let dd = crate::physics::MolteniColagrossi {
-        coeff: diffusion_coeff(sim),
-    };
+    let dd = crate::physics::MolteniColagrossi::of(sim);
     continuity_with::<K, _>(sim, at, dd);
 }
 
 fn continuity_fourtakas<K: RadialKernel>(sim: &mut Simulation, at: Option<&[[f64; 2]]>) {
-    let dd = crate::physics::Fourtakas {
-        coeff: diffusion_coeff(sim),
-        rho0: sim.eos.rho0,
-        g_over_b: sim.gravity.map(|g| sim.eos.rho0 * g / sim.eos.b),
-        inv_gamma: 1.0 / sim.eos.gamma,
-    };
+    let dd = crate::physics::Fourtakas::of(sim);
     continuity_with::<K, _>(sim, at, dd);
 }
 
@@ -572,11 +694,35 @@ impl Simulation {
     pub fn ensure_rates(&mut self) -> Result<()> {
         if !self.rates_valid {
             let (t0, nb) = (Instant::now(), self.phases.neighbours);
+            self.two_step.fresh = false;
             (self.rates_fn)(self)?;
             // The force pass: the evaluation less the neighbour search it timed itself.
             self.phases.forces += t0.elapsed().saturating_sub(self.phases.neighbours - nb);
             self.rates_valid = true;
         }
+        Ok(())
+    }
+
+    /// The acceleration and dρ/dt at the current state, evaluated together: in one pass over
+    /// the pairs where the scene has a fused loop ([`select_fused`]), otherwise the rates and
+    /// then the continuity pass (timed as forces and continuity).
+    pub(crate) fn evaluate_together(&mut self) -> Result<()> {
+        self.rates_valid = false;
+        match self.fused_fn {
+            Some(f) => {
+                let (t0, nb) = (Instant::now(), self.phases.neighbours);
+                f(self)?;
+                self.phases.forces += t0.elapsed().saturating_sub(self.phases.neighbours - nb);
+                self.rates_valid = true;
+            }
+            None => {
+                self.ensure_rates()?;
+                if self.params.continuity {
+                    self.run_continuity(None);
+                }
+            }
+        }
+        self.two_step.fresh = true;
         Ok(())
     }
 
@@ -763,6 +909,13 @@ impl Simulation {
                 x[0] += dt * (v[0] + c[0]);
                 x[1] += dt * (v[1] + c[1]);
             });
+        self.after_drift();
+    }
+
+    /// What follows a drift of the fluid: the walls' post-drift correction (a reflection, a
+    /// put-back) and the periodic wrap.
+    pub(crate) fn after_drift(&mut self) {
+        let n = self.parts.n_fluid;
         self.boundary.post_drift(&mut self.parts, &mut self.crossed);
         for a in 0..2 {
             if self.domain.periodic[a] {
@@ -1168,6 +1321,67 @@ mod tests {
         s.ensure_rates().unwrap();
         let sheared = s.xsph[..n].iter().map(|v| v[0].abs()).fold(0.0, f64::max);
         assert!(sheared > 0.0, "a shear is corrected");
+    }
+
+    /// The fused momentum-and-continuity pass of the Verlet scheme gives bitwise the rates of
+    /// the momentum pass followed by the continuity pass at the same state, for each diffusion
+    /// model it compiles and with free-slip extrapolated walls (the `buchner` scene), on a
+    /// state with every term active (perturbed densities and velocities).
+    #[test]
+    fn the_fused_pass_is_bitwise_the_two_passes() {
+        let cases: [(&str, &[&str]); 4] = [
+            ("dam-break-dynamic", &[]),
+            (
+                "dam-break-dynamic",
+                &[
+                    "physics.density_diffusion.model=\"molteni-colagrossi\"",
+                    "physics.density_diffusion.delta=0.1",
+                ],
+            ),
+            (
+                "dam-break-dynamic",
+                &[
+                    "physics.density_diffusion.model=\"fourtakas\"",
+                    "physics.density_diffusion.delta=0.1",
+                ],
+            ),
+            ("buchner", &["particles.dx=0.06"]),
+        ];
+        for (name, extra) in cases {
+            let mut sets = vec!["integrator.scheme=\"verlet\"".to_string()];
+            sets.extend(extra.iter().map(|s| s.to_string()));
+            let (scene, _) = Scene::load(name, &sets).unwrap();
+            let mut s = Simulation::new(scene).unwrap();
+            assert!(s.fused_fn.is_some(), "{name} {extra:?}: no fused loop");
+            for i in 0..s.parts.len() {
+                let f = (i as f64 * 0.7).sin();
+                s.parts.density[i] *= 1.0 + 0.01 * f;
+                if i < s.parts.n_fluid {
+                    s.parts.velocity[i] = [0.3 * f, -0.2 * (i as f64 * 1.3).cos()];
+                }
+            }
+            s.evaluate_together().unwrap();
+            let fused = (
+                s.rates.accel.clone(),
+                s.rates.visc.clone(),
+                s.rates.drho.clone(),
+            );
+            s.fused_fn = None;
+            s.evaluate_together().unwrap();
+            let dmax = s.rates.drho.iter().fold(0.0f64, |m, d| m.max(d.abs()));
+            let vmax = s.rates.visc.iter().fold(0.0f64, |m, v| m.max(v[0].abs()));
+            println!("{name} {extra:?}: max |dρ/dt| {dmax:e}, max |a_visc,x| {vmax:e}");
+            assert!(dmax > 0.0 && vmax > 0.0, "{name}: a term was inactive");
+            assert!(
+                fused.0 == s.rates.accel,
+                "{name} {extra:?}: acceleration differs"
+            );
+            assert!(
+                fused.1 == s.rates.visc,
+                "{name} {extra:?}: viscous part differs"
+            );
+            assert!(fused.2 == s.rates.drho, "{name} {extra:?}: dρ/dt differs");
+        }
     }
 
     /// The continuity pass at other positions than the list's (leapfrog's x^(n+½)) checks the

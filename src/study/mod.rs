@@ -176,6 +176,7 @@ pub fn scheme_name(s: Scheme) -> &'static str {
         Scheme::ForwardEuler => "forward-euler",
         Scheme::SymplecticEuler => "symplectic-euler",
         Scheme::Leapfrog => "leapfrog",
+        Scheme::Verlet => "verlet",
         Scheme::Isph => "isph",
     }
 }
