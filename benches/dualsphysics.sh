@@ -10,13 +10,15 @@
 #
 # verisph runs benches/scenes/dambreak-val2d.toml (the same geometry and physics: Wendland,
 # h = √2 dp, c0 = 20 √(g·2 m), CFL 0.2, α = 0.02, DDT2 δ = 0.1, one layer of dynamic wall
-# particles; verisph's integrator is leapfrog, DualSPHysics' Verlet as the case ships).
-# Without arguments only verisph runs.
+# particles; both integrate with Verlet, as the case ships: one evaluation per step, Euler
+# every 40 steps). SCHEME=leapfrog runs verisph's kick–drift–kick instead (two pair passes per
+# step). Without arguments only verisph runs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${1:-}
 DEF=${2:-}
 RUNS=${RUNS:-3}
+SCHEME=${SCHEME:-verlet}
 TMAX=0.1
 cargo build --release --quiet
 VERISPH=target/release/verisph
@@ -28,7 +30,7 @@ median() { sort -g | awk '{a[NR]=$1} END {print a[int((NR+1)/2)]}'; }
 
 verisph_run() { # threads -> "seconds steps fluid"
     local line
-    line=$(RAYON_NUM_THREADS=$1 "$VERISPH" run "$SCENE" --out "$work/v" 2>&1 | grep '^done:')
+    line=$(RAYON_NUM_THREADS=$1 "$VERISPH" run "$SCENE" --set "integrator.scheme=\"$SCHEME\"" --out "$work/v" 2>&1 | grep '^done:')
     local fluid steps secs
     fluid=$(sed -E 's/^done: ([0-9]+) fluid.*/\1/' <<<"$line")
     steps=$(sed -E 's/.* ([0-9]+) steps in.*/\1/' <<<"$line")
@@ -69,7 +71,7 @@ declare -A V D
 for th in 1 2; do
     runs=()
     for _ in $(seq "$RUNS"); do runs+=("$(verisph_run "$th")"); done
-    V[$th]=$(report verisph "$th" "${runs[@]}")
+    V[$th]=$(report "verisph ($SCHEME)" "$th" "${runs[@]}")
 done
 if [[ -n $BIN ]]; then
     GENCASE=$(ls "$BIN"/GenCase*linux64 | head -1)

@@ -1,5 +1,5 @@
 //! The explicit step on DualSPHysics' CaseDambreakVal2D set-up (`benches/scenes/dambreak-val2d.toml`:
-//! Wendland C2, h = √2 dx, leapfrog, one layer of dynamic wall particles, α = 0.02, Fourtakas
+//! Wendland C2, h = √2 dx, the Verlet scheme, one layer of dynamic wall particles, α = 0.02, Fourtakas
 //! density diffusion δ = 0.1, c0 = 20 √(g·2 m)) with the column's dx chosen for about 1e4, 1e5 and
 //! 1e6 fluid particles, on 1 and 2 threads. One iteration is one time step; divan's `items/s`
 //! is particle-steps per second (fluid + wall). After each benchmark the time per phase of the

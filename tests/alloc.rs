@@ -50,13 +50,24 @@ fn wall_forces_allocate_nothing() {
 }
 
 fn allocations_per_explicit_step_are_the_neighbour_searchs() {
-    let mut s = sim(&["particles.dx=0.005"]);
+    for scheme in ["symplectic-euler", "verlet"] {
+        explicit_step_allocations(scheme);
+    }
+}
+
+/// The Verlet scheme allocates its v^(n−1), ρ^(n−1) once, at its first step (in `sim`'s five
+/// warm-up steps), and nothing per step after.
+fn explicit_step_allocations(scheme: &str) {
+    let set = format!("integrator.scheme=\"{scheme}\"");
+    let mut s = sim(&["particles.dx=0.005", &set]);
     let before = allocations().unwrap();
     for _ in 0..20 {
         s.step(1.0).unwrap();
     }
     let per = (allocations().unwrap() - before) as f64 / 20.0;
-    println!("dam break, Lennard-Jones walls, 800 particles: {per:.1} allocations per step");
+    println!(
+        "dam break, {scheme}, Lennard-Jones walls, 800 particles: {per:.1} allocations per step"
+    );
     // A rebuild of the list allocates its grid (cell coordinates, cell index, sorted order) and
     // one list per 2048-particle chunk (counts and indices), plus their concatenation, about
     // 11 at this size; the Verlet list rebuilds it only when a particle has moved half the

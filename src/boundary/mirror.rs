@@ -540,8 +540,15 @@ mod tests {
         let eos = Tait::new(1.0, 10.0, 7.0);
         let mut rates = Rates::<2>::default();
         rates.resize(parts.len());
-        crate::physics::rates::pair_rates::<_, Symmetric, false, false, false, 2>(
-            &k, &parts, &nl, &domain, &eos, &prm, &mut rates,
+        crate::physics::rates::pair_rates::<_, Symmetric, _, false, false, false, false, 2>(
+            &k,
+            &parts,
+            &nl,
+            &domain,
+            &eos,
+            &prm,
+            crate::physics::NoDiffusion,
+            &mut rates,
         );
         let bare = rates
             .accel
@@ -605,8 +612,15 @@ mod tests {
         let eos = Tait::new(1.0, 10.0, 7.0);
         let mut rates = Rates::<2>::default();
         rates.resize(parts.len());
-        crate::physics::rates::pair_rates::<_, Symmetric, false, true, false, 2>(
-            &k, &parts, &nl, &domain, &eos, &prm, &mut rates,
+        crate::physics::rates::pair_rates::<_, Symmetric, _, false, true, false, false, 2>(
+            &k,
+            &parts,
+            &nl,
+            &domain,
+            &eos,
+            &prm,
+            crate::physics::NoDiffusion,
+            &mut rates,
         );
         // The particles within the support of the bottom wall only (x away from the side walls,
         // y below the top wall's reach).

@@ -148,7 +148,7 @@ pub struct TwoStep {
 /// and every `every`-th step (and the first) the Euler step v^(n+1) = v^n + Δt a^n,
 /// ρ^(n+1) = ρ^n + Δt Dρ^n, which ties the two interleaved sequences together. Where the scene
 /// allows, the momentum and continuity sums are one pass over the pairs
-/// ([`crate::physics::rates::pair_rates_fused`]); otherwise the two passes at the same state.
+/// ([`crate::physics::rates::pair_rates`] with `CONT`); otherwise the two passes at the same state.
 /// The viscous work over a step is counted as in [`Simulation::kick`], at the velocity
 /// v^n + ½Δt a^n.
 pub struct Verlet {

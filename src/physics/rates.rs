@@ -47,62 +47,18 @@ impl<const D: usize> Rates<D> {
 }
 
 /// The momentum pair loop with the chosen terms compiled in (fluid particles only; walls get
-/// zero). The continuity equation is a separate pass, [`continuity_rate`], because the
-/// leapfrog and symplectic Euler schemes evaluate it at other states than the momentum
-/// equation; the two-step Verlet scheme, which takes both at one state, calls
-/// [`pair_rates_fused`]. With `FS` (free-slip wall particles) the viscous terms sum over fluid
+/// zero acceleration). With `FS` (free-slip wall particles) the viscous terms sum over fluid
 /// neighbours only (j < n_fluid); the pressure term sums over all.
+///
+/// With `CONT` the continuity equation is summed in the same pass, at the same state, with the
+/// density-diffusion model `dd` (for a fluid particle in the same iteration of its neighbours,
+/// for a wall particle the continuity terms only): the two-step Verlet scheme takes both rates
+/// at one state. Each sum is taken in the order of [`continuity_rate`], so the rates are bitwise
+/// those of the momentum pass followed by [`continuity_rate`] (tested). Without `CONT` (`dd` is
+/// then [`super::NoDiffusion`], unused) the continuity equation is [`continuity_rate`]'s
+/// separate pass, which leapfrog and symplectic Euler evaluate at another state.
 #[allow(clippy::too_many_arguments)]
-pub fn pair_rates<K, P, const AV: bool, const LV: bool, const FS: bool, const D: usize>(
-    kernel: &K,
-    parts: &Particles<D>,
-    nl: &NeighbourList,
-    domain: &Domain<D>,
-    eos: &Tait,
-    prm: &PairParams,
-    out: &mut Rates<D>,
-) where
-    K: Kernel<D>,
-    P: PressureForm,
-{
-    pair_loop::<K, P, super::NoDiffusion, AV, LV, FS, false, D>(
-        kernel,
-        parts,
-        nl,
-        domain,
-        eos,
-        prm,
-        super::NoDiffusion,
-        out,
-    );
-}
-
-/// Momentum and continuity in one pass over the pairs, at one state: for a fluid particle the
-/// terms of [`pair_rates`] and of [`continuity_rate`] are summed in the same iteration of its
-/// neighbours, for a wall particle the continuity terms only. Each sum is taken in the same
-/// order as in the two separate passes, so the rates are bitwise those of [`pair_rates`]
-/// followed by [`continuity_rate`] at the same positions and velocities (tested).
-#[allow(clippy::too_many_arguments)]
-pub fn pair_rates_fused<K, P, Dd, const AV: bool, const LV: bool, const FS: bool, const D: usize>(
-    kernel: &K,
-    parts: &Particles<D>,
-    nl: &NeighbourList,
-    domain: &Domain<D>,
-    eos: &Tait,
-    prm: &PairParams,
-    dd: Dd,
-    out: &mut Rates<D>,
-) where
-    K: Kernel<D>,
-    P: PressureForm,
-    Dd: super::DensityDiffusion<D>,
-{
-    pair_loop::<K, P, Dd, AV, LV, FS, true, D>(kernel, parts, nl, domain, eos, prm, dd, out);
-}
-
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn pair_loop<
+pub fn pair_rates<
     K,
     P,
     Dd,

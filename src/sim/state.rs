@@ -13,8 +13,7 @@ use crate::kernel::{Kernel, RadialKernel};
 use crate::neighbours::{find_neighbours, Domain, NeighbourList};
 use crate::particles::Particles;
 use crate::physics::rates::{
-    continuity_rate, pair_rates, pair_rates_fused, pair_rates_gradh, solve_h, summation_density,
-    xsph, Rates,
+    continuity_rate, pair_rates, pair_rates_gradh, solve_h, summation_density, xsph, Rates,
 };
 use crate::physics::{
     PairParams, PressureForm, PressureFormName, Printed242, PrintedD2, Symmetric, Tait,
@@ -234,6 +233,42 @@ where
     K: RadialKernel,
     P: PressureForm,
 {
+    rates_with::<K, P, crate::physics::NoDiffusion, AV, LV, SUM, FS, false>(sim)
+}
+
+/// The rates of [`rates_impl`] (continuity density, symmetric pressure form) and the
+/// continuity pass of [`continuity_with`] at the current state, in one pass over the pairs
+/// (`pair_rates` with `CONT`): the same functions, the same sums, one neighbour iteration.
+fn fused_impl<K, Dd, const AV: bool, const LV: bool, const FS: bool>(
+    sim: &mut Simulation,
+) -> Result<()>
+where
+    K: RadialKernel,
+    Dd: DiffusionOf,
+{
+    rates_with::<K, Symmetric, Dd, AV, LV, false, FS, true>(sim)
+}
+
+/// One evaluation of the explicit rates: the Verlet list kept or rebuilt, summation density
+/// (`SUM`), the EOS, the walls' preparation, the pair sums (with `CONT` the continuity equation
+/// too, with the diffusion model `Dd`), the walls' rates, gravity, the walls' forces and XSPH.
+fn rates_with<
+    K,
+    P,
+    Dd,
+    const AV: bool,
+    const LV: bool,
+    const SUM: bool,
+    const FS: bool,
+    const CONT: bool,
+>(
+    sim: &mut Simulation,
+) -> Result<()>
+where
+    K: RadialKernel,
+    P: PressureForm,
+    Dd: DiffusionOf,
+{
     let k = K::default();
     let radius = Kernel::<2>::support_radius(&k, sim.prm.h);
     let t0 = Instant::now();
@@ -259,57 +294,8 @@ where
     update_pressure(&mut sim.parts, &sim.eos);
     sim.boundary
         .prepare(&mut sim.parts, &sim.nl, &sim.domain, &sim.eos);
-    pair_rates::<K, P, AV, LV, FS, 2>(
-        &k,
-        &sim.parts,
-        &sim.nl,
-        &sim.domain,
-        &sim.eos,
-        &sim.prm,
-        &mut sim.rates,
-    );
-    sim.boundary
-        .add_rates(&sim.parts, &sim.nl, &sim.eos, &mut sim.rates);
-    add_gravity(sim);
-    sim.boundary.add_forces(&sim.parts, &mut sim.rates.accel);
-    if let Some(eps) = sim.params.xsph {
-        xsph(
-            &k,
-            &sim.parts,
-            &sim.nl,
-            &sim.domain,
-            sim.prm.h,
-            eps,
-            &mut sim.xsph,
-        );
-    }
-    Ok(())
-}
-
-/// The rates of [`rates_impl`] (continuity density, symmetric pressure form) and the
-/// continuity pass of [`continuity_with`] at the current state, in one pass over the pairs
-/// ([`pair_rates_fused`]): the same functions, the same sums, one neighbour iteration.
-fn fused_impl<K, Dd, const AV: bool, const LV: bool, const FS: bool>(
-    sim: &mut Simulation,
-) -> Result<()>
-where
-    K: RadialKernel,
-    Dd: DiffusionOf,
-{
-    let k = K::default();
-    let radius = Kernel::<2>::support_radius(&k, sim.prm.h);
-    let t0 = Instant::now();
-    let built = sim
-        .verlet
-        .refresh(&mut sim.nl, &sim.domain, radius, &sim.parts.position)
-        .map_err(|e| unstable_from(sim, e))?;
-    sim.phases.neighbour_builds += built as u64;
-    sim.phases.neighbours += t0.elapsed();
-    update_pressure(&mut sim.parts, &sim.eos);
-    sim.boundary
-        .prepare(&mut sim.parts, &sim.nl, &sim.domain, &sim.eos);
     let dd = Dd::of(sim);
-    pair_rates_fused::<K, Symmetric, Dd, AV, LV, FS, 2>(
+    pair_rates::<K, P, Dd, AV, LV, FS, CONT, 2>(
         &k,
         &sim.parts,
         &sim.nl,
@@ -321,12 +307,14 @@ where
     );
     sim.boundary
         .add_rates(&sim.parts, &sim.nl, &sim.eos, &mut sim.rates);
-    sim.boundary.add_continuity(
-        &sim.parts.position,
-        &sim.parts,
-        &sim.nl,
-        &mut sim.rates.drho,
-    );
+    if CONT {
+        sim.boundary.add_continuity(
+            &sim.parts.position,
+            &sim.parts,
+            &sim.nl,
+            &mut sim.rates.drho,
+        );
+    }
     add_gravity(sim);
     sim.boundary.add_forces(&sim.parts, &mut sim.rates.accel);
     if let Some(eps) = sim.params.xsph {
