@@ -128,6 +128,7 @@ pub const PAIR_LAYER_CASES: &[&str] = &[
     "solver.momentum",
     "solver.angular-momentum",
     "solver.energy.leapfrog-order",
+    "solver.energy.verlet",
     "solver.energy.variable-h-order",
     "isph.ppe.manufactured",
     "isph.projection",
@@ -237,6 +238,23 @@ fn run_until_first_failure(cases: &[Case]) {
         failures.len(),
         failures.join("\n")
     );
+}
+
+/// The cases of the Verlet scheme and its fused pass (`cargo mutants --in-diff` of that
+/// change, verification/mutants/2026-12-22-verlet.md).
+const VERLET_CASES: &[&str] = &[
+    "solver.momentum.verlet",
+    "solver.energy.verlet",
+    "validation.buchner.verlet",
+];
+
+#[test]
+#[ignore = "the mutation selection of the Verlet scheme; its cases run in the tests above"]
+fn verlet_cases() {
+    let filters: Vec<String> = VERLET_CASES.iter().map(|s| s.to_string()).collect();
+    let cases = select(all_cases().unwrap_or_else(|e| panic!("{e}")), &filters)
+        .unwrap_or_else(|e| panic!("{e}"));
+    run_until_first_failure(&cases);
 }
 
 #[test]

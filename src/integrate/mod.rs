@@ -128,12 +128,17 @@ pub const VERLET_EULER_EVERY: u32 = 40;
 /// scheme wrote it (a particle whose velocity differs at the next step was corrected by a
 /// wall's put-back and takes an Euler step). Empty under the other schemes.
 #[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct TwoStep {
     pub velocity: Vec<[f64; 2]>,
     pub density: Vec<f64>,
     pub written: Vec<[f64; 2]>,
     /// Steps taken by the scheme (the Euler steps are those with `steps % every == 0`).
     pub steps: u64,
+    /// The viscous work's right-end estimate of the last step, ½Δt Σ m v^(n+1)·a_visc^n, and
+    /// that step's ½Δt: the next step corrects it with a_visc^(n+1) (see [`Verlet`]).
+    pub pending_power: f64,
+    pub pending_half_dt: f64,
     /// The rates (acceleration and dρ/dt) were evaluated together at the current state.
     #[serde(skip)]
     pub fresh: bool,
@@ -149,8 +154,11 @@ pub struct TwoStep {
 /// ρ^(n+1) = ρ^n + Δt Dρ^n, which ties the two interleaved sequences together. Where the scene
 /// allows, the momentum and continuity sums are one pass over the pairs
 /// ([`crate::physics::rates::pair_rates`] with `CONT`); otherwise the two passes at the same state.
-/// The viscous work over a step is counted as in [`Simulation::kick`], at the velocity
-/// v^n + ½Δt a^n.
+/// The viscous work over a step is the trapezoid ½Δt (P^n + P^(n+1)), P = Σ m v·a_visc, so that
+/// the ledger E_kin + E_pot + E_int + E_dissipated stays second order with viscosity
+/// (`solver.energy.verlet-viscous-order`; the left end Δt P^n alone measures order 1). P^(n+1)
+/// is first taken with a_visc^n and corrected at the next step, when a_visc^(n+1) exists, so the
+/// ledger of a finished step is never behind.
 pub struct Verlet {
     pub every: u32,
 }
@@ -195,22 +203,21 @@ impl Scheme for Verlet {
         const C: usize = crate::sim::state::KICK_CHUNK;
         let mut partial = std::mem::take(&mut sim.kick_work);
         partial.clear();
-        partial.resize(nf.div_ceil(C), 0.0);
+        partial.resize(2 * nf.div_ceil(C), 0.0);
         sim.parts.position[..nf]
             .par_chunks_mut(C)
             .zip(sim.parts.velocity[..nf].par_chunks_mut(C))
             .zip(ts.velocity[..nf].par_chunks_mut(C))
             .zip(ts.written[..nf].par_chunks_mut(C))
-            .zip(partial.par_iter_mut())
+            .zip(partial.par_chunks_mut(2))
             .enumerate()
             .for_each(|(c, ((((xs_c, vs), prev), written), w))| {
-                let mut work = 0.0;
+                let (mut now, mut next) = (0.0, 0.0);
                 for k in 0..xs_c.len() {
                     let i = c * C + k;
                     let (a, av, v) = (acc[i], visc[i], vs[k]);
                     let euler = euler_all || v != written[k];
-                    let vm = [v[0] + 0.5 * dt * a[0], v[1] + 0.5 * dt * a[1]];
-                    work += mass[i] * (vm[0] * av[0] + vm[1] * av[1]) * dt;
+                    now += mass[i] * (v[0] * av[0] + v[1] * av[1]);
                     let base = if euler { v } else { prev[k] };
                     let f = if euler { dt } else { 2.0 * dt };
                     let vnew = [base[0] + f * a[0], base[1] + f * a[1]];
@@ -218,15 +225,25 @@ impl Scheme for Verlet {
                     let x = &mut xs_c[k];
                     x[0] += dt * (v[0] + cx[0]) + 0.5 * dt * dt * a[0];
                     x[1] += dt * (v[1] + cx[1]) + 0.5 * dt * dt * a[1];
+                    next += mass[i] * (vnew[0] * av[0] + vnew[1] * av[1]);
                     prev[k] = v;
                     vs[k] = vnew;
                     written[k] = vnew;
                 }
-                *w = work;
+                w[0] = now;
+                w[1] = next;
             });
-        let work: f64 = partial.iter().sum();
+        // Chunk sums in chunk order: the same bits on any thread count.
+        let (p_now, p_next) = partial
+            .chunks(2)
+            .fold((0.0, 0.0), |(a, b), w| (a + w[0], b + w[1]));
         sim.kick_work = partial;
-        sim.dissipated -= work;
+        let half = 0.5 * dt;
+        // The last step's right end, now with a_visc^n; then this step's trapezoid.
+        let correction = ts.pending_half_dt * p_now - ts.pending_power;
+        sim.dissipated -= correction + half * p_now + half * p_next;
+        ts.pending_power = half * p_next;
+        ts.pending_half_dt = half;
         if sim.params.continuity {
             let drho = &sim.rates.drho;
             sim.parts
