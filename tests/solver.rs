@@ -653,3 +653,90 @@ fn buchner_validation_writes_the_probe_plot() {
     assert_eq!(bands[1].listed.len(), 6, "{:?}", bands[1].listed);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Each Verlet step is Crespo et al. 2015's eqs. 21–23 (DualSPHysics' Verlet) on the state
+/// before it, with the rates that step evaluated: r^(n+1) = r^n + Δt (v^n + ĉ^n) + ½Δt² a^n (ĉ
+/// the XSPH correction, on here), v^(n+1) = v^(n−1) + 2Δt a^n and ρ^(n+1) = ρ^(n−1) + 2Δt Dρ^n,
+/// and on its Euler steps (every 3rd here) v^n and ρ^n in place of v^(n−1) and ρ^(n−1). Compared
+/// to 1e-13 of each quantity's scale (round-off of a few operations), particle by particle.
+#[test]
+fn verlet_steps_follow_crespo_eqs_21_to_23() {
+    let scene = quick(
+        "dam-break-dynamic",
+        &[
+            "particles.dx=0.01",
+            "integrator.scheme=\"verlet\"",
+            "integrator.verlet.euler_every=3",
+            "physics.xsph=0.5",
+            "physics.density_diffusion.model=\"fourtakas\"",
+            "physics.density_diffusion.delta=0.1",
+        ],
+    );
+    let mut sim = verisph::sim::state::Simulation::new(scene).unwrap();
+    for _ in 0..4 {
+        sim.step(1.0).unwrap();
+    }
+    let (mut verlet, mut euler) = (0, 0);
+    for _ in 0..6 {
+        let (x0, v0, r0) = (
+            sim.parts.position.clone(),
+            sim.parts.velocity.clone(),
+            sim.parts.density.clone(),
+        );
+        let (vp, rp) = (sim.two_step.velocity.clone(), sim.two_step.density.clone());
+        let is_euler = sim.two_step.steps % 3 == 0;
+        let (dt, _) = sim.step(1.0).unwrap();
+        let (a, d, c) = (&sim.rates.accel, &sim.rates.drho, &sim.xsph);
+        let n = sim.parts.n_fluid;
+        let (vs, xs_, rs) = (1.0, 1.0, 1000.0);
+        let close = |got: f64, want: f64, scale: f64| (got - want).abs() <= 1e-13 * scale;
+        let mut moved = 0.0f64;
+        for i in 0..n {
+            let (base_v, f) = if is_euler {
+                (v0[i], dt)
+            } else {
+                (vp[i], 2.0 * dt)
+            };
+            for k in 0..2 {
+                let x = x0[i][k] + dt * (v0[i][k] + c[i][k]) + 0.5 * dt * dt * a[i][k];
+                assert!(
+                    close(sim.parts.position[i][k], x, xs_),
+                    "particle {i}: x {} against {x}",
+                    sim.parts.position[i][k]
+                );
+                let v = base_v[k] + f * a[i][k];
+                assert!(
+                    close(sim.parts.velocity[i][k], v, vs),
+                    "particle {i}: v {} against {v} (euler step: {is_euler})",
+                    sim.parts.velocity[i][k]
+                );
+            }
+            moved = moved.max(c[i][0].abs() + c[i][1].abs());
+        }
+        for i in 0..sim.parts.len() {
+            let r = if is_euler {
+                r0[i] + dt * d[i]
+            } else {
+                rp[i] + 2.0 * dt * d[i]
+            };
+            assert!(
+                close(sim.parts.density[i], r, rs),
+                "particle {i}: ρ {} against {r}",
+                sim.parts.density[i]
+            );
+        }
+        assert!(moved > 0.0, "the XSPH correction was zero: nothing tested");
+        if is_euler {
+            euler += 1;
+        } else {
+            verlet += 1;
+        }
+    }
+    println!(
+        "{verlet} Verlet and {euler} Euler steps follow eqs. 21–23 (XSPH on, Fourtakas diffusion)"
+    );
+    assert!(
+        verlet > 0 && euler > 0,
+        "{verlet} Verlet, {euler} Euler steps"
+    );
+}
