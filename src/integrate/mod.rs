@@ -121,29 +121,6 @@ impl Scheme for Leapfrog {
     }
 }
 
-/// Steps between the Euler steps of [`Verlet`] (DualSPHysics' `VerletSteps`, 40 by default).
-pub const VERLET_EULER_EVERY: u32 = 40;
-
-/// The two-step state of [`Verlet`]: v^(n−1) and ρ^(n−1) of every particle, and v^n as the
-/// scheme wrote it (a particle whose velocity differs at the next step was corrected by a
-/// wall's put-back and takes an Euler step). Empty under the other schemes.
-#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
-#[serde(default)]
-pub struct TwoStep {
-    pub velocity: Vec<[f64; 2]>,
-    pub density: Vec<f64>,
-    pub written: Vec<[f64; 2]>,
-    /// Steps taken by the scheme (the Euler steps are those with `steps % every == 0`).
-    pub steps: u64,
-    /// The viscous work's right-end estimate of the last step, ½Δt Σ m v^(n+1)·a_visc^n, and
-    /// that step's ½Δt: the next step corrects it with a_visc^(n+1) (see [`Verlet`]).
-    pub pending_power: f64,
-    pub pending_half_dt: f64,
-    /// The rates (acceleration and dρ/dt) were evaluated together at the current state.
-    #[serde(skip)]
-    pub fresh: bool,
-}
-
 /// The Verlet scheme of DualSPHysics (Verlet 1967; Crespo et al. 2015, Comput. Phys. Commun.
 /// 187:204, eqs. 21–23): one evaluation of the acceleration a^n and of dρ/dt^n at the state n,
 /// then

@@ -527,8 +527,11 @@ pub struct VerletSpec {
     pub euler_every: u32,
 }
 
+/// Steps between the Euler steps of the Verlet scheme (DualSPHysics' `VerletSteps`).
+pub const VERLET_EULER_EVERY: u32 = 40;
+
 fn verlet_euler_every() -> u32 {
-    crate::integrate::VERLET_EULER_EVERY
+    VERLET_EULER_EVERY
 }
 
 /// An explicit scheme takes no table.

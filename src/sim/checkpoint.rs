@@ -77,7 +77,7 @@ pub struct Checkpoint {
     pub verlet_skin: f64,
     /// The Verlet scheme's v^(n−1), ρ^(n−1) (empty under the other schemes).
     #[serde(default)]
-    pub two_step: crate::integrate::TwoStep,
+    pub two_step: super::state::TwoStep,
     pub driver: DriverState,
 }
 

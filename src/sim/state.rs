@@ -103,7 +103,7 @@ pub struct Simulation {
     /// What has left through an open top (`domain.open_top`).
     pub outflow: Outflow,
     /// The two-step state of the Verlet scheme ([`crate::integrate::Verlet`]).
-    pub two_step: crate::integrate::TwoStep,
+    pub two_step: TwoStep,
     /// Momentum and continuity in one pass over the pairs, for the schemes that take both at
     /// one state (Verlet), when the scene's terms have a fused loop ([`select_fused`]).
     pub(crate) fused_fn: Option<RatesFn>,
@@ -152,6 +152,26 @@ fn offenders(n: usize, bad: impl Fn(usize) -> bool + Sync) -> Vec<usize> {
 /// Particles per chunk of the kick's work sum (fixed, so the sum has the same bits on any
 /// number of threads).
 pub(crate) const KICK_CHUNK: usize = 4096;
+
+/// The two-step state of the Verlet scheme ([`crate::integrate::Verlet`]): v^(n−1) and ρ^(n−1) of every particle, and v^n as the
+/// scheme wrote it (a particle whose velocity differs at the next step was corrected by a
+/// wall's put-back and takes an Euler step). Empty under the other schemes.
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct TwoStep {
+    pub velocity: Vec<[f64; 2]>,
+    pub density: Vec<f64>,
+    pub written: Vec<[f64; 2]>,
+    /// Steps taken by the scheme (the Euler steps are those with `steps % every == 0`).
+    pub steps: u64,
+    /// The viscous work's right-end estimate of the last step, ½Δt Σ m v^(n+1)·a_visc^n, and
+    /// that step's ½Δt: the next step corrects it with a_visc^(n+1) (see [`crate::integrate::Verlet`]).
+    pub pending_power: f64,
+    pub pending_half_dt: f64,
+    /// The rates (acceleration and dρ/dt) were evaluated together at the current state.
+    #[serde(skip)]
+    pub fresh: bool,
+}
 
 /// The scene's settings that the step reads, typed at load: the time-step criteria, the
 /// guard, the enabled terms outside the pair loop, and what the walls are.
