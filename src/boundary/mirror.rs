@@ -457,6 +457,29 @@ mod tests {
     use crate::neighbours::find_neighbours;
     use crate::particles::Kind;
 
+    /// The fluid's own momentum rates (symmetric form, no artificial viscosity, laminar
+    /// viscosity if `LV`), before a wall adds its images.
+    fn momentum<const LV: bool>(
+        k: &CubicSpline,
+        parts: &Particles<2>,
+        nl: &NeighbourList,
+        domain: &Domain<2>,
+        eos: &Tait,
+        prm: &PairParams,
+        rates: &mut Rates<2>,
+    ) {
+        crate::physics::rates::pair_rates::<_, Symmetric, _, false, LV, false, false, 2>(
+            k,
+            parts,
+            nl,
+            domain,
+            eos,
+            prm,
+            crate::physics::NoDiffusion,
+            rates,
+        );
+    }
+
     /// A half-filled lattice beside a ghost wall sums to the density of a full lattice: the
     /// images restore the kernel support exactly (same lattice behind the wall).
     #[test]
@@ -540,16 +563,7 @@ mod tests {
         let eos = Tait::new(1.0, 10.0, 7.0);
         let mut rates = Rates::<2>::default();
         rates.resize(parts.len());
-        crate::physics::rates::pair_rates::<_, Symmetric, _, false, false, false, false, 2>(
-            &k,
-            &parts,
-            &nl,
-            &domain,
-            &eos,
-            &prm,
-            crate::physics::NoDiffusion,
-            &mut rates,
-        );
+        momentum::<false>(&k, &parts, &nl, &domain, &eos, &prm, &mut rates);
         let bare = rates
             .accel
             .iter()
@@ -612,16 +626,7 @@ mod tests {
         let eos = Tait::new(1.0, 10.0, 7.0);
         let mut rates = Rates::<2>::default();
         rates.resize(parts.len());
-        crate::physics::rates::pair_rates::<_, Symmetric, _, false, true, false, false, 2>(
-            &k,
-            &parts,
-            &nl,
-            &domain,
-            &eos,
-            &prm,
-            crate::physics::NoDiffusion,
-            &mut rates,
-        );
+        momentum::<true>(&k, &parts, &nl, &domain, &eos, &prm, &mut rates);
         // The particles within the support of the bottom wall only (x away from the side walls,
         // y below the top wall's reach).
         let near_bottom: Vec<usize> = (0..parts.len())

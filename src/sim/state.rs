@@ -351,22 +351,21 @@ where
     Ok(())
 }
 
-fn fused_with<K: RadialKernel, Dd: DiffusionOf>(s: &Scene) -> Option<RatesFn> {
-    let fs = s.boundary.free_slip_particles();
-    Some(if fs {
+fn fused_with<K: RadialKernel, Dd: DiffusionOf>(s: &Scene) -> RatesFn {
+    if s.boundary.free_slip_particles() {
         fused_impl::<K, Dd, true, false, true>
     } else {
         fused_impl::<K, Dd, true, false, false>
-    })
+    }
 }
 
 fn pick_fused<K: RadialKernel>(_k: K, s: &Scene) -> Option<RatesFn> {
     use crate::physics::{Fourtakas, MolteniColagrossi, NoDiffusion};
     use crate::scene::DensityDiffusionModel as M;
     match s.physics.density_diffusion.as_ref().map(|d| d.model) {
-        None => fused_with::<K, NoDiffusion>(s),
-        Some(M::MolteniColagrossi) => fused_with::<K, MolteniColagrossi>(s),
-        Some(M::Fourtakas) => fused_with::<K, Fourtakas<2>>(s),
+        None => Some(fused_with::<K, NoDiffusion>(s)),
+        Some(M::MolteniColagrossi) => Some(fused_with::<K, MolteniColagrossi>(s)),
+        Some(M::Fourtakas) => Some(fused_with::<K, Fourtakas<2>>(s)),
         Some(M::Antuono) => None,
     }
 }
