@@ -27,34 +27,41 @@ fmt:
 # Mutation test of the pair layer and the PPE (cargo-mutants on the production code): every
 # mutant of the listed terms must fail one of the verification cases of `pair_layer_cases`.
 mutants:
-    cargo mutants -f src/pairs/terms.rs -f src/implicit/ppe.rs --re 'cleary_monaghan|divergence|continuity|pressure_acceleration |pressure_acceleration$|pressure_acceleration ->|Symmetric>::coeff|correction_moment|::coefficient|summation' -- --test verification -- --ignored pair_layer_cases
+    cargo mutants -f src/pairs/terms.rs -f src/implicit/ppe.rs --re 'cleary_monaghan|divergence|continuity|pressure_acceleration |pressure_acceleration$|pressure_acceleration ->|Symmetric>::coeff|correction_moment|::coefficient|summation' -C --lib -- -- --ignored pair_layer_cases
 
 # The production directories that the mutation sample and the diff run cover.
 mutant_dirs := "-f 'src/kernel/*.rs' -f 'src/ops/*.rs' -f 'src/pairs/*.rs' -f 'src/physics/*.rs' -f 'src/integrate/*.rs' -f 'src/sim/*.rs' -f 'src/boundary/*.rs' -f 'src/geometry/*.rs' -f 'src/implicit/*.rs'"
 
-# The tests a mutant must fail: the library's unit tests of those modules, the mutation
-# profile of the verification cases (tests/verification.rs MUTATION_PROFILE) and the run
-# driver's robustness tests (tests/robustness.rs: load errors, stops, reruns, resumes, signals,
-# a full disk; they run the CLI). `-C` passes the target selection to the build too, so that a
-# mutant builds only the library, its unit tests, the CLI and those two test binaries. The
-# filters after `--` are test-name substrings (OR'ed over every binary).
-mutant_tests := "-C --lib -C --test=verification -C --test=robustness -- -- --include-ignored mutation_profile boundary:: geometry:: kernel:: pairs:: implicit:: sim:: physics:: refused_at_load block_errors cannot_finish replaced_on_rerun resumed_run ctrl_c killed_run_resumes full_disk sigterm"
+# The tests a mutant must fail: every unit test of the library and the mutation profile of the
+# verification cases (src/verify/profile.rs MUTATION_PROFILE), all in the library's own test
+# binary, so that a mutant's build is one compilation of the crate and one link (77 s
+# incremental here, against 223 s when the plain library, the CLI and two integration-test
+# binaries were built too). `-C` passes the target selection to the build as well as the test
+# run. The src/sim mutants also run the run driver's robustness tests (tests/robustness.rs:
+# load errors, stops, reruns, resumes, signals, a full disk; they run the CLI), which need the
+# plain library and the CLI built: `mutant_tests_sim`.
+mutant_tests := "-C --lib -- -- --include-ignored --skip verlet_cases --skip pair_layer_cases"
+mutant_tests_sim := "-C --lib -C --test=robustness -- -- --include-ignored --skip verlet_cases --skip pair_layer_cases"
+mutant_dirs_lib := "-f 'src/kernel/*.rs' -f 'src/ops/*.rs' -f 'src/pairs/*.rs' -f 'src/physics/*.rs' -f 'src/integrate/*.rs' -f 'src/boundary/*.rs' -f 'src/geometry/*.rs' -f 'src/implicit/*.rs'"
 
 # A systematic sample of the production code's mutants: shard K of N, round-robin (every Nth
 # mutant, not a block of consecutive ones), run in shuffled order so that a run stopped early
-# is a random subsample of the shard. Outcomes in mutants.out/; summarise with
-# `python3 scripts/mutants_summary.py mutants.out`. ARGS go to cargo-mutants.
+# is a random subsample of the shard. Summarise with
+# `python3 scripts/mutants_summary.py mutants-lib/mutants.out mutants-sim/mutants.out`. ARGS go to cargo-mutants.
 # To go on from a stopped sample, put its lists (verification/mutants/) in mutants.out/ and
 # pass `--iterate` (it skips the mutants listed as caught or unviable).
-# Two jobs, each in a copy of the tree with a copy of target/ (`--copy-target`): a mutant's
-# build is one rustc on one core for most of its ~4 min, so two jobs use both cores.
+# Two jobs, each in a copy of the tree with a copy of target/ (`--copy-target`). Two strata,
+# each a round-robin shard of its own: the eight directories whose tests are all in the
+# library (outcomes in mutants-lib/mutants.out), then src/sim with the robustness tests too
+# (mutants-sim/mutants.out).
 mutants-sample SHARD="0/10" *ARGS:
-    cargo mutants -j 2 --copy-target true --profile mutants --baseline skip --timeout 300 --build-timeout 900 --shard {{SHARD}} --sharding round-robin --shuffle {{ARGS}} {{mutant_dirs}} {{mutant_tests}}
+    cargo mutants -j 2 --copy-target true --profile mutants --baseline skip --timeout 300 --build-timeout 900 --shard {{SHARD}} --sharding round-robin --shuffle --output mutants-lib {{ARGS}} {{mutant_dirs_lib}} {{mutant_tests}}
+    cargo mutants -j 2 --copy-target true --profile mutants --baseline skip --timeout 300 --build-timeout 900 --shard {{SHARD}} --sharding round-robin --shuffle --output mutants-sim {{ARGS}} -f 'src/sim/*.rs' {{mutant_tests_sim}}
 
 # The mutants of what changed in the production directories since BASE (cargo mutants --in-diff).
 mutants-diff BASE="origin/main":
     git diff {{BASE}} -- src/ > target/mutants.diff
-    cargo mutants -j 2 --copy-target true --profile mutants --timeout 300 --build-timeout 900 --in-diff target/mutants.diff {{mutant_dirs}} {{mutant_tests}}
+    cargo mutants -j 2 --copy-target true --profile mutants --timeout 300 --build-timeout 900 --in-diff target/mutants.diff {{mutant_dirs}} {{mutant_tests_sim}}
 
 # The dissertation's figures (issue 14): PNG, SVG and CSV into paper/out/ (`just paper --quick`
 # for a first look in seconds, `just paper --fig 42` for one figure). Index: paper/README.md.

@@ -4,7 +4,8 @@ caught / missed / timeout / unviable, the caught fraction of the viable mutants 
 missed + timeout; a timed-out mutant did not pass the tests, so it counts as caught, and its
 number is shown apart) with its 95 % Wilson interval, and the missed mutants by name.
 
-Usage: python3 scripts/mutants_summary.py [mutants.out] > summary.md
+Usage: python3 scripts/mutants_summary.py [mutants.out ...] > summary.md
+(several runs, e.g. the strata of `just mutants-sample`, are summed into one table)
 """
 import json
 import math
@@ -23,11 +24,12 @@ def wilson(k, n, z=1.96):
 
 
 def main():
-    root = sys.argv[1] if len(sys.argv) > 1 else "mutants.out"
-    data = json.load(open(f"{root}/outcomes.json"))
+    roots = sys.argv[1:] or ["mutants.out"]
+    runs = [json.load(open(f"{root}/outcomes.json")) for root in roots]
+    data = runs[0]
     rows = defaultdict(lambda: defaultdict(int))
     missed = []
-    for o in data["outcomes"]:
+    for o in (o for run in runs for o in run["outcomes"]):
         sc = o["scenario"]
         if not isinstance(sc, dict) or "Mutant" not in sc:
             continue
@@ -37,8 +39,10 @@ def main():
         rows[d][s] += 1
         if s == "MissedMutant":
             missed.append(m["name"])
-    print(f"cargo-mutants {data.get('cargo_mutants_version', '?')}, "
-          f"{data.get('start_time', '?')} – {data.get('end_time', '?')}\n")
+    for run in runs:
+        print(f"cargo-mutants {run.get('cargo_mutants_version', '?')}, "
+              f"{run.get('start_time', '?')} – {run.get('end_time', '?')}")
+    print()
     print("| directory | mutants | caught | missed | timeout | unviable | caught / viable | 95 % interval |")
     print("|---|---|---|---|---|---|---|---|")
     tot = defaultdict(int)

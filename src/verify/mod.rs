@@ -11,6 +11,7 @@ pub mod isph;
 pub mod kernels;
 pub mod neighbours;
 pub mod operators;
+pub mod profile;
 pub mod solver;
 pub mod stability;
 
