@@ -50,13 +50,18 @@ mutant_dirs_lib := "-f 'src/kernel/*.rs' -f 'src/ops/*.rs' -f 'src/pairs/*.rs' -
 # `python3 scripts/mutants_summary.py mutants-lib/mutants.out mutants-sim/mutants.out`. ARGS go to cargo-mutants.
 # To go on from a stopped sample, put its lists (verification/mutants/) in mutants.out/ and
 # pass `--iterate` (it skips the mutants listed as caught or unviable).
-# Two jobs, each in a copy of the tree with a copy of target/ (`--copy-target`). Two strata,
-# each a round-robin shard of its own: the eight directories whose tests are all in the
-# library (outcomes in mutants-lib/mutants.out), then src/sim with the robustness tests too
-# (mutants-sim/mutants.out).
+# Two strata side by side, one job each, in a copy of the tree with a copy of target/
+# (`--copy-target`), each a round-robin shard of its own: the eight directories whose tests
+# are all in the library (mutants-lib/mutants.out, log mutants-lib.log) and src/sim with the
+# robustness tests too (mutants-sim/mutants.out, mutants-sim.log). Build the `mutants` profile
+# first (`cargo test --profile mutants --lib --test robustness --no-run`) so the copies start warm.
 mutants-sample SHARD="0/10" *ARGS:
-    cargo mutants -j 2 --copy-target true --profile mutants --baseline skip --timeout 300 --build-timeout 900 --shard {{SHARD}} --sharding round-robin --shuffle --output mutants-lib {{ARGS}} {{mutant_dirs_lib}} {{mutant_tests}}
-    cargo mutants -j 2 --copy-target true --profile mutants --baseline skip --timeout 300 --build-timeout 900 --shard {{SHARD}} --sharding round-robin --shuffle --output mutants-sim {{ARGS}} -f 'src/sim/*.rs' {{mutant_tests_sim}}
+    #!/usr/bin/env bash
+    set -u
+    cargo mutants -j 1 --copy-target true --profile mutants --baseline skip --timeout 300 --build-timeout 900 --shard {{SHARD}} --sharding round-robin --shuffle --output mutants-lib {{ARGS}} {{mutant_dirs_lib}} {{mutant_tests}} > mutants-lib.log 2>&1 &
+    cargo mutants -j 1 --copy-target true --profile mutants --baseline skip --timeout 300 --build-timeout 900 --shard {{SHARD}} --sharding round-robin --shuffle --output mutants-sim {{ARGS}} -f 'src/sim/*.rs' {{mutant_tests_sim}} > mutants-sim.log 2>&1 &
+    wait
+    python3 scripts/mutants_summary.py mutants-lib/mutants.out mutants-sim/mutants.out
 
 # The mutants of what changed in the production directories since BASE (cargo mutants --in-diff).
 mutants-diff BASE="origin/main":
