@@ -2,7 +2,8 @@
 """Summarise a cargo-mutants run (mutants.out/outcomes.json) per production directory:
 caught / missed / timeout / unviable, the caught fraction of the viable mutants (caught +
 missed + timeout; a timed-out mutant did not pass the tests, so it counts as caught, and its
-number is shown apart) with its 95 % Wilson interval, and the missed mutants by name.
+number is shown apart) with its 95 % Wilson interval, and the missed mutants by name. A mutant
+whose *build* passed the time limit was never tested: it is listed apart, not counted.
 
 Usage: python3 scripts/mutants_summary.py [mutants.out ...] > summary.md
 (several runs, e.g. the strata of `just mutants-sample`, are summed into one table)
@@ -29,6 +30,7 @@ def main():
     data = runs[0]
     rows = defaultdict(lambda: defaultdict(int))
     missed = []
+    build_timeouts = []
     for o in (o for run in runs for o in run["outcomes"]):
         sc = o["scenario"]
         if not isinstance(sc, dict) or "Mutant" not in sc:
@@ -36,6 +38,12 @@ def main():
         m = sc["Mutant"]
         d = "/".join(m["file"].split("/")[:2])
         s = o["summary"]
+        phases = o.get("phase_results") or [{}]
+        if s == "Timeout" and phases[-1].get("phase") == "Build":
+            # The build, not the tests, passed its limit (a cold copy of target/): the mutant
+            # was never tested, so it is listed apart and left out of the fractions.
+            build_timeouts.append(m["name"])
+            continue
         rows[d][s] += 1
         if s == "MissedMutant":
             missed.append(m["name"])
@@ -52,6 +60,10 @@ def main():
             tot[k] += v
         line(d, r)
     line("**all**", tot)
+    if build_timeouts:
+        print(f"\nNot tested, the build passed its time limit ({len(build_timeouts)}):\n")
+        for n in build_timeouts:
+            print(f"- `{n}`")
     print(f"\nMissed ({len(missed)}):\n")
     for n in missed:
         print(f"- `{n}`")

@@ -244,6 +244,73 @@ mod tests {
     use crate::scene::Scene;
     use crate::sim::state::Simulation;
 
+    /// The lattice does not depend on where the domain sits: the still tank moved by
+    /// (−1.3, 0.7) m, domain and block alike, holds the same particles moved by the same offset
+    /// (to round-off), with the same pressures.
+    #[test]
+    fn a_moved_domain_holds_the_same_lattice_moved() {
+        let build = |offset: [f64; 2]| {
+            let (mut scene, _) =
+                Scene::load("hydrostatic-tank", &["particles.dx=0.05".to_string()]).unwrap();
+            for a in 0..2 {
+                scene.domain.lo[a] += offset[a];
+                scene.domain.hi[a] += offset[a];
+                scene.blocks[0].lo[a] += offset[a];
+                scene.blocks[0].hi[a] += offset[a];
+            }
+            Simulation::new(scene).unwrap()
+        };
+        let (a, b) = (build([0.0, 0.0]), build([-1.3, 0.7]));
+        println!(
+            "{} and {} fluid particles, {} and {} in all",
+            a.parts.n_fluid,
+            b.parts.n_fluid,
+            a.parts.len(),
+            b.parts.len()
+        );
+        assert_eq!(a.parts.n_fluid, b.parts.n_fluid);
+        assert_eq!(a.parts.len(), b.parts.len());
+        for i in 0..a.parts.len() {
+            let (x, y) = (a.parts.position[i], b.parts.position[i]);
+            assert!(
+                (y[0] - x[0] + 1.3).abs() < 1e-12 && (y[1] - x[1] - 0.7).abs() < 1e-12,
+                "{i}: {x:?} → {y:?}"
+            );
+            assert!((a.parts.pressure[i] - b.parts.pressure[i]).abs() < 1e-6);
+        }
+    }
+
+    /// A scene built through the typed API skips the loader's checks (`Simulation::new` takes
+    /// any `Scene`): an expression that does not parse (an open parenthesis) in the second block
+    /// is an error of block 2, for each expression field, not a panic.
+    #[test]
+    fn a_bad_expression_of_a_typed_scene_names_its_block() {
+        use crate::scene::Shape;
+        for field in ["region", "velocity", "pressure"] {
+            let (mut scene, _) =
+                Scene::load("hydrostatic-tank", &["particles.dx=0.05".to_string()]).unwrap();
+            let mut b = scene.blocks[0].clone();
+            b.lo = vec![0.0, 0.5];
+            b.hi = vec![0.1, 0.6];
+            b.hydrostatic = false;
+            match field {
+                "region" => {
+                    b.shape = Shape::Region;
+                    b.region = Some("x < (1".into());
+                }
+                "velocity" => b.velocity = vec!["(x".into(), "0".into()],
+                _ => b.pressure = Some("(x".into()),
+            }
+            scene.blocks.push(b);
+            let err = Simulation::new(scene)
+                .err()
+                .expect("a parse error")
+                .to_string();
+            println!("{field}: {err}");
+            assert!(err.contains("[[block]] 2:"), "{field}: {err}");
+        }
+    }
+
     /// A `hydrostatic = true` block starts at the hydrostatic pressure ρ0 g (top − y) of its own
     /// top (through the inverse Tait equation): the still tank's 100 particles, 0.5 m deep, each
     /// within round-off of it, the deepest at ρ0 g (0.5 − dx/2).

@@ -1606,4 +1606,93 @@ mod tests {
         assert!(accel[0][0].abs() <= 1e-9 * accel[0][1].abs());
         assert!((strength - 5.0 * g * column).abs() <= 1e-12 * strength);
     }
+
+    /// Variable h (`physics.variable_h`): after an evaluation every fluid particle's h_i, ρ_i and
+    /// Ω_i satisfy their definitions (Springel & Hernquist 2002; Price 2012), checked by brute
+    /// force over all particles, apart from `solve_h`'s neighbour list: Σ_j m_j W(r_ij, h_i) =
+    /// m_i (η/h_i)^d = ρ_i to Newton's tolerance, Ω_i = 1 + h_i/(d ρ_i) Σ_j m_j ∂W/∂h. The drop's
+    /// free surface starts far from the constraint (fewer neighbours), so h must move there.
+    #[test]
+    fn variable_h_satisfies_its_constraint_at_every_particle() {
+        use crate::kernel::{CubicSpline, Kernel};
+        let s = sim(&[
+            "physics.variable_h=true",
+            "physics.density=\"summation\"",
+            "particles.kernel=\"cubic-spline\"",
+        ]);
+        let k = CubicSpline;
+        let eta = s.params.h_dx;
+        let (p, n) = (&s.parts, s.parts.n_fluid);
+        let (mut worst_sum, mut worst_omega, mut moved) = (0.0f64, 0.0f64, 0.0f64);
+        let h0 = eta * s.scene.particles.dx;
+        for i in 0..n {
+            let hi = s.hs[i];
+            let (mut sum, mut dsum) = (0.0, 0.0);
+            for j in 0..p.len() {
+                let x = s.domain.separation(&p.position[i], &p.position[j]);
+                let r = (x[0] * x[0] + x[1] * x[1]).sqrt();
+                sum += p.mass[j] * Kernel::<2>::value(&k, &x, r, hi);
+                dsum += p.mass[j] * Kernel::<2>::dw_dh(&k, &x, r, hi);
+            }
+            let target = p.mass[i] * (eta / hi).powi(2);
+            worst_sum = worst_sum
+                .max(((sum - target) / target).abs())
+                .max(((p.density[i] - target) / target).abs());
+            let omega = 1.0 + hi / (2.0 * p.density[i]) * dsum;
+            worst_omega = worst_omega.max((s.omega[i] - omega).abs());
+            moved = moved.max((hi - h0).abs() / h0);
+        }
+        println!(
+            "{n} fluid particles: max |Σ m W(h_i) − m (η/h_i)²| / ρ = {worst_sum:.2e}, \
+             max |Ω − Ω(def)| = {worst_omega:.2e}, max |h_i − η dx| / η dx = {moved:.3}"
+        );
+        assert!(moved > 0.05, "h did not move from its start: {moved}");
+        // Newton stops at |Δh/h| < 1e-12; the density's sensitivity to h is O(d): 1e-10.
+        assert!(worst_sum < 1e-10, "{worst_sum:e}");
+        assert!(worst_omega < 1e-10, "{worst_omega:e}");
+    }
+
+    /// A point beyond any side of a closed tank is outside it, a point inside is not (the
+    /// counting mode's put-back and the guard read this).
+    #[test]
+    fn a_point_beyond_any_side_of_the_tank_is_outside() {
+        let (scene, _) =
+            Scene::load("hydrostatic-tank", &["particles.dx=0.05".to_string()]).unwrap();
+        let s = Simulation::new(scene).unwrap();
+        let (lo, hi) = s.tank;
+        let mid = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
+        assert!(!s.is_outside(mid));
+        for a in 0..2 {
+            for (edge, out) in [(lo[a], -1e-9), (hi[a], 1e-9)] {
+                let mut x = mid;
+                x[a] = edge + out;
+                assert!(s.is_outside(x), "{x:?} beyond the tank {lo:?}–{hi:?}");
+                x[a] = edge - out;
+                assert!(!s.is_outside(x), "{x:?} inside the tank {lo:?}–{hi:?}");
+            }
+        }
+    }
+
+    /// A point that left the catenary well over its rim (beyond the half-width, above the
+    /// curve's continuation, inside the domain's box) is outside; one just inside the rim above
+    /// the curve is not.
+    #[test]
+    fn a_point_over_the_catenary_rim_is_outside() {
+        let (scene, _) = Scene::load("catenary-n4", &[]).unwrap();
+        let s = Simulation::new(scene).unwrap();
+        let c = s.catenary.expect("the well's catenary");
+        let (lo, hi) = s.tank;
+        for side in [-1.0, 1.0] {
+            let x = side * c.half_width() * (1.0 + 1e-3);
+            let over = [x, c.f(x) + 1e-6];
+            println!(
+                "half-width {}, over the rim at {over:?}, tank {lo:?}–{hi:?}",
+                c.half_width()
+            );
+            assert!(over[1] < hi[1] && over[0] > lo[0] && over[0] < hi[0]);
+            assert!(s.is_outside(over), "{over:?} is over the rim");
+            let x = side * c.half_width() * (1.0 - 1e-3);
+            assert!(!s.is_outside([x, c.f(x) + 1e-6]), "{x} is inside the rim");
+        }
+    }
 }
