@@ -235,4 +235,55 @@ mod tests {
             b[0]
         );
     }
+
+    /// The foot point of the conservative wall is the curve's nearest point, at either end of
+    /// the well as in its middle: the distance `foot` returns equals the minimum over 2·10⁵
+    /// points of the curve (an independent path, exact to the sampling's O(spacing²)), for
+    /// points within r0 of the first, the last and a middle wall point.
+    #[test]
+    fn the_foot_is_the_nearest_point_of_the_curve_at_both_ends() {
+        let (scene, _) = crate::scene::Scene::load("catenary-n4", &[]).unwrap();
+        let c = scene.boundary.catenary.as_ref().unwrap().curve();
+        let (lo, hi) = (&scene.domain.lo, &scene.domain.hi);
+        let domain = Domain::bounded([lo[0], lo[1]], [hi[0], hi[1]]);
+        let hw = c.half_width();
+        let n = 201;
+        let walls: Vec<[f64; 2]> = (0..n)
+            .map(|k| {
+                let x = -hw + 2.0 * hw * k as f64 / (n - 1) as f64;
+                [x, c.f(x)]
+            })
+            .collect();
+        let r0 = 0.03;
+        let lj =
+            LennardJones::new(walls.clone(), &domain, r0, 1.0, 4.0, 2.0, LjForm::RSquared).unwrap();
+        let grid = CellGrid::build(&domain, 1.5 * r0, &walls).unwrap();
+        let wall = CatenaryDistance { curve: c, lj, grid };
+        let fine = 200_000;
+        let nearest = |p: [f64; 2]| {
+            (0..=fine)
+                .map(|k| {
+                    let x = -hw + 2.0 * hw * k as f64 / fine as f64;
+                    (p[0] - x).hypot(p[1] - c.f(x))
+                })
+                .fold(f64::INFINITY, f64::min)
+        };
+        let mut buf = Vec::new();
+        let mut worst = 0.0f64;
+        for w in [0, 1, n / 2, n - 2, n - 1] {
+            let (_, eta) = c.frame(walls[w][0]);
+            let p = [
+                walls[w][0] + 0.5 * r0 * eta[0],
+                walls[w][1] + 0.5 * r0 * eta[1],
+            ];
+            let (_, d, _) = wall.foot(p, &mut buf).expect("a wall point is near");
+            let want = nearest(p);
+            worst = worst.max((d.abs() - want).abs());
+            assert!(
+                (d.abs() - want).abs() < 1e-7,
+                "wall point {w}: {d} against {want}"
+            );
+        }
+        println!("max |d − nearest| over five points, ends included: {worst:.2e} (r0 = {r0})");
+    }
 }
