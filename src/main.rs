@@ -105,8 +105,9 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
     },
-    /// Run one scene with forward Euler, leapfrog and the implicit mode (ISPH) at the same
-    /// resolution: a table (Markdown, CSV) and the time series side by side (PNG).
+    /// Run one scene with each explicit scheme (forward Euler, symplectic Euler, leapfrog,
+    /// Verlet) and the implicit mode (ISPH) at the same resolution: a table (Markdown, CSV)
+    /// and the time series side by side (PNG).
     Compare {
         /// Built-in scene name or path to a scene file (default: the n = 36 well).
         scene: Option<String>,

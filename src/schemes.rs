@@ -1,10 +1,11 @@
-//! `verisph compare SCENE`: one scene run with forward Euler and leapfrog (weakly compressible)
-//! and the implicit mode (ISPH) at the same resolution, one table (wall time, steps, mean Δt,
+//! `verisph compare SCENE`: one scene run with each explicit scheme (weakly compressible:
+//! forward Euler, symplectic Euler, leapfrog, DualSPHysics' Verlet) and the implicit mode
+//! (ISPH) at the same resolution, one table (wall time, steps, mean Δt,
 //! accuracy against the scene's reference, energy drift, pressure noise, density error) as
 //! Markdown and CSV, and the time series side by side (`schemes.png`).
 //!
-//! The three runs share the walls: the scene's model when the implicit mode supports it
-//! (none, dynamic, ghost, ferrari, catenary), otherwise `dynamic` for all three (said in the
+//! The five runs share the walls: the scene's model when the implicit mode supports it
+//! (none, dynamic, ghost, ferrari, catenary), otherwise `dynamic` for all five (said in the
 //! table). Negative pressures are clamped in the implicit run (README, *Implicit mode*).
 
 use crate::error::{Error, Result};
@@ -36,7 +37,7 @@ fn mech(r: &crate::diagnostics::Row) -> f64 {
     r.kinetic_energy + r.potential_energy + r.dissipated_energy
 }
 
-/// Run the three schemes on the loaded scene `base` (checked against its `source`), each a copy
+/// Run the five schemes on the loaded scene `base` (checked against its `source`), each a copy
 /// with its integrator set through the typed API.
 pub fn compare(
     base: &Scene,
@@ -63,7 +64,9 @@ pub fn compare(
     let mut variants = Vec::new();
     for (label, scheme) in [
         ("forward-euler", Scheme::ForwardEuler),
+        ("symplectic-euler", Scheme::SymplecticEuler),
         ("leapfrog", Scheme::Leapfrog),
+        ("verlet", Scheme::Verlet),
         ("isph", Scheme::Isph),
     ] {
         let mut scene = common.clone();

@@ -480,7 +480,7 @@ fn xsph_correction_is_pairwise_antisymmetric_and_zero_on_uniform_flow() {
 }
 
 #[test]
-fn compare_writes_a_table_of_three_schemes_and_a_plot() {
+fn compare_writes_a_table_of_five_schemes_and_a_plot() {
     let dir = std::env::temp_dir().join(format!("verisph-compare-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let out = Command::new(bin())
@@ -504,9 +504,20 @@ fn compare_writes_a_table_of_three_schemes_and_a_plot() {
     let csv = std::fs::read_to_string(dir.join("schemes.csv")).unwrap();
     let rows: Vec<&str> = csv.lines().skip(1).collect();
     let schemes: Vec<&str> = rows.iter().map(|l| l.split(',').next().unwrap()).collect();
-    assert_eq!(schemes, ["forward-euler", "leapfrog", "isph"], "{csv}");
-    let isph = rows[2];
-    assert!(isph.contains("\"finished\""), "{csv}");
+    assert_eq!(
+        schemes,
+        [
+            "forward-euler",
+            "symplectic-euler",
+            "leapfrog",
+            "verlet",
+            "isph"
+        ],
+        "{csv}"
+    );
+    for row in &rows[1..] {
+        assert!(row.contains("\"finished\""), "{csv}");
+    }
     let png = std::fs::metadata(dir.join("schemes.png")).unwrap().len();
     assert!(png > 10_000, "schemes.png is only {png} bytes");
     println!("compare: {} rows, schemes.png {png} bytes", rows.len());

@@ -250,6 +250,43 @@ impl CatenarySpec {
 mod tests {
     use super::*;
 
+    /// f′ and f″ (the curvature, the foot point's Newton step) against second-order automatic
+    /// differentiation of f itself (num-dual's hyper-dual numbers: an independent path), over
+    /// the whole wall for n = 1, 2, 4, 36 and two shapes; both are exact formulas, so they agree
+    /// to round-off (1e-12 relative to max(|f″|, 1)).
+    #[test]
+    fn f_derivatives_match_automatic_differentiation() {
+        use num_dual::{second_derivative, Dual2_64, DualNum};
+        let mut worst = 0.0f64;
+        for n in [1, 2, 4, 36] {
+            for (alpha, beta) in [(1.0, 1.0), (1.7, 0.6)] {
+                let c = Catenary {
+                    alpha,
+                    beta,
+                    n,
+                    height: 1.2818,
+                };
+                let m = 2 * n as i32;
+                let hw = c.half_width();
+                for k in 0..=40 {
+                    let x = -hw + 2.0 * hw * k as f64 / 40.0;
+                    let (_, d1, d2) = second_derivative(
+                        |x: Dual2_64| ((x.powi(m) * beta).cosh() - 1.0) / alpha,
+                        x,
+                    );
+                    let e1 = (c.df(x) - d1).abs() / d1.abs().max(1.0);
+                    let e2 = (c.d2f(x) - d2).abs() / d2.abs().max(1.0);
+                    assert!(
+                        e1 < 1e-12 && e2 < 1e-12,
+                        "n = {n}, x = {x}: f′ {e1:e}, f″ {e2:e}"
+                    );
+                    worst = worst.max(e1).max(e2);
+                }
+            }
+        }
+        println!("max relative error of f′, f″ against AD: {worst:.2e}");
+    }
+
     /// The printed (5.12) density is SPEC §5's erratum text, √(1 + 64β²/α² x¹⁴ sinh(βx⁸)), at
     /// shapes where every factor matters (α, β ≠ 1), and it differs from the correct
     /// √(1 + f′²) = √(1 + 64β²/α² x¹⁴ sinh²(βx⁸)) by the missing square.

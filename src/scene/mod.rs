@@ -591,11 +591,12 @@ impl IntegratorSpec {
         }
     }
 
-    /// This section switched to `scheme`, keeping the `[integrator.isph]` table when the new
-    /// scheme is `isph`.
+    /// This section switched to `scheme`, keeping the scheme's own table (`[integrator.isph]`,
+    /// `[integrator.verlet]`) when the section already is of that scheme.
     pub fn switched(&self, scheme: Scheme) -> Self {
         match (scheme, self) {
             (Scheme::Isph, IntegratorSpec::Isph(t)) => IntegratorSpec::Isph(t.clone()),
+            (Scheme::Verlet, IntegratorSpec::Verlet(t)) => IntegratorSpec::Verlet(t.clone()),
             _ => IntegratorSpec::of(scheme),
         }
     }
@@ -1829,6 +1830,40 @@ impl Scene {
             Some(toml::Value::Float(v)) => Some(*v),
             Some(toml::Value::Integer(v)) => Some(*v as f64),
             _ => None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Switching the scheme (`verisph compare`, a study's integrator axis) keeps the scheme's own
+    /// table when the section is already of that scheme, and otherwise gives the scheme with its
+    /// defaults: every scheme maps to itself.
+    #[test]
+    fn a_switched_integrator_keeps_its_own_table() {
+        let verlet = IntegratorSpec::Verlet(VerletTable {
+            verlet: Some(VerletSpec { euler_every: 7 }),
+        });
+        assert_eq!(verlet.switched(Scheme::Verlet).verlet_euler_every(), 7);
+        assert_eq!(
+            IntegratorSpec::of(Scheme::Leapfrog)
+                .switched(Scheme::Verlet)
+                .verlet_euler_every(),
+            VERLET_EULER_EVERY
+        );
+        assert_eq!(verlet.switched(Scheme::Leapfrog).scheme(), Scheme::Leapfrog);
+        for s in [
+            Scheme::ForwardEuler,
+            Scheme::SymplecticEuler,
+            Scheme::Leapfrog,
+            Scheme::Verlet,
+            Scheme::Isph,
+        ] {
+            assert_eq!(IntegratorSpec::of(s).scheme(), s);
+            assert_eq!(verlet.switched(s).scheme(), s);
+            println!("{s:?}: switched from Verlet(7) → {:?}", verlet.switched(s));
         }
     }
 }

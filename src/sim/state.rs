@@ -1648,7 +1648,11 @@ mod tests {
         );
         assert!(moved > 0.05, "h did not move from its start: {moved}");
         // The evaluation's own search is counted in the phase split `verisph run` prints.
-        assert!(s.phases.neighbour_builds >= 1, "{}", s.phases.neighbour_builds);
+        assert!(
+            s.phases.neighbour_builds >= 1,
+            "{}",
+            s.phases.neighbour_builds
+        );
         // Newton stops at |Δh/h| < 1e-12; the density's sensitivity to h is O(d): 1e-10.
         assert!(worst_sum < 1e-10, "{worst_sum:e}");
         assert!(worst_omega < 1e-10, "{worst_omega:e}");

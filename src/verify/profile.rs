@@ -119,12 +119,16 @@ pub fn run_until_first_failure(cases: &[Case]) -> Vec<String> {
                 println!("{}", format_row(&r));
                 if !r.passed {
                     failed.store(true, Ordering::SeqCst);
-                    failures.lock().unwrap().push(format_row(&r));
+                    failures
+                        .lock()
+                        .unwrap_or_else(|p| p.into_inner())
+                        .push(format_row(&r));
                 }
             });
         }
     });
-    failures.into_inner().unwrap()
+    // A worker that panicked poisons the lock; the rows it holds are still the failures.
+    failures.into_inner().unwrap_or_else(|p| p.into_inner())
 }
 
 /// Select `filters` from every embedded case and run them until the first failure; the
