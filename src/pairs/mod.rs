@@ -111,7 +111,7 @@ impl<'a, K: Kernel<D>, const D: usize> Neighbours<'a, K, D> {
 
     /// The pairs (i, j ≠ i) within the support, with their gradients.
     #[inline(always)]
-    pub fn pairs(&self, i: usize) -> PairIter<'_, 'a, K, D, false> {
+    pub fn pairs(&self, i: usize) -> PairIter<'_, 'a, K, D, false, false> {
         PairIter {
             src: self,
             i,
@@ -122,7 +122,18 @@ impl<'a, K: Kernel<D>, const D: usize> Neighbours<'a, K, D> {
     /// The pairs (i, j) within the support, j = i included, with kernel values (summation
     /// sums).
     #[inline(always)]
-    pub fn value_pairs(&self, i: usize) -> PairIter<'_, 'a, K, D, true> {
+    pub fn value_pairs(&self, i: usize) -> PairIter<'_, 'a, K, D, true, false> {
+        PairIter {
+            src: self,
+            i,
+            js: self.list.of(i).iter(),
+        }
+    }
+
+    /// The pairs (i, j > i) within the support, with their gradients: each unordered pair once,
+    /// from its lower index (the half-pair evaluation, [`crate::physics::half`]).
+    #[inline(always)]
+    pub fn upper_pairs(&self, i: usize) -> PairIter<'_, 'a, K, D, false, true> {
         PairIter {
             src: self,
             i,
@@ -132,15 +143,18 @@ impl<'a, K: Kernel<D>, const D: usize> Neighbours<'a, K, D> {
 }
 
 /// The pairs of particle i from [`Neighbours`]: `VALUE` = false gives [`Pair::new`] for j ≠ i,
-/// true gives [`Pair::value`] with j = i included; pairs at or beyond the support are skipped.
-/// A hand-written iterator (not a chain of adaptors), so that the skip inlines into the loops.
-pub struct PairIter<'s, 'a, K, const D: usize, const VALUE: bool> {
+/// true gives [`Pair::value`] with j = i included; `UPPER` keeps j > i only (skipped before any
+/// arithmetic); pairs at or beyond the support are skipped. A hand-written iterator (not a
+/// chain of adaptors), so that the skip inlines into the loops.
+pub struct PairIter<'s, 'a, K, const D: usize, const VALUE: bool, const UPPER: bool> {
     src: &'s Neighbours<'a, K, D>,
     i: usize,
     js: std::slice::Iter<'a, u32>,
 }
 
-impl<K: Kernel<D>, const D: usize, const VALUE: bool> Iterator for PairIter<'_, '_, K, D, VALUE> {
+impl<K: Kernel<D>, const D: usize, const VALUE: bool, const UPPER: bool> Iterator
+    for PairIter<'_, '_, K, D, VALUE, UPPER>
+{
     type Item = Pair<D>;
 
     #[inline(always)]
@@ -148,6 +162,9 @@ impl<K: Kernel<D>, const D: usize, const VALUE: bool> Iterator for PairIter<'_, 
         let src = self.src;
         for &j in self.js.by_ref() {
             let j = j as usize;
+            if UPPER && j <= self.i {
+                continue;
+            }
             if !VALUE && j == self.i {
                 continue;
             }

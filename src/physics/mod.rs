@@ -6,6 +6,7 @@
 //! artificial viscosity, laminar viscosity and the continuity equation are const-generic
 //! switches, so a term a scene does not enable is compiled out of its loop.
 
+pub mod half;
 pub mod rates;
 
 use serde::{Deserialize, Serialize};

@@ -85,27 +85,11 @@ pub fn pair_rates<
     let pos = &parts.position;
     let vel = &parts.velocity;
     let rho = &parts.density;
-    let prs = &parts.pressure;
     let mass = &parts.mass;
     let src = Neighbours::new(kernel, prm.h, domain, pos, nl);
-    if AV {
-        out.sound.resize(rho.len(), 0.0);
-        out.sound
-            .par_iter_mut()
-            .zip(rho.par_iter())
-            .for_each(|(c, &r)| *c = eos.sound_speed(r));
-    }
-    out.press.resize(rho.len(), 0.0);
-    out.press
-        .par_iter_mut()
-        .zip(rho.par_iter().zip(prs.par_iter()))
-        .for_each(|(f, (&r, &p))| *f = P::factor(p, r));
-    if CONT && Dd::ON {
-        volumes(mass, rho, &mut out.vol);
-    }
+    particle_factors::<P, Dd, AV, CONT, D>(parts, eos, out);
     let coeff = dd.coeff();
     let (sound, press, vol) = (&out.sound, &out.press, &out.vol);
-    out.drho.resize(rho.len(), 0.0);
     out.accel
         .par_iter_mut()
         .zip(out.visc.par_iter_mut().zip(out.drho.par_iter_mut()))
@@ -181,6 +165,36 @@ pub fn pair_rates<
         });
 }
 
+/// The per-particle factors of a rate pass, once per evaluation: c(ρ_i) with artificial
+/// viscosity, the pressure form's factor, V_i = m_i/ρ_i with continuity and diffusion; `drho`
+/// sized.
+pub(crate) fn particle_factors<P, Dd, const AV: bool, const CONT: bool, const D: usize>(
+    parts: &Particles<D>,
+    eos: &Tait,
+    out: &mut Rates<D>,
+) where
+    P: PressureForm,
+    Dd: super::DensityDiffusion<D>,
+{
+    let (rho, prs) = (&parts.density, &parts.pressure);
+    if AV {
+        out.sound.resize(rho.len(), 0.0);
+        out.sound
+            .par_iter_mut()
+            .zip(rho.par_iter())
+            .for_each(|(c, &r)| *c = eos.sound_speed(r));
+    }
+    out.press.resize(rho.len(), 0.0);
+    out.press
+        .par_iter_mut()
+        .zip(rho.par_iter().zip(prs.par_iter()))
+        .for_each(|(f, (&r, &p))| *f = P::factor(p, r));
+    if CONT && Dd::ON {
+        volumes(&parts.mass, rho, &mut out.vol);
+    }
+    out.drho.resize(rho.len(), 0.0);
+}
+
 /// V_j = m_j/ρ_j of every particle, into the scratch `vol`.
 fn volumes(mass: &[f64], rho: &[f64], vol: &mut Vec<f64>) {
     vol.resize(rho.len(), 0.0);
@@ -193,7 +207,7 @@ fn volumes(mass: &[f64], rho: &[f64], vol: &mut Vec<f64>) {
 /// particles when `Dd` is on (its volumes in `vol`).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn continuity_of<K: Kernel<D>, Dd: super::DensityDiffusion<D>, const D: usize>(
+pub(crate) fn continuity_of<K: Kernel<D>, Dd: super::DensityDiffusion<D>, const D: usize>(
     src: &Neighbours<'_, K, D>,
     i: usize,
     vel: &[[f64; D]],

@@ -525,6 +525,20 @@ pub struct VerletSpec {
     /// Every `euler_every`-th step is an Euler step (DualSPHysics' `VerletSteps`, 40).
     #[serde(default = "verlet_euler_every")]
     pub euler_every: u32,
+    /// How the fused pass evaluates a fluid–fluid pair: once for both particles (`half`, the
+    /// default) or from each side (`two-sided`); the same rates to round-off
+    /// ([`crate::physics::half`]).
+    #[serde(default)]
+    pub pairs: PairEvaluation,
+}
+
+/// `[integrator.verlet] pairs`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PairEvaluation {
+    #[default]
+    Half,
+    TwoSided,
 }
 
 /// Steps between the Euler steps of the Verlet scheme (DualSPHysics' `VerletSteps`).
@@ -588,6 +602,16 @@ impl IntegratorSpec {
         match self {
             IntegratorSpec::Verlet(VerletTable { verlet: Some(v) }) => v.euler_every,
             _ => verlet_euler_every(),
+        }
+    }
+
+    /// Whether the Verlet scheme's fused pass evaluates each fluid–fluid pair once.
+    pub fn half_pairs(&self) -> bool {
+        match self {
+            IntegratorSpec::Verlet(VerletTable { verlet: Some(v) }) => {
+                v.pairs == PairEvaluation::Half
+            }
+            _ => true,
         }
     }
 
@@ -1844,9 +1868,13 @@ mod tests {
     #[test]
     fn a_switched_integrator_keeps_its_own_table() {
         let verlet = IntegratorSpec::Verlet(VerletTable {
-            verlet: Some(VerletSpec { euler_every: 7 }),
+            verlet: Some(VerletSpec {
+                euler_every: 7,
+                pairs: PairEvaluation::TwoSided,
+            }),
         });
         assert_eq!(verlet.switched(Scheme::Verlet).verlet_euler_every(), 7);
+        assert!(!verlet.switched(Scheme::Verlet).half_pairs());
         assert_eq!(
             IntegratorSpec::of(Scheme::Leapfrog)
                 .switched(Scheme::Verlet)

@@ -53,6 +53,7 @@ impl Simulation {
                 .then(|| state::select_fused(&scene))
                 .flatten(),
             two_step: Default::default(),
+            half_pairs: Default::default(),
             rho_grad: Vec::new(),
             half: vec![[0.0; 2]; n],
             params: StepParams::from_scene(&scene),

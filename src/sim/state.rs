@@ -107,6 +107,8 @@ pub struct Simulation {
     /// Momentum and continuity in one pass over the pairs, for the schemes that take both at
     /// one state (Verlet), when the scene's terms have a fused loop ([`select_fused`]).
     pub(crate) fused_fn: Option<RatesFn>,
+    /// The chunk buffers of the half-pair evaluation ([`crate::physics::half`]).
+    pub half_pairs: crate::physics::half::HalfScratch,
 }
 
 /// What has left through the open top.
@@ -253,20 +255,20 @@ where
     K: RadialKernel,
     P: PressureForm,
 {
-    rates_with::<K, P, crate::physics::NoDiffusion, AV, LV, SUM, FS, false>(sim)
+    rates_with::<K, P, crate::physics::NoDiffusion, AV, LV, SUM, FS, false, false>(sim)
 }
 
 /// The rates of [`rates_impl`] (continuity density, symmetric pressure form) and the
 /// continuity pass of [`continuity_with`] at the current state, in one pass over the pairs
 /// (`pair_rates` with `CONT`): the same functions, the same sums, one neighbour iteration.
-fn fused_impl<K, Dd, const AV: bool, const LV: bool, const FS: bool>(
-    sim: &mut Simulation,
-) -> Result<()>
+/// With `HALF` each fluid–fluid pair is evaluated once for both particles
+/// ([`crate::physics::half`]; the same rates to round-off).
+fn fused_impl<K, Dd, const FS: bool, const HALF: bool>(sim: &mut Simulation) -> Result<()>
 where
     K: RadialKernel,
     Dd: DiffusionOf,
 {
-    rates_with::<K, Symmetric, Dd, AV, LV, false, FS, true>(sim)
+    rates_with::<K, Symmetric, Dd, true, false, false, FS, true, HALF>(sim)
 }
 
 /// One evaluation of the explicit rates: the Verlet list kept or rebuilt, summation density
@@ -281,6 +283,7 @@ fn rates_with<
     const SUM: bool,
     const FS: bool,
     const CONT: bool,
+    const HALF: bool,
 >(
     sim: &mut Simulation,
 ) -> Result<()>
@@ -315,16 +318,30 @@ where
     sim.boundary
         .prepare(&mut sim.parts, &sim.nl, &sim.domain, &sim.eos);
     let dd = Dd::of(sim);
-    pair_rates::<K, P, Dd, AV, LV, FS, CONT, 2>(
-        &k,
-        &sim.parts,
-        &sim.nl,
-        &sim.domain,
-        &sim.eos,
-        &sim.prm,
-        dd,
-        &mut sim.rates,
-    );
+    if HALF {
+        crate::physics::half::pair_rates_half::<K, Dd, FS, 2>(
+            &k,
+            &sim.parts,
+            &sim.nl,
+            &sim.domain,
+            &sim.eos,
+            &sim.prm,
+            dd,
+            &mut sim.rates,
+            &mut sim.half_pairs,
+        );
+    } else {
+        pair_rates::<K, P, Dd, AV, LV, FS, CONT, 2>(
+            &k,
+            &sim.parts,
+            &sim.nl,
+            &sim.domain,
+            &sim.eos,
+            &sim.prm,
+            dd,
+            &mut sim.rates,
+        );
+    }
     sim.boundary
         .add_rates(&sim.parts, &sim.nl, &sim.eos, &mut sim.rates);
     if CONT {
@@ -351,21 +368,22 @@ where
     Ok(())
 }
 
-fn fused_with<K: RadialKernel, Dd: DiffusionOf>(s: &Scene) -> RatesFn {
-    if s.boundary.free_slip_particles() {
-        fused_impl::<K, Dd, true, false, true>
-    } else {
-        fused_impl::<K, Dd, true, false, false>
+fn fused_with<K: RadialKernel, Dd: DiffusionOf>(s: &Scene, half: bool) -> RatesFn {
+    match (s.boundary.free_slip_particles(), half) {
+        (true, true) => fused_impl::<K, Dd, true, true>,
+        (true, false) => fused_impl::<K, Dd, true, false>,
+        (false, true) => fused_impl::<K, Dd, false, true>,
+        (false, false) => fused_impl::<K, Dd, false, false>,
     }
 }
 
-fn pick_fused<K: RadialKernel>(_k: K, s: &Scene) -> Option<RatesFn> {
+fn pick_fused<K: RadialKernel>(_k: K, s: &Scene, half: bool) -> Option<RatesFn> {
     use crate::physics::{Fourtakas, MolteniColagrossi, NoDiffusion};
     use crate::scene::DensityDiffusionModel as M;
     match s.physics.density_diffusion.as_ref().map(|d| d.model) {
-        None => Some(fused_with::<K, NoDiffusion>(s)),
-        Some(M::MolteniColagrossi) => Some(fused_with::<K, MolteniColagrossi>(s)),
-        Some(M::Fourtakas) => Some(fused_with::<K, Fourtakas<2>>(s)),
+        None => Some(fused_with::<K, NoDiffusion>(s, half)),
+        Some(M::MolteniColagrossi) => Some(fused_with::<K, MolteniColagrossi>(s, half)),
+        Some(M::Fourtakas) => Some(fused_with::<K, Fourtakas<2>>(s, half)),
         Some(M::Antuono) => None,
     }
 }
@@ -375,6 +393,11 @@ fn pick_fused<K: RadialKernel>(_k: K, s: &Scene) -> Option<RatesFn> {
 /// pressure form, artificial viscosity, no laminar viscosity; no diffusion, Molteni–Colagrossi
 /// or Fourtakas). Other scenes take the two passes at the same state (the same result).
 pub(crate) fn select_fused(s: &Scene) -> Option<RatesFn> {
+    select_fused_as(s, s.integrator.half_pairs())
+}
+
+/// [`select_fused`] with the half-pair evaluation (`half`) or the two-sided one.
+pub(crate) fn select_fused_as(s: &Scene, half: bool) -> Option<RatesFn> {
     let ok = !s.physics.variable_h
         && s.physics.density == DensityMode::Continuity
         && s.physics.pressure == PressureFormName::Symmetric
@@ -383,7 +406,7 @@ pub(crate) fn select_fused(s: &Scene) -> Option<RatesFn> {
     if !ok {
         return None;
     }
-    crate::with_kernel!(s.particles.kernel, k => pick_fused(k, s))
+    crate::with_kernel!(s.particles.kernel, k => pick_fused(k, s, half))
 }
 
 /// Gravity on the fluid particles (skipped when there is none).
@@ -1330,65 +1353,170 @@ mod tests {
         assert!(sheared > 0.0, "a shear is corrected");
     }
 
-    /// The fused momentum-and-continuity pass of the Verlet scheme gives bitwise the rates of
-    /// the momentum pass followed by the continuity pass at the same state, for each diffusion
-    /// model it compiles and with free-slip extrapolated walls (the `buchner` scene), on a
-    /// state with every term active (perturbed densities and velocities).
+    /// A state of `name` with the Verlet scheme and every fused term active: densities and
+    /// fluid velocities perturbed.
+    fn fused_state(name: &str, extra: &[&str]) -> Simulation {
+        let mut sets = vec!["integrator.scheme=\"verlet\"".to_string()];
+        sets.extend(extra.iter().map(|s| s.to_string()));
+        let (scene, _) = Scene::load(name, &sets).unwrap();
+        let mut s = Simulation::new(scene).unwrap();
+        assert!(s.fused_fn.is_some(), "{name} {extra:?}: no fused loop");
+        for i in 0..s.parts.len() {
+            let f = (i as f64 * 0.7).sin();
+            s.parts.density[i] *= 1.0 + 0.01 * f;
+            if i < s.parts.n_fluid {
+                s.parts.velocity[i] = [0.3 * f, -0.2 * (i as f64 * 1.3).cos()];
+            }
+        }
+        s
+    }
+
+    type RateSet = (Vec<[f64; 2]>, Vec<[f64; 2]>, Vec<f64>);
+
+    /// The rates by the fused pass, half-pair (`Some(true)`) or two-sided (`Some(false)`), or
+    /// by the two passes (`None`).
+    fn rates_by(s: &mut Simulation, half: Option<bool>) -> RateSet {
+        s.fused_fn = half.and_then(|h| select_fused_as(&s.scene, h));
+        s.evaluate_together().unwrap();
+        (
+            s.rates.accel.clone(),
+            s.rates.visc.clone(),
+            s.rates.drho.clone(),
+        )
+    }
+
+    const FUSED_CASES: [(&str, &[&str]); 4] = [
+        ("dam-break-dynamic", &[]),
+        (
+            "dam-break-dynamic",
+            &[
+                "physics.density_diffusion.model=\"molteni-colagrossi\"",
+                "physics.density_diffusion.delta=0.1",
+            ],
+        ),
+        (
+            "dam-break-dynamic",
+            &[
+                "physics.density_diffusion.model=\"fourtakas\"",
+                "physics.density_diffusion.delta=0.1",
+            ],
+        ),
+        ("buchner", &["particles.dx=0.06"]),
+    ];
+
+    /// The fused momentum-and-continuity pass of the Verlet scheme, two-sided, gives bitwise
+    /// the rates of the momentum pass followed by the continuity pass at the same state, for
+    /// each diffusion model it compiles and with free-slip extrapolated walls (the `buchner`
+    /// scene), on a state with every term active.
     #[test]
     fn the_fused_pass_is_bitwise_the_two_passes() {
-        let cases: [(&str, &[&str]); 4] = [
-            ("dam-break-dynamic", &[]),
-            (
-                "dam-break-dynamic",
-                &[
-                    "physics.density_diffusion.model=\"molteni-colagrossi\"",
-                    "physics.density_diffusion.delta=0.1",
-                ],
-            ),
-            (
-                "dam-break-dynamic",
-                &[
-                    "physics.density_diffusion.model=\"fourtakas\"",
-                    "physics.density_diffusion.delta=0.1",
-                ],
-            ),
-            ("buchner", &["particles.dx=0.06"]),
-        ];
-        for (name, extra) in cases {
-            let mut sets = vec!["integrator.scheme=\"verlet\"".to_string()];
-            sets.extend(extra.iter().map(|s| s.to_string()));
-            let (scene, _) = Scene::load(name, &sets).unwrap();
-            let mut s = Simulation::new(scene).unwrap();
-            assert!(s.fused_fn.is_some(), "{name} {extra:?}: no fused loop");
-            for i in 0..s.parts.len() {
-                let f = (i as f64 * 0.7).sin();
-                s.parts.density[i] *= 1.0 + 0.01 * f;
-                if i < s.parts.n_fluid {
-                    s.parts.velocity[i] = [0.3 * f, -0.2 * (i as f64 * 1.3).cos()];
-                }
-            }
-            s.evaluate_together().unwrap();
-            let fused = (
-                s.rates.accel.clone(),
-                s.rates.visc.clone(),
-                s.rates.drho.clone(),
-            );
-            s.fused_fn = None;
-            s.evaluate_together().unwrap();
-            let dmax = s.rates.drho.iter().fold(0.0f64, |m, d| m.max(d.abs()));
-            let vmax = s.rates.visc.iter().fold(0.0f64, |m, v| m.max(v[0].abs()));
+        for (name, extra) in FUSED_CASES {
+            let mut s = fused_state(name, extra);
+            let fused = rates_by(&mut s, Some(false));
+            let two = rates_by(&mut s, None);
+            let dmax = two.2.iter().fold(0.0f64, |m, d| m.max(d.abs()));
+            let vmax = two.1.iter().fold(0.0f64, |m, v| m.max(v[0].abs()));
             println!("{name} {extra:?}: max |dρ/dt| {dmax:e}, max |a_visc,x| {vmax:e}");
             assert!(dmax > 0.0 && vmax > 0.0, "{name}: a term was inactive");
-            assert!(
-                fused.0 == s.rates.accel,
-                "{name} {extra:?}: acceleration differs"
-            );
-            assert!(
-                fused.1 == s.rates.visc,
-                "{name} {extra:?}: viscous part differs"
-            );
-            assert!(fused.2 == s.rates.drho, "{name} {extra:?}: dρ/dt differs");
+            assert!(fused.0 == two.0, "{name} {extra:?}: acceleration differs");
+            assert!(fused.1 == two.1, "{name} {extra:?}: viscous part differs");
+            assert!(fused.2 == two.2, "{name} {extra:?}: dρ/dt differs");
         }
+    }
+
+    /// The largest difference between two rate sets relative to the largest magnitude of the
+    /// second: (acceleration, viscous part, dρ/dt).
+    fn rel_diff(a: &RateSet, b: &RateSet) -> [f64; 3] {
+        fn rel(x: impl Iterator<Item = (f64, f64)>) -> f64 {
+            let (mut d, mut m) = (0.0f64, 0.0f64);
+            for (p, q) in x {
+                d = d.max((p - q).abs());
+                m = m.max(q.abs());
+            }
+            d / m
+        }
+        let flat = |v: &[[f64; 2]], w: &[[f64; 2]]| {
+            v.iter()
+                .zip(w)
+                .flat_map(|(p, q)| [(p[0], q[0]), (p[1], q[1])])
+                .collect::<Vec<_>>()
+        };
+        [
+            rel(flat(&a.0, &b.0).into_iter()),
+            rel(flat(&a.1, &b.1).into_iter()),
+            rel(a.2.iter().copied().zip(b.2.iter().copied())),
+        ]
+    }
+
+    /// The half-pair evaluation (each fluid–fluid pair once, for both particles; the default
+    /// fused pass) gives the two-sided rates to round-off, in one chunk and in several (a
+    /// chunk of 97 particles: the buffers of earlier chunks reach into later ones). The bound:
+    /// the sums differ only in the order and grouping of their ~30 terms per particle (the
+    /// mass applied after the unit-mass term), so by 30·2ε times the largest term; 1e-11 of
+    /// the largest rate allows terms 300× the largest rate (a hydrostatic pressure sum
+    /// cancels by about 10²). A term of the wrong sign or the wrong particle's mass on j's side
+    /// makes the difference O(1).
+    #[test]
+    fn the_half_pair_pass_is_the_two_sided_pass_to_round_off() {
+        for (name, extra) in FUSED_CASES {
+            for chunk in [None, Some(97)] {
+                let mut s = fused_state(name, extra);
+                s.half_pairs.chunk = chunk;
+                let half = rates_by(&mut s, Some(true));
+                assert_eq!(s.half_pairs.fallbacks, 0, "{name}: fell back");
+                let two = rates_by(&mut s, Some(false));
+                let d = rel_diff(&half, &two);
+                println!(
+                    "{name} {extra:?} chunk {chunk:?} ({} fluid): relative difference a {:.1e}, a_visc {:.1e}, dρ/dt {:.1e}",
+                    s.parts.n_fluid, d[0], d[1], d[2]
+                );
+                for (k, what) in ["acceleration", "viscous part", "dρ/dt"].iter().enumerate() {
+                    assert!(
+                        d[k] < 1e-11,
+                        "{name} {extra:?} chunk {chunk:?}: {what} {:e}",
+                        d[k]
+                    );
+                }
+            }
+        }
+    }
+
+    /// Where the particle order has degraded (the fluid particles shuffled), the chunks'
+    /// buffers would span the whole fluid: the half-pair pass falls back to the two-sided one,
+    /// counted, and gives its rates bit for bit.
+    #[test]
+    fn a_shuffled_order_falls_back_to_the_two_sided_pass() {
+        let mut s = fused_state("dam-break-dynamic", &[]);
+        s.half_pairs.chunk = Some(16);
+        let n = s.parts.n_fluid;
+        // A fixed permutation of the fluid particles: k → 7919·k mod n (n is not a multiple of
+        // 7919, a prime), applied to every per-particle array.
+        assert_ne!(n % 7919, 0);
+        let perm: Vec<usize> = (0..n).map(|k| (7919 * k) % n).collect();
+        let p = &mut s.parts;
+        let shuffle = |v: &mut Vec<f64>| {
+            *v = (0..v.len())
+                .map(|k| if k < n { v[perm[k]] } else { v[k] })
+                .collect()
+        };
+        shuffle(&mut p.density);
+        shuffle(&mut p.pressure);
+        shuffle(&mut p.mass);
+        let sh2 = |v: &mut Vec<[f64; 2]>| {
+            *v = (0..v.len())
+                .map(|k| if k < n { v[perm[k]] } else { v[k] })
+                .collect()
+        };
+        sh2(&mut p.position);
+        sh2(&mut p.velocity);
+        let half = rates_by(&mut s, Some(true));
+        println!(
+            "{n} fluid shuffled, chunk 16: {} evaluation(s), {} fallback(s)",
+            s.half_pairs.evaluations, s.half_pairs.fallbacks
+        );
+        assert_eq!(s.half_pairs.fallbacks, 1);
+        let two = rates_by(&mut s, Some(false));
+        assert!(half == two, "the fallback is the two-sided pass");
     }
 
     /// The continuity pass at other positions than the list's (leapfrog's x^(n+½)) checks the
