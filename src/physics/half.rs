@@ -41,7 +41,7 @@ pub fn chunk_len(n_fluid: usize) -> usize {
 /// The chunks' buffers, kept between evaluations (no allocation once they have grown).
 #[derive(Clone, Debug, Default)]
 pub struct HalfScratch {
-    bufs: Vec<Vec<f64>>,
+    bufs: Vec<Vec<Slot<2>>>,
     /// Per chunk, one past its largest fluid index reached.
     hi: Vec<usize>,
     /// The running maximum of `hi` (to find the first chunk that reaches a particle).
@@ -53,30 +53,48 @@ pub struct HalfScratch {
     pub chunk: Option<usize>,
 }
 
-/// One particle's slots in a buffer: pressure acceleration (D), viscous acceleration (D),
-/// continuity, diffusion.
-const fn stride(d: usize) -> usize {
-    2 * d + 2
+/// One particle's sums in a chunk's buffer.
+#[derive(Clone, Copy, Debug)]
+pub struct Slot<const D: usize> {
+    /// The pressure acceleration.
+    acc: [f64; D],
+    /// The viscous acceleration.
+    visc: [f64; D],
+    /// The continuity sum and the diffusion sum.
+    cont: f64,
+    diff: f64,
+}
+
+impl<const D: usize> Default for Slot<D> {
+    fn default() -> Self {
+        Slot {
+            acc: [0.0; D],
+            visc: [0.0; D],
+            cont: 0.0,
+            diff: 0.0,
+        }
+    }
 }
 
 /// The fused pass (symmetric pressure form, artificial viscosity, no laminar viscosity) with
 /// each fluid–fluid pair once: the rates of [`super::rates::pair_rates`] with `CONT`, to
 /// round-off. `FS`: free-slip wall particles (no viscous term with them).
 #[allow(clippy::too_many_arguments)]
-pub fn pair_rates_half<K, Dd, const FS: bool, const D: usize>(
+pub fn pair_rates_half<K, Dd, const FS: bool>(
     kernel: &K,
-    parts: &Particles<D>,
+    parts: &Particles<2>,
     nl: &NeighbourList,
-    domain: &Domain<D>,
+    domain: &Domain<2>,
     eos: &Tait,
     prm: &PairParams,
     dd: Dd,
-    out: &mut Rates<D>,
+    out: &mut Rates<2>,
     scratch: &mut HalfScratch,
 ) where
-    K: Kernel<D>,
-    Dd: super::DensityDiffusion<D>,
+    K: Kernel<2>,
+    Dd: super::DensityDiffusion<2>,
 {
+    const D: usize = 2;
     let n_fluid = parts.n_fluid;
     let n = parts.len();
     let len = scratch.chunk.unwrap_or_else(|| chunk_len(n_fluid)).max(1);
@@ -116,7 +134,6 @@ pub fn pair_rates_half<K, Dd, const FS: bool, const D: usize>(
     let src = Neighbours::new(kernel, prm.h, domain, pos, nl);
     let coeff = dd.coeff();
     let (sound, press, vol) = (&out.sound, &out.press, &out.vol);
-    let st = stride(D);
     scratch.bufs.resize_with(n_chunks, Vec::new);
     let hi = &scratch.hi;
     scratch
@@ -126,10 +143,9 @@ pub fn pair_rates_half<K, Dd, const FS: bool, const D: usize>(
         .for_each(|(c, buf)| {
             let (a, b) = (c * len, ((c + 1) * len).min(n_fluid));
             buf.clear();
-            buf.resize((hi[c] - a) * st, 0.0);
+            buf.resize(hi[c] - a, Slot::default());
             for i in a..b {
                 let (vi, rhoi, fi, ci, mi) = (&vel[i], rho[i], press[i], sound[i], mass[i]);
-                let li = (i - a) * st;
                 for p in src.upper_pairs(i) {
                     let j = p.j;
                     let mj = mass[j];
@@ -148,31 +164,35 @@ pub fn pair_rates_half<K, Dd, const FS: bool, const D: usize>(
                     } else {
                         [0.0; D]
                     };
+                    let si = &mut buf[i - a];
                     for k in 0..D {
-                        buf[li + k] += mj * dp[k];
-                        buf[li + D + k] += mj * dv[k];
+                        si.acc[k] += mj * dp[k];
+                        si.visc[k] += mj * dv[k];
                     }
-                    buf[li + 2 * D] += mj * cont;
+                    si.cont += mj * cont;
+                    let lap_ij = if Dd::ON && fluid_j {
+                        // The Cleary–Monaghan factor x_ij·∇_i W_ij/(r² + η²) is symmetric; ψ
+                        // is taken from each side (Fourtakas' ψ_ji ≠ −ψ_ij beyond first order).
+                        let lap = terms::density_diffusion(coeff, 1.0, 1.0, &p, prm.eta2);
+                        si.diff += lap * dd.psi(i, j, rhoi, rho[j], &p.x_ij) * vol[j];
+                        lap
+                    } else {
+                        0.0
+                    };
                     if !fluid_j {
                         continue;
                     }
                     // Particle j's side: ∇_j W_ji = −∇_i W_ij, v_ji·∇_j W_ji = v_ij·∇_i W_ij,
                     // the pressure and viscous coefficients symmetric in (i, j).
-                    let lj = (j - a) * st;
+                    let sj = &mut buf[j - a];
                     for k in 0..D {
-                        buf[lj + k] -= mi * dp[k];
-                        buf[lj + D + k] -= mi * dv[k];
+                        sj.acc[k] -= mi * dp[k];
+                        sj.visc[k] -= mi * dv[k];
                     }
-                    buf[lj + 2 * D] += mi * cont;
+                    sj.cont += mi * cont;
                     if Dd::ON {
-                        // The Cleary–Monaghan factor x_ij·∇_i W_ij/(r² + η²) is symmetric; ψ
-                        // is taken from each side (Fourtakas' ψ_ji ≠ −ψ_ij beyond first order).
-                        let lap = terms::density_diffusion(coeff, 1.0, 1.0, &p, prm.eta2);
                         let neg: [f64; D] = p.x_ij.map(|x| -x);
-                        let psi_ij = dd.psi(i, j, rhoi, rho[j], &p.x_ij);
-                        let psi_ji = dd.psi(j, i, rho[j], rhoi, &neg);
-                        buf[li + 2 * D + 1] += lap * psi_ij * vol[j];
-                        buf[lj + 2 * D + 1] += lap * psi_ji * vol[i];
+                        sj.diff += lap_ij * dd.psi(j, i, rho[j], rhoi, &neg) * vol[i];
                     }
                 }
             }
@@ -197,14 +217,13 @@ pub fn pair_rates_half<K, Dd, const FS: bool, const D: usize>(
                 if hi[c] <= i {
                     continue;
                 }
-                let l = (i - c * len) * st;
-                let slot = &bufs[c][l..l + st];
+                let slot = &bufs[c][i - c * len];
                 for k in 0..D {
-                    acc[k] += slot[k];
-                    visc[k] += slot[D + k];
+                    acc[k] += slot.acc[k];
+                    visc[k] += slot.visc[k];
                 }
-                s += slot[2 * D];
-                diff += slot[2 * D + 1];
+                s += slot.cont;
+                diff += slot.diff;
             }
             for k in 0..D {
                 acc[k] += visc[k];

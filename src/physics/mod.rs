@@ -144,7 +144,8 @@ pub struct Fourtakas<const D: usize> {
     pub rho0: f64,
     /// ρ0 g/B.
     pub g_over_b: [f64; D],
-    pub inv_gamma: f64,
+    /// (1 + a)^(1/γ) − 1 with its series coefficients computed once.
+    pub hydro: PowM1,
 }
 
 impl<const D: usize> DensityDiffusion<D> for Fourtakas<D> {
@@ -155,7 +156,7 @@ impl<const D: usize> DensityDiffusion<D> for Fourtakas<D> {
     #[inline(always)]
     fn psi(&self, _: usize, _: usize, rho_i: f64, rho_j: f64, x_ij: &[f64; D]) -> f64 {
         let gz: f64 = (0..D).map(|k| self.g_over_b[k] * x_ij[k]).sum();
-        let hydro = self.rho0 * pow_m1(gz, self.inv_gamma);
+        let hydro = self.rho0 * self.hydro.eval(gz);
         rho_i - rho_j - hydro
     }
 }
@@ -167,16 +168,40 @@ impl<const D: usize> DensityDiffusion<D> for Fourtakas<D> {
 /// series costs no transcendental call (a `powf` per pair was a fifth of the dam break's step).
 #[inline(always)]
 pub fn pow_m1(a: f64, e: f64) -> f64 {
-    if a.abs() < 1e-3 {
-        // Horner form of e a [1 + (e−1)/2 a [1 + (e−2)/3 a [1 + (e−3)/4 a [1 + (e−4)/5 a
-        // [1 + (e−5)/6 a]]]]].
-        let mut s = 1.0;
-        for k in (1..6).rev() {
-            s = 1.0 + (e - k as f64) / (k as f64 + 1.0) * a * s;
+    PowM1::new(e).eval(a)
+}
+
+/// [`pow_m1`] for one exponent, the series' coefficients (e − k)/(k + 1) divided once (the
+/// same bits as [`pow_m1`]; per pair the five divisions were a tenth of the fused pass).
+#[derive(Clone, Copy, Debug)]
+pub struct PowM1 {
+    e: f64,
+    c: [f64; 5],
+}
+
+impl PowM1 {
+    pub fn new(e: f64) -> Self {
+        PowM1 {
+            e,
+            c: std::array::from_fn(|k| (e - (k + 1) as f64) / ((k + 1) as f64 + 1.0)),
         }
-        e * a * s
-    } else {
-        (e * a.ln_1p()).exp_m1()
+    }
+
+    /// (1 + a)^e − 1.
+    #[inline(always)]
+    pub fn eval(&self, a: f64) -> f64 {
+        let e = self.e;
+        if a.abs() < 1e-3 {
+            // Horner form of e a [1 + (e−1)/2 a [1 + (e−2)/3 a [1 + (e−3)/4 a [1 + (e−4)/5 a
+            // [1 + (e−5)/6 a]]]]].
+            let mut s = 1.0;
+            for k in (0..5).rev() {
+                s = 1.0 + self.c[k] * a * s;
+            }
+            e * a * s
+        } else {
+            (e * a.ln_1p()).exp_m1()
+        }
     }
 }
 

@@ -319,7 +319,7 @@ where
         .prepare(&mut sim.parts, &sim.nl, &sim.domain, &sim.eos);
     let dd = Dd::of(sim);
     if HALF {
-        crate::physics::half::pair_rates_half::<K, Dd, FS, 2>(
+        crate::physics::half::pair_rates_half::<K, Dd, FS>(
             &k,
             &sim.parts,
             &sim.nl,
@@ -587,7 +587,7 @@ impl DiffusionOf for crate::physics::Fourtakas<2> {
             coeff: diffusion_coeff(sim),
             rho0: sim.eos.rho0,
             g_over_b: sim.gravity.map(|g| sim.eos.rho0 * g / sim.eos.b),
-            inv_gamma: 1.0 / sim.eos.gamma,
+            hydro: crate::physics::PowM1::new(1.0 / sim.eos.gamma),
         }
     }
 }
