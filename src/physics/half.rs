@@ -103,11 +103,16 @@ pub fn pair_rates_half<K, Dd, const FS: bool>(
     scratch.hi.resize(n_chunks, 0);
     scratch.hi.par_iter_mut().enumerate().for_each(|(c, hi)| {
         let (a, b) = (c * len, ((c + 1) * len).min(n_fluid));
-        *hi = (a..b)
-            .flat_map(|i| nl.of(i).iter().map(|&j| j as usize))
-            .filter(|&j| j < n_fluid)
-            .map(|j| j + 1)
-            .fold(b, usize::max);
+        // A plain loop over the chunk's part of the list (the list is CSR: its rows a..b are
+        // one run).
+        let mut reach = b;
+        for &j in &nl.indices[nl.offsets[a]..nl.offsets[b]] {
+            let j = j as usize;
+            if j < n_fluid && j >= reach {
+                reach = j + 1;
+            }
+        }
+        *hi = reach;
     });
     let span: usize = (0..n_chunks).map(|c| scratch.hi[c] - c * len).sum();
     scratch.evaluations += 1;

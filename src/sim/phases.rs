@@ -12,6 +12,10 @@ pub struct PhaseTimes {
     pub neighbours: Duration,
     /// How many times the neighbour list was built.
     pub neighbour_builds: u64,
+    /// Fused evaluations by half pairs ([`crate::physics::half`]), and those of them that fell
+    /// back to the two-sided pass (the particle order had degraded).
+    pub half_evaluations: u64,
+    pub half_fallbacks: u64,
     /// The momentum pass: pressure, viscosity, wall terms and forces, gravity, XSPH.
     pub forces: Duration,
     /// The continuity pass (with density diffusion and its gradient pass).
@@ -58,6 +62,16 @@ impl PhaseTimes {
             .collect::<Vec<_>>()
             .join(", ")
             + &format!("; {} neighbour-list builds", self.neighbour_builds)
+            + &if self.half_evaluations > 0 {
+                format!(
+                    "; each pair once in {} of {} evaluations ({} fell back to two-sided)",
+                    self.half_evaluations - self.half_fallbacks,
+                    self.half_evaluations,
+                    self.half_fallbacks
+                )
+            } else {
+                String::new()
+            }
     }
 }
 
@@ -84,10 +98,24 @@ mod tests {
             diagnostics: Duration::from_millis(1),
             output: Duration::from_millis(4),
             neighbour_builds: 0,
+            half_evaluations: 0,
+            half_fallbacks: 0,
         };
         assert_eq!(p.integration(), Duration::from_millis(3));
         let s = p.summary();
         assert!(s.contains("forces 0.01 s (28 %)"), "{s}");
         assert!(s.contains("integration 0.00 s (17 %)"), "{s}");
+        assert!(!s.contains("pair once"), "{s}");
+        let h = PhaseTimes {
+            half_evaluations: 40,
+            half_fallbacks: 3,
+            ..p
+        };
+        assert!(
+            h.summary()
+                .ends_with("each pair once in 37 of 40 evaluations (3 fell back to two-sided)"),
+            "{}",
+            h.summary()
+        );
     }
 }

@@ -330,6 +330,8 @@ where
             &mut sim.rates,
             &mut sim.half_pairs,
         );
+        sim.phases.half_evaluations = sim.half_pairs.evaluations;
+        sim.phases.half_fallbacks = sim.half_pairs.fallbacks;
     } else {
         pair_rates::<K, P, Dd, AV, LV, FS, CONT, 2>(
             &k,
