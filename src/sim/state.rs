@@ -1483,6 +1483,35 @@ mod tests {
         }
     }
 
+    /// The half-pair pass with several chunks (97 particles each, 33 chunks for the 3 200
+    /// fluid particles) gives the same bits on one thread and on two: the chunks' sums are in
+    /// the order of their particles, the gather in chunk order, whatever thread runs them.
+    #[test]
+    fn the_half_pair_pass_is_bitwise_the_same_on_one_and_two_threads() {
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut s = fused_state("dam-break-dynamic", FUSED_CASES[2].1);
+                s.half_pairs.chunk = Some(97);
+                let r = rates_by(&mut s, Some(true));
+                assert_eq!(s.half_pairs.fallbacks, 0);
+                (r, rayon::current_num_threads())
+            })
+        };
+        let ((one, t1), (two, t2)) = (run(1), run(2));
+        let amax = one
+            .0
+            .iter()
+            .fold(0.0f64, |m, a| m.max(a[0].abs().max(a[1].abs())));
+        println!("{t1} and {t2} threads: 3200 fluid in chunks of 97, max |a| {amax:e}");
+        assert_eq!((t1, t2), (1, 2));
+        assert!(amax > 0.0);
+        assert!(one == two, "the rates differ between one and two threads");
+    }
+
     /// Where the particle order has degraded (the fluid particles shuffled), the chunks'
     /// buffers would span the whole fluid: the half-pair pass falls back to the two-sided one,
     /// counted, and gives its rates bit for bit.
