@@ -170,9 +170,15 @@ fn frame_of(cloud: &PointCloud, t: f64) -> std::result::Result<Frame, String> {
 const ROW_SCHEMA: &str =
     r#"{"type":"object","description":"verisph diagnostics row (see README: diagnostics.csv)"}"#;
 
+/// An open recording. It is complete only when [`Recorder::finish`] closes it: a recorder
+/// dropped without that (an error path that returned early, a panic) leaves the file as an
+/// interrupted process leaves it, its complete chunks and no summary or footer, so that
+/// [`read`] says `complete = false` instead of a run that did not end well passing as one
+/// that did. (mcap's own `Writer` would write the footer when dropped.)
 pub struct Recorder {
     path: PathBuf,
-    writer: ::mcap::Writer<BufWriter<std::fs::File>>,
+    /// `None` once finished or abandoned.
+    writer: Option<::mcap::Writer<BufWriter<std::fs::File>>>,
     frames: u16,
     rows: u16,
     /// `/probe/<name>` and `/gauge/<name>` channels, in scene order.
@@ -237,7 +243,7 @@ impl Recorder {
             .collect::<Result<Vec<_>>>()?;
         Ok(Recorder {
             path: path.to_path_buf(),
-            writer,
+            writer: Some(writer),
             frames,
             rows,
             probes,
@@ -255,7 +261,7 @@ impl Recorder {
             log_time: ns,
             publish_time: ns,
         };
-        self.writer
+        self.open()?
             .write_to_known_channel(&header, data)
             .map_err(|e| err(&self.path, e))
     }
@@ -266,7 +272,7 @@ impl Recorder {
         let r = serde_json::to_vec(row).map_err(|e| err(&self.path, e))?;
         self.write(self.frames, frame.t, &f)?;
         self.write(self.rows, frame.t, &r)?;
-        self.writer.flush().map_err(|e| err(&self.path, e))
+        self.open()?.flush().map_err(|e| err(&self.path, e))
     }
 
     /// Record the `k`-th probe's sample (it lands in the chunk the next frame finishes).
@@ -281,16 +287,39 @@ impl Recorder {
         self.write(self.gauges[k], sample.t, &d)
     }
 
-    /// Leave the file as an interrupted process leaves it: the complete chunks written by
-    /// [`Recorder::record`], no summary or footer ([`read`] recovers it). The writer would
-    /// finish the file when dropped, so it is forgotten (its buffers are already flushed).
-    pub fn abandon(self) {
-        std::mem::forget(self.writer);
+    fn open(&mut self) -> Result<&mut ::mcap::Writer<BufWriter<std::fs::File>>> {
+        self.writer
+            .as_mut()
+            .ok_or_else(|| err(&self.path, "the recording is already closed"))
     }
 
+    /// Leave the file as an interrupted process leaves it: the complete chunks written by
+    /// [`Recorder::record`], no summary or footer ([`read`] recovers it). What dropping an
+    /// unfinished recorder does too.
+    pub fn abandon(mut self) {
+        self.close_unfinished();
+    }
+
+    /// Write the summary and footer: the recording is complete.
     pub fn finish(mut self) -> Result<()> {
-        self.writer.finish().map_err(|e| err(&self.path, e))?;
+        if let Some(mut w) = self.writer.take() {
+            w.finish().map_err(|e| err(&self.path, e))?;
+        }
         Ok(())
+    }
+
+    /// The stream without the summary (`into_inner` writes none), its buffer flushed.
+    fn close_unfinished(&mut self) {
+        if let Some(w) = self.writer.take() {
+            let mut stream = w.into_inner();
+            let _ = std::io::Write::flush(&mut stream);
+        }
+    }
+}
+
+impl Drop for Recorder {
+    fn drop(&mut self) {
+        self.close_unfinished();
     }
 }
 
@@ -486,6 +515,48 @@ mod tests {
             (&f.density, &f.pressure, &f.kind),
             (&frame.density, &frame.pressure, &frame.kind)
         );
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// A recorder dropped without `finish` leaves the file as an interrupted run does (its
+    /// recorded frame readable, `complete = false`); `finish` makes it complete. So a run that
+    /// forgot to close its recording (or a `finish` that does nothing) is not taken for one
+    /// that ended well.
+    #[test]
+    fn a_recording_is_complete_only_when_finished() {
+        let dir = std::env::temp_dir().join(format!("verisph-finish-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let frame = Frame {
+            t: 0.5,
+            step: 3,
+            x: vec![0.25],
+            y: vec![0.75],
+            vx: vec![1.0],
+            vy: vec![-1.0],
+            density: vec![1000.0],
+            pressure: vec![2.0],
+            kind: vec![0],
+        };
+        let row = Row::default();
+        let outcome = |finish: bool| {
+            let path = dir.join(format!("{finish}.mcap"));
+            let mut rec = Recorder::create(&path, &["p"], &[]).unwrap();
+            rec.record(&frame, &row).unwrap();
+            if finish {
+                rec.finish().unwrap();
+            } else {
+                drop(rec);
+            }
+            let back = read(&path).unwrap();
+            println!(
+                "finish = {finish}: complete = {}, {} frame(s)",
+                back.complete,
+                back.frames.len()
+            );
+            (back.complete, back.frames.len())
+        };
+        assert_eq!(outcome(true), (true, 1));
+        assert_eq!(outcome(false), (false, 1));
         std::fs::remove_dir_all(&dir).ok();
     }
 }

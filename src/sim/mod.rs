@@ -918,7 +918,10 @@ mod tests {
         };
         run(scene, &opts).unwrap();
         let cp = checkpoint::Checkpoint::read(&dir).unwrap();
+        // The finished run closed its recording (`Writers::finish`).
+        let recording = output::mcap::read(&dir.join("run.mcap")).unwrap();
         let _ = std::fs::remove_dir_all(&dir);
+        assert!(recording.complete, "the finished run's MCAP has no footer");
         println!(
             "checkpoint at t = {} (last_checkpoint {})",
             cp.t, cp.driver.last_checkpoint
