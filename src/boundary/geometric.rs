@@ -182,8 +182,18 @@ mod tests {
                 Some(&c)
             ));
         }
-        let (mut x, mut v) = ([-0.1, 1.2], [-2.0, 1.0]);
-        assert!(reflect(&mut x, &mut v, [0.0, 0.0], [1.0, 1.0], None));
-        assert_eq!((x, v), ([0.1, 0.8], [2.0, -1.0]));
+        // A box away from the origin and not of unit size (so that 2·lo and 2·hi are not
+        // 2/lo and 2/hi), exact binary values: across the low x face and the high y face, then
+        // the high x face and the low y face.
+        let (lo, hi) = ([0.25, -0.5], [1.0, 1.5]);
+        let (mut x, mut v) = ([0.125, 1.75], [-2.0, 1.0]);
+        assert!(reflect(&mut x, &mut v, lo, hi, None));
+        assert_eq!((x, v), ([0.375, 1.25], [2.0, -1.0]));
+        let (mut x, mut v) = ([1.5, -0.75], [3.0, -0.5]);
+        assert!(reflect(&mut x, &mut v, lo, hi, None));
+        assert_eq!((x, v), ([0.5, -0.25], [-3.0, 0.5]));
+        let (mut x, mut v) = ([0.5, 0.5], [3.0, -0.5]);
+        assert!(!reflect(&mut x, &mut v, lo, hi, None));
+        assert_eq!((x, v), ([0.5, 0.5], [3.0, -0.5]));
     }
 }
