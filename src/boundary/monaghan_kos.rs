@@ -47,6 +47,9 @@ impl NormalLaw for MonaghanKos {
 impl NormalLaw for MonaghanKosPrinted {
     const NAME: &'static str = "monaghan-kos-printed";
 
+    /// (5.1–5.2) as printed have no range (no q < 1: past y = 2p0 the factor 1 − q turns the
+    /// force into an attraction that never ends); the printed law is evaluated within the
+    /// published law's reach, so that it differs from it only in what was misprinted.
     fn reach(s: &Scales) -> f64 {
         2.0 * s.p0
     }

@@ -104,3 +104,72 @@ impl<L: NormalLaw> Boundary for NormalForceWall<L> {
         });
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::boundary::monaghan_2005::{Monaghan2005, Monaghan2005Printed};
+    use crate::boundary::monaghan_kos::MonaghanKos;
+    use crate::particles::Kind;
+
+    /// The force on each fluid particle is the sum of the law over *every* wall point (brute
+    /// force), at distances from the wall up to past the law's reach: the wall-point search
+    /// (its radius from `NormalLaw::reach`) finds all the points the law acts from, and a
+    /// particle beyond p0 from the wall (the search's radius without the reach) still feels
+    /// the force where the law says it does.
+    fn forces_are_the_law_over_every_wall_point<L: NormalLaw + Default>() {
+        let (p0, h, c) = (0.01, 0.026, 20.0);
+        let walls: Vec<[f64; 2]> = (0..=100).map(|k| [-0.5 + p0 * k as f64, 0.0]).collect();
+        let normals = vec![[0.0, 1.0]; walls.len()];
+        let domain = Domain::bounded([-0.6, -0.1], [0.6, 0.3]);
+        let wall = NormalForceWall::new(L::default(), walls, normals, &domain, p0, h, c).unwrap();
+        let mut parts = Particles::<2>::default();
+        for k in 1..=15 {
+            let y = 0.004 * k as f64;
+            parts.push(
+                Kind::Fluid,
+                [0.0123 + 0.001 * k as f64, y],
+                [0.1, -0.3],
+                1000.0,
+                0.1,
+            );
+        }
+        let mut accel = vec![[0.0; 2]; parts.len()];
+        wall.add_forces(&parts, &mut accel);
+        let (mut worst, mut beyond_p0) = (0.0f64, 0.0f64);
+        for (i, a) in accel.iter().enumerate() {
+            let (xi, vi) = (parts.position[i], parts.velocity[i]);
+            let mut want = [0.0; 2];
+            for (w, n) in wall.walls.iter().zip(&wall.normals) {
+                let d = [xi[0] - w[0], xi[1] - w[1]];
+                let m = wall.magnitude(
+                    d[0] * n[0] + d[1] * n[1],
+                    d[0] * n[1] - d[1] * n[0],
+                    vi[0] * n[0] + vi[1] * n[1],
+                );
+                want[0] += m * n[0];
+                want[1] += m * n[1];
+            }
+            let scale = want[1].abs().max(1e-300);
+            worst = worst.max((a[0] - want[0]).abs().max((a[1] - want[1]).abs()) / scale);
+            if xi[1] > 1.5 * p0 {
+                beyond_p0 = beyond_p0.max(want[1].abs());
+            }
+        }
+        println!(
+            "{}: max relative difference from the brute-force sum {worst:e}; largest force beyond 1.5 p0 {beyond_p0:e} m/s²",
+            L::NAME
+        );
+        assert!(beyond_p0 > 0.0, "{}: no force beyond 1.5 p0", L::NAME);
+        assert!(worst <= 1e-12, "{}: {worst}", L::NAME);
+    }
+
+    #[test]
+    fn every_normal_law_acts_from_every_wall_point_in_its_reach() {
+        forces_are_the_law_over_every_wall_point::<Monaghan2005>();
+        forces_are_the_law_over_every_wall_point::<Monaghan2005Printed>();
+        forces_are_the_law_over_every_wall_point::<MonaghanKos>();
+        // Not (5.1–5.2) as printed: it has no range (no q < 1), so it acts from every wall
+        // point; it is evaluated within the published law's reach (`MonaghanKosPrinted::reach`).
+    }
+}

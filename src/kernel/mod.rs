@@ -248,6 +248,26 @@ macro_rules! with_kernel {
 mod tests {
     use super::*;
 
+    /// A published constant's f64 value (what `kernel.published` prints as "off by …") is
+    /// num/den · π^(−p): the misprinted quintic 3D 3/(359π) is 0.279 % above the exact
+    /// 1/(120π) (SPEC §1: 0.28 %); and a constant without π is its plain fraction.
+    #[test]
+    fn a_published_constant_is_its_fraction_over_a_power_of_pi() {
+        let c = |num, den, pi_power| PublishedConstant {
+            num,
+            den,
+            pi_power,
+            source: "",
+        };
+        let off = c(3, 359, 1).to_f64() / c(1, 120, 1).to_f64() - 1.0;
+        println!("3/(359π) against 1/(120π): {:.4} %", 100.0 * off);
+        assert!((off - 1.0 / 359.0).abs() < 1e-14, "{off}");
+        assert!((c(10, 7, 1).to_f64() - 10.0 / (7.0 * PI)).abs() < 1e-15);
+        assert!((c(21, 16, 1).to_f64() * 16.0 * PI - 21.0).abs() < 1e-13);
+        assert_eq!(c(5, 8, 0).to_f64(), 0.625);
+        assert!((c(1, 1, 2).to_f64() * PI * PI - 1.0).abs() < 1e-15);
+    }
+
     /// w′(q)/q of every kernel (the polynomial overrides and the default) times q is w′(q), and
     /// its value at 0 is w″(0); so ∇W = σ/h^(d+2) (w′/q) x is the (x/r) ∂W/∂r it replaced.
     fn check_dw_over_q<K: RadialKernel>(k: K) {

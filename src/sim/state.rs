@@ -1838,6 +1838,26 @@ mod tests {
         }
     }
 
+    /// Gravity adds g, both components, to every fluid particle's acceleration and nothing to
+    /// the walls'. Tilted (g_x ≠ 0), since every built-in scene has g_x = 0, where `+= g_x`
+    /// and `-= g_x` agree.
+    #[test]
+    fn gravity_adds_both_components_to_the_fluid_only() {
+        let (scene, _) =
+            Scene::load("hydrostatic-tank", &["particles.dx=0.05".to_string()]).unwrap();
+        let mut s = Simulation::new(scene).unwrap();
+        s.gravity = [1.5, -9.75];
+        let n = s.parts.len();
+        s.rates.accel = vec![[0.25, 0.5]; n];
+        add_gravity(&mut s);
+        let nf = s.parts.n_fluid;
+        assert!(nf > 0 && nf < n, "{nf} fluid of {n}");
+        for (i, a) in s.rates.accel.iter().enumerate() {
+            let want = if i < nf { [1.75, -9.25] } else { [0.25, 0.5] };
+            assert_eq!(*a, want, "particle {i} (fluid: {})", i < nf);
+        }
+    }
+
     /// A point that left the catenary well over its rim (beyond the half-width, above the
     /// curve's continuation, inside the domain's box) is outside; one just inside the rim above
     /// the curve is not.

@@ -170,6 +170,22 @@ mod tests {
         assert!(st.refresh(&mut nl, &domain, 0.25, &pos).unwrap());
     }
 
+    /// A list built for other particles does not cover these, even where none moved: one
+    /// particle fewer (removed through the open top), or another support radius.
+    #[test]
+    fn a_list_covers_only_the_particles_and_support_it_was_built_for() {
+        let domain = Domain::bounded([0.0, 0.0], [1.0, 1.0]);
+        let pos: Vec<[f64; 2]> = (0..100)
+            .map(|k| [0.05 + 0.1 * (k % 10) as f64, 0.05 + 0.1 * (k / 10) as f64])
+            .collect();
+        let mut st = VerletState::default();
+        let mut nl = NeighbourList::default();
+        assert!(st.refresh(&mut nl, &domain, 0.25, &pos).unwrap());
+        assert!(st.covers(&domain, 0.25, &pos));
+        assert!(!st.covers(&domain, 0.25, &pos[..99]), "one particle fewer");
+        assert!(!st.covers(&domain, 0.2, &pos), "another support");
+    }
+
     #[test]
     fn a_short_periodic_box_takes_no_skin() {
         let d = Domain::periodic([0.0, 0.0], [1.0, 1.0]);
