@@ -1838,6 +1838,41 @@ mod tests {
         }
     }
 
+    /// The fused pass is compiled for DualSPHysics' set only (continuity density, constant h,
+    /// the symmetric pressure form, artificial viscosity, no laminar viscosity): a scene that
+    /// leaves the set in any one of the five takes the two passes (`select_fused` is None),
+    /// with half pairs or not.
+    #[test]
+    fn the_fused_pass_is_selected_only_for_its_set() {
+        use crate::scene::LaminarViscositySpec;
+        let (base, _) = Scene::load("dam-break", &[]).unwrap();
+        for half in [true, false] {
+            assert!(
+                select_fused_as(&base, half).is_some(),
+                "the dam break's own set"
+            );
+            let mut off: Vec<(&str, Scene)> = Vec::new();
+            let mut s = base.clone();
+            s.physics.variable_h = true;
+            off.push(("variable h", s));
+            let mut s = base.clone();
+            s.physics.density = DensityMode::Summation;
+            off.push(("summation density", s));
+            let mut s = base.clone();
+            s.physics.pressure = PressureFormName::PrintedD2;
+            off.push(("printed (D.2) pressure", s));
+            let mut s = base.clone();
+            s.physics.artificial_viscosity = None;
+            off.push(("no artificial viscosity", s));
+            let mut s = base.clone();
+            s.physics.laminar_viscosity = Some(LaminarViscositySpec { nu: 1e-6 });
+            off.push(("laminar viscosity", s));
+            for (what, s) in &off {
+                assert!(select_fused_as(s, half).is_none(), "{what} (half = {half})");
+            }
+        }
+    }
+
     /// Gravity adds g, both components, to every fluid particle's acceleration and nothing to
     /// the walls'. Tilted (g_x ≠ 0), since every built-in scene has g_x = 0, where `+= g_x`
     /// and `-= g_x` agree.
