@@ -46,20 +46,32 @@ mutant_dirs_lib := "-f 'src/kernel/*.rs' -f 'src/ops/*.rs' -f 'src/pairs/*.rs' -
 
 # A systematic sample of the production code's mutants: shard K of N, round-robin (every Nth
 # mutant, not a block of consecutive ones), run in shuffled order so that a run stopped early
-# is a random subsample of the shard. Summarise with
-# `python3 scripts/mutants_summary.py mutants-lib/mutants.out mutants-sim/mutants.out`. ARGS go to cargo-mutants.
-# To go on from a stopped sample, put its lists (verification/mutants/) in mutants.out/ and
-# pass `--iterate` (it skips the mutants listed as caught or unviable).
-# Two strata side by side, one job each, in a copy of the tree with a copy of target/
-# (`--copy-target`), each a round-robin shard of its own: the eight directories whose tests
-# are all in the library (mutants-lib/mutants.out, log mutants-lib.log) and src/sim with the
-# robustness tests too (mutants-sim/mutants.out, mutants-sim.log). Build the `mutants` profile
-# first (`cargo test --profile mutants --lib --test robustness --no-run`) so the copies start warm.
+# is a random subsample of the shard. Two strata side by side, one job each: the eight
+# directories whose tests are all in the library (mutants-lib/mutants.out, log
+# mutants-lib.log) and src/sim with the run driver's robustness tests too (mutants-sim/...).
+# Each stratum runs `--in-place` in a clone of HEAD of its own under target/ with a copy of
+# target/mutants made by `cp -a` (cargo-mutants' own `--copy-target` loses the timestamps that
+# cargo's fingerprints compare, cargo-mutants issue #403, and its first build then rebuilt
+# every dependency, past the build limit when the cores were shared). Build the `mutants`
+# profile first (`cargo test --profile mutants --lib --test robustness --no-run`). Summarise
+# with `python3 scripts/mutants_summary.py mutants-lib/mutants.out mutants-sim/mutants.out`.
+# ARGS go to cargo-mutants; to go on from a stopped sample, put its lists
+# (verification/mutants/) in mutants-lib/mutants.out and mutants-sim/mutants.out and pass
+# `--iterate` (it skips the mutants listed as caught or unviable).
 mutants-sample SHARD="0/10" *ARGS:
     #!/usr/bin/env bash
-    set -u
-    cargo mutants -j 1 --copy-target true --profile mutants --baseline skip --timeout 300 --build-timeout 900 --shard {{SHARD}} --sharding round-robin --shuffle --output mutants-lib {{ARGS}} {{mutant_dirs_lib}} {{mutant_tests}} > mutants-lib.log 2>&1 &
-    cargo mutants -j 1 --copy-target true --profile mutants --baseline skip --timeout 300 --build-timeout 900 --shard {{SHARD}} --sharding round-robin --shuffle --output mutants-sim {{ARGS}} -f 'src/sim/*.rs' {{mutant_tests_sim}} > mutants-sim.log 2>&1 &
+    set -eu
+    root=$(pwd)
+    for s in lib sim; do
+        tree="target/mutants-tree-$s"
+        rm -rf "$tree"
+        git clone -q . "$tree"
+        mkdir -p "$tree/target"
+        cp -a target/mutants "$tree/target/"
+    done
+    common="--in-place --profile mutants --baseline skip --timeout 300 --build-timeout 900 --shard {{SHARD}} --sharding round-robin --shuffle"
+    (cd target/mutants-tree-lib && cargo mutants $common --output "$root/mutants-lib" {{ARGS}} {{mutant_dirs_lib}} {{mutant_tests}}) > mutants-lib.log 2>&1 &
+    (cd target/mutants-tree-sim && cargo mutants $common --output "$root/mutants-sim" {{ARGS}} -f 'src/sim/*.rs' {{mutant_tests_sim}}) > mutants-sim.log 2>&1 &
     wait
     python3 scripts/mutants_summary.py mutants-lib/mutants.out mutants-sim/mutants.out
 
