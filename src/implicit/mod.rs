@@ -707,6 +707,45 @@ mod tests {
     use crate::kernel::CubicSpline;
     use crate::scene::Scene;
 
+    /// The implicit prediction's laminar term on the Taylor–Green field u = (−cos kx sin ky,
+    /// sin kx cos ky), k = 2π: ν∇²u = −2k²ν u, each component. The SPH Laplacian of a Fourier
+    /// mode is the exact one times the kernel's smoothing factor, 1 − μ₂(kh)²/(2d) + O((kh)⁴)
+    /// for the mode's |k|² = 2k² (μ₂ = 5/9 for the 2D Wendland C2, h = 2dx = 0.05: 0.973), so
+    /// the fitted amplitude of each component must be within [0.9, 1.0] of −2k²ν (the
+    /// deficit 2.7 %, allowed up to 10 % for the lattice sum's own error); so the x and the y
+    /// components are both checked.
+    #[test]
+    fn the_prediction_has_the_laminar_term_of_each_component() {
+        use crate::kernel::WendlandC2;
+        let sets: Vec<String> = ["integrator.scheme=\"isph\""]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        let (scene, _) = Scene::load("taylor-green", &sets).unwrap();
+        let mut s = Simulation::new(scene).unwrap();
+        let radius = Kernel::<2>::support_radius(&WendlandC2, s.prm.h);
+        s.nl = crate::neighbours::find_neighbours(&s.domain, radius, &s.parts.position).unwrap();
+        let n = s.parts.n_fluid;
+        let (_, visc) = predict::<WendlandC2, false, true>(&s);
+        let k = 2.0 * std::f64::consts::PI;
+        let exact = -2.0 * k * k * s.prm.nu;
+        let fit = |a: usize| {
+            let (mut num, mut den) = (0.0, 0.0);
+            for i in 0..n {
+                num += visc[i][a] * s.parts.velocity[i][a];
+                den += s.parts.velocity[i][a] * s.parts.velocity[i][a];
+            }
+            num / den / exact
+        };
+        let (fx, fy) = (fit(0), fit(1));
+        println!(
+            "laminar term / (−2k²ν u): x {fx:.5}, y {fy:.5} (ν = {}, smoothing factor predicted 0.973)",
+            s.prm.nu
+        );
+        assert!((0.9..=1.0).contains(&fx), "x: {fx}");
+        assert!((0.9..=1.0).contains(&fy), "y: {fy}");
+    }
+
     /// The implicit mode's prediction with free-slip dynamic walls: fluid moving as a whole
     /// along the walls gets gravity only (no viscous drag from the wall particles), while the
     /// default no-slip walls drag it backwards.
