@@ -153,10 +153,8 @@ mod tests {
         );
     }
 
-    /// Another search that overwrites the list (the implicit mode's, variable h's) invalidates
-    /// the state: the next refresh rebuilds even though no particle moved.
-    #[test]
-    fn an_invalidated_list_is_rebuilt() {
+    /// A 10 × 10 lattice in the unit box and a list just built for it at support 0.25.
+    fn built_on_a_lattice() -> (Domain<2>, Vec<[f64; 2]>, VerletState, NeighbourList) {
         let domain = Domain::bounded([0.0, 0.0], [1.0, 1.0]);
         let pos: Vec<[f64; 2]> = (0..100)
             .map(|k| [0.05 + 0.1 * (k % 10) as f64, 0.05 + 0.1 * (k / 10) as f64])
@@ -164,6 +162,14 @@ mod tests {
         let mut st = VerletState::default();
         let mut nl = NeighbourList::default();
         assert!(st.refresh(&mut nl, &domain, 0.25, &pos).unwrap());
+        (domain, pos, st, nl)
+    }
+
+    /// Another search that overwrites the list (the implicit mode's, variable h's) invalidates
+    /// the state: the next refresh rebuilds even though no particle moved.
+    #[test]
+    fn an_invalidated_list_is_rebuilt() {
+        let (domain, pos, mut st, mut nl) = built_on_a_lattice();
         assert!(!st.refresh(&mut nl, &domain, 0.25, &pos).unwrap());
         st.invalidate();
         assert!(!st.covers(&domain, 0.25, &pos));
@@ -174,13 +180,7 @@ mod tests {
     /// particle fewer (removed through the open top), or another support radius.
     #[test]
     fn a_list_covers_only_the_particles_and_support_it_was_built_for() {
-        let domain = Domain::bounded([0.0, 0.0], [1.0, 1.0]);
-        let pos: Vec<[f64; 2]> = (0..100)
-            .map(|k| [0.05 + 0.1 * (k % 10) as f64, 0.05 + 0.1 * (k / 10) as f64])
-            .collect();
-        let mut st = VerletState::default();
-        let mut nl = NeighbourList::default();
-        assert!(st.refresh(&mut nl, &domain, 0.25, &pos).unwrap());
+        let (domain, pos, st, _) = built_on_a_lattice();
         assert!(st.covers(&domain, 0.25, &pos));
         assert!(!st.covers(&domain, 0.25, &pos[..99]), "one particle fewer");
         assert!(!st.covers(&domain, 0.2, &pos), "another support");
