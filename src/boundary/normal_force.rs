@@ -65,6 +65,19 @@ impl<L: NormalLaw> NormalForceWall<L> {
     pub fn magnitude(&self, y: f64, x: f64, vn: f64) -> f64 {
         self.law.magnitude(&self.scales, y, x, vn)
     }
+
+    /// The acceleration wall point `w` gives a fluid particle at `xi` moving at `vi`: the law
+    /// at its normal and tangential distances, along the point's normal.
+    #[inline]
+    pub fn accel_from(&self, w: usize, xi: [f64; 2], vi: [f64; 2]) -> [f64; 2] {
+        let (wx, nn) = (self.walls[w], self.normals[w]);
+        let d = [xi[0] - wx[0], xi[1] - wx[1]];
+        let y = d[0] * nn[0] + d[1] * nn[1];
+        let x = d[0] * nn[1] - d[1] * nn[0];
+        let vn = vi[0] * nn[0] + vi[1] * nn[1];
+        let m = self.magnitude(y, x, vn);
+        [m * nn[0], m * nn[1]]
+    }
 }
 
 /// The walls of a normal-force law on a scene: wall points every dx/2 (p0), as Monaghan & Kos
@@ -92,14 +105,9 @@ impl<L: NormalLaw> Boundary for NormalForceWall<L> {
             let xi = parts.position[i];
             let vi = parts.velocity[i];
             self.grid.for_each_near_point(&xi, &self.walls, |w| {
-                let (wx, nn) = (self.walls[w as usize], self.normals[w as usize]);
-                let d = [xi[0] - wx[0], xi[1] - wx[1]];
-                let y = d[0] * nn[0] + d[1] * nn[1];
-                let x = d[0] * nn[1] - d[1] * nn[0];
-                let vn = vi[0] * nn[0] + vi[1] * nn[1];
-                let m = self.magnitude(y, x, vn);
-                a[0] += m * nn[0];
-                a[1] += m * nn[1];
+                let f = self.accel_from(w as usize, xi, vi);
+                a[0] += f[0];
+                a[1] += f[1];
             });
         });
     }
@@ -112,8 +120,8 @@ mod tests {
     use crate::boundary::monaghan_kos::MonaghanKos;
     use crate::particles::Kind;
 
-    /// The force on each fluid particle is the sum of the law over *every* wall point (brute
-    /// force), at distances from the wall up to past the law's reach: the wall-point search
+    /// The force on each fluid particle is the sum of `accel_from` over *every* wall point
+    /// (brute force), at distances from the wall up to past the law's reach: the wall-point search
     /// (its radius from `NormalLaw::reach`) finds all the points the law acts from, and a
     /// particle beyond p0 from the wall (the search's radius without the reach) still feels
     /// the force where the law says it does.
@@ -140,15 +148,10 @@ mod tests {
         for (i, a) in accel.iter().enumerate() {
             let (xi, vi) = (parts.position[i], parts.velocity[i]);
             let mut want = [0.0; 2];
-            for (w, n) in wall.walls.iter().zip(&wall.normals) {
-                let d = [xi[0] - w[0], xi[1] - w[1]];
-                let m = wall.magnitude(
-                    d[0] * n[0] + d[1] * n[1],
-                    d[0] * n[1] - d[1] * n[0],
-                    vi[0] * n[0] + vi[1] * n[1],
-                );
-                want[0] += m * n[0];
-                want[1] += m * n[1];
+            for w in 0..wall.walls.len() {
+                let f = wall.accel_from(w, xi, vi);
+                want[0] += f[0];
+                want[1] += f[1];
             }
             let scale = want[1].abs().max(1e-300);
             worst = worst.max((a[0] - want[0]).abs().max((a[1] - want[1]).abs()) / scale);
