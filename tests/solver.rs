@@ -524,6 +524,59 @@ fn compare_writes_a_table_of_five_schemes_and_a_plot() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `lagged-lu` on the moving dam break (the matrix and its set of unknowns change at every
+/// step) gives LU's pressures to its tolerance, with fewer factorisations than steps. The
+/// bound: each solve meets a relative residual of 10·tol = 1e-8, so the pressure is within
+/// κ(A)·1e-8 of LU's, κ ≈ 4(a/dx)² = 1.6e3 for the Laplacian at a/dx = 20 (2e-5 of P per step);
+/// the difference feeds back through the positions, summed over the run's ~60 steps at most
+/// 1e-3 of the largest pressure.
+#[test]
+fn lagged_lu_gives_the_lu_pressures_with_fewer_factorisations() {
+    let run_with = |solver: &str| {
+        let sets = [
+            "integrator.scheme=\"isph\"".to_string(),
+            "boundary.model=\"ghost\"".into(),
+            "boundary.lennard-jones=".into(),
+            "physics.negative_pressure=\"clamp\"".into(),
+            "particles.dx=0.005".into(),
+            format!("integrator.isph.solver=\"{solver}\""),
+        ];
+        let (scene, _) = Scene::load("dam-break", &sets).unwrap();
+        let s = run(
+            scene,
+            &RunOptions {
+                until: Some(0.06),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let st = s.isph.unwrap();
+        (s.final_state.pressure, st, s.steps)
+    };
+    let (p_lu, lu, steps_lu) = run_with("lu");
+    let (p, st, steps) = run_with("lagged-lu");
+    let pmax = p_lu.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let diff = p_lu
+        .iter()
+        .zip(&p)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    println!(
+        "lagged-lu: {steps} steps (lu {steps_lu}), {} factorisations (lu {}), {} solves, {} iterations, {} fallbacks, max |P − P_LU| = {diff:.3e} Pa of max P {pmax:.1} Pa, max residual {:.2e}",
+        st.factorisations, lu.factorisations, st.solves, st.iterations, st.lagged_fallbacks, st.max_residual
+    );
+    assert_eq!(steps, steps_lu);
+    assert!(pmax > 100.0, "no pressure to compare: {pmax}");
+    assert!(diff <= 1e-3 * pmax, "{diff} Pa against {pmax} Pa");
+    assert_eq!(lu.factorisations, steps_lu, "LU factorises at every step");
+    assert!(
+        st.factorisations * 3 <= steps,
+        "{} factorisations in {steps} steps",
+        st.factorisations
+    );
+    assert!(st.max_residual <= 1e-8, "{}", st.max_residual);
+}
+
 /// The three linear solvers of the implicit mode give the same pressures (the iterative ones to
 /// their tolerance), and the iterative ones log a falling true-residual history.
 #[test]

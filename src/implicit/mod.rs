@@ -19,7 +19,8 @@
 //!    truncated support, or (C.1) as printed (`"cleary-monaghan"`);
 //!    the matrix is assembled from triplets (rows in parallel) as a faer sparse matrix and solved
 //!    by sparse LU (symbolic factorisation reused while the pattern is unchanged), BiCGSTAB or
-//!    CG with a Jacobi preconditioner; the true residual ‖b − AP‖/‖b‖ is checked after every
+//!    CG with a Jacobi preconditioner, or BiCGSTAB preconditioned by an earlier step's LU
+//!    factors (`lagged-lu`); the true residual ‖b − AP‖/‖b‖ is checked after every
 //!    solve;
 //! 4. u^{n+1} = u* − Δt ∇P/ρ0 with the corrected difference form (Bonet & Lok 1999), see below;
 //! 5. x^{n+1} = x^n + Δt (u^n + u^{n+1})/2 + β ∇q/ρ0, the volume correction: L q =
@@ -427,7 +428,8 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
     let mut passes = 0;
     // Assembly and solve times summed over the passes; `t_pass` starts the next pass's assembly.
     let (mut asm_seconds, mut solve_seconds, mut t_pass) = (0.0, 0.0, t_asm);
-    let (mut idx, mut m, mut a, mut bq, mut x);
+    let beta = st.spec.volume_correction;
+    let (mut idx, mut m, mut a, mut bq, mut x, mut xq);
     loop {
         idx = vec![usize::MAX; n];
         m = 0;
@@ -488,10 +490,28 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
             .filter(|&i| idx[i] != usize::MAX)
             .map(|i| sim.parts.pressure[i])
             .collect();
-        x = if m > 0 {
-            solve(st, &a, &b, &guess, true)?
+        // Without the active set this is the only pass: the volume correction's right side is
+        // solved with the pressure's.
+        let together = !extended && beta > 0.0;
+        let guess_q: Vec<f64> = if together {
+            (0..n)
+                .filter(|&i| idx[i] != usize::MAX)
+                .map(|i| st.q.get(i).copied().unwrap_or(0.0))
+                .collect()
         } else {
             Vec::new()
+        };
+        (x, xq) = if m > 0 {
+            solve(
+                st,
+                &a,
+                &b,
+                &guess,
+                &idx,
+                together.then_some((&bq[..], &guess_q[..])),
+            )?
+        } else {
+            (Vec::new(), None)
         };
         t_pass = Instant::now();
         solve_seconds += (t_pass - t_solve).as_secs_f64();
@@ -515,14 +535,18 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
         }
         st.stats.active_set_passes += 1;
     }
-    let beta = st.spec.volume_correction;
     let mut q = vec![0.0; n];
     if beta > 0.0 && m > 0 {
-        let guess: Vec<f64> = (0..n)
-            .filter(|&i| idx[i] != usize::MAX)
-            .map(|i| st.q.get(i).copied().unwrap_or(0.0))
-            .collect();
-        let xq = solve(st, &a, &bq, &guess, false)?;
+        let xq = match xq {
+            Some(xq) => xq,
+            None => {
+                let guess: Vec<f64> = (0..n)
+                    .filter(|&i| idx[i] != usize::MAX)
+                    .map(|i| st.q.get(i).copied().unwrap_or(0.0))
+                    .collect();
+                solve::solve_second(st, &a, &bq, &guess, &idx)?
+            }
+        };
         for i in 0..n {
             if idx[i] != usize::MAX {
                 q[i] = xq[idx[i]];

@@ -5,28 +5,161 @@
 use super::state::IsphState;
 use crate::error::{Error, Result, SolverFailure, SolverFailureKind};
 use crate::scene::PpeSolver;
-use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
+use faer::sparse::linalg::lu::{LuRef, NumericLu};
 use faer::sparse::{SparseColMat, Triplet};
+use std::sync::Arc;
 
 /// The iterative solvers log the true residual at every this many iterations.
 pub const HISTORY_EVERY: usize = 10;
 
-/// The PPE solution for the matrix `a` and right side `b`, with the true residual checked.
-/// `refactor`: factorise `a` (LU) rather than reuse the factors of the previous call (the
-/// volume correction solves a second right side with the same matrix).
+/// The pressure and, when asked for, the volume-correction potential.
+type Solutions = (Vec<f64>, Option<Vec<f64>>);
+
+/// The PPE solutions for the matrix `a`: the pressure for the right side `b` and, when
+/// `second` holds a right side and its initial guess, the volume-correction potential for it
+/// (the same matrix). `lagged-lu` solves the two together, by block BiCGSTAB with its old
+/// factors (each application of the factors reads them once for both columns); the other
+/// solvers, and `lagged-lu` on a step that renews its factors, solve them one after the other.
 pub(crate) fn solve(
     st: &mut IsphState,
     a: &SparseColMat<usize, f64>,
     b: &[f64],
     guess: &[f64],
+    unknowns: &[usize],
+    second: Option<(&[f64], &[f64])>,
+) -> Result<Solutions> {
+    if let (PpeSolver::LaggedLu, Some((bq, gq))) = (st.spec.solver, second) {
+        let n = b.len();
+        let fail = |kind| SolverFailure::error("lagged-lu", n, kind);
+        let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let (bn, bqn) = (norm(b), norm(bq));
+        if bn.is_finite() && bqn.is_finite() && bn > 0.0 && bqn > 0.0 {
+            renew_lagged(st, a, unknowns, &fail)?;
+            if !st.lu_fresh {
+                if let Some(x) = lagged_pair(st, a, [b, bq], [bn, bqn], [guess, gq], unknowns)? {
+                    return Ok(x);
+                }
+            }
+            // Fresh factors (renewed now or after a failed block solve): both by LU.
+            let x = solve_one(st, a, b, guess, unknowns, false)?;
+            let xq = solve_one(st, a, bq, gq, unknowns, false)?;
+            return Ok((x, Some(xq)));
+        }
+    }
+    let x = solve_one(st, a, b, guess, unknowns, true)?;
+    let xq = match second {
+        Some((bq, gq)) => Some(solve_one(st, a, bq, gq, unknowns, false)?),
+        None => None,
+    };
+    Ok((x, xq))
+}
+
+/// A second right side of the last matrix solved (the volume correction after the active set
+/// of the extended surface condition): LU reuses its factors, `lagged-lu` too when they are
+/// fresh.
+pub(crate) fn solve_second(
+    st: &mut IsphState,
+    a: &SparseColMat<usize, f64>,
+    b: &[f64],
+    guess: &[f64],
+    unknowns: &[usize],
+) -> Result<Vec<f64>> {
+    solve_one(st, a, b, guess, unknowns, false)
+}
+
+/// `lagged-lu`'s two right sides by block BiCGSTAB with the old factors, each column scaled
+/// to unit norm (so that the block's stopping test weighs them alike) and its true residual
+/// checked. `None` (and the factors renewed) when BiCGSTAB did not converge.
+fn lagged_pair(
+    st: &mut IsphState,
+    a: &SparseColMat<usize, f64>,
+    b: [&[f64]; 2],
+    bn: [f64; 2],
+    guess: [&[f64]; 2],
+    unknowns: &[usize],
+) -> Result<Option<Solutions>> {
+    let n = b[0].len();
+    let fail = |kind| SolverFailure::error("lagged-lu", n, kind);
+    let spec = st.spec.clone();
+    let Some(lu) = factors(st) else {
+        return Ok(None);
+    };
+    let pre = LaggedLu::new(lu, &st.lu_unknowns, unknowns, a);
+    let rhs = faer::Mat::<f64>::from_fn(n, 2, |i, c| b[c][i] / bn[c]);
+    let x0 =
+        faer::Mat::<f64>::from_fn(n, 2, |i, c| guess[c].get(i).copied().unwrap_or(0.0) / bn[c]);
+    let (x, res, history) = krylov(&spec, a, &rhs, x0, &pre, false);
+    let Ok(k) = res else {
+        st.stats.lagged_fallbacks += 1;
+        factorise(st, a, &fail)?;
+        st.lu_unknowns = unknowns.to_vec();
+        st.lu_fresh = true;
+        st.lagged_iterations = 0;
+        return Ok(None);
+    };
+    let mut out = [Vec::new(), Vec::new()];
+    for c in 0..2 {
+        out[c] = (0..n).map(|i| x[(i, c)] * bn[c]).collect();
+        let r = residual(a, &out[c], b[c]) / bn[c];
+        let limit = 10.0 * spec.tolerance;
+        if r.is_nan() || r > limit {
+            return Err(fail(SolverFailureKind::Residual {
+                residual: r,
+                limit,
+                iterations: k,
+            }));
+        }
+        st.stats.iterations += k as u64;
+        st.stats.max_residual = st.stats.max_residual.max(r);
+        st.stats.solves += 1;
+    }
+    st.stats.last_history = history;
+    st.lagged_iterations = k;
+    let [x, xq] = out;
+    Ok(Some((x, Some(xq))))
+}
+
+/// `lagged-lu` before a new matrix's solve: renews the factors when there are none, when the
+/// particle count changed or when the last solve with them took more than
+/// `refactor_iterations`; `st.lu_fresh` says whether they are the new matrix's.
+fn renew_lagged(
+    st: &mut IsphState,
+    a: &SparseColMat<usize, f64>,
+    unknowns: &[usize],
+    fail: &dyn Fn(SolverFailureKind) -> Error,
+) -> Result<()> {
+    let stale = st.lu.is_none()
+        || st.lu_unknowns.len() != unknowns.len()
+        || st.lagged_iterations > st.spec.refactor_iterations;
+    st.lu_fresh = false;
+    if stale {
+        factorise(st, a, fail)?;
+        st.lu_unknowns = unknowns.to_vec();
+        st.lu_fresh = true;
+        st.lagged_iterations = 0;
+    }
+    Ok(())
+}
+
+/// The PPE solution for the matrix `a` and right side `b`, with the true residual checked.
+/// `unknowns`: each particle's unknown in `a` (or `usize::MAX`), by which `lagged-lu` carries
+/// its old factors over to a system whose unknowns changed. `refactor`: this is a new matrix
+/// (the pressure solve), not a second right side of the last one (the volume correction):
+/// `lu` factorises it, `lagged-lu` decides whether to.
+fn solve_one(
+    st: &mut IsphState,
+    a: &SparseColMat<usize, f64>,
+    b: &[f64],
+    guess: &[f64],
+    unknowns: &[usize],
     refactor: bool,
 ) -> Result<Vec<f64>> {
-    use faer::linalg::solvers::Solve;
     let n = b.len();
     let name = match st.spec.solver {
         PpeSolver::Lu => "lu",
         PpeSolver::Bicgstab => "bicgstab",
         PpeSolver::Cg => "cg",
+        PpeSolver::LaggedLu => "lagged-lu",
     };
     let fail = |kind| SolverFailure::error(name, n, kind);
     let bn = b.iter().map(|x| x * x).sum::<f64>().sqrt();
@@ -37,144 +170,76 @@ pub(crate) fn solve(
         return Ok(vec![0.0; n]);
     }
     let spec = st.spec.clone();
-    let (x, iters) = match spec.solver {
+    let not_converged = |xs: &[f64], detail: String| {
+        fail(SolverFailureKind::NotConverged {
+            iterations: spec.max_iterations,
+            residual: residual(a, xs, b) / bn,
+            tolerance: spec.tolerance,
+            detail,
+        })
+    };
+    // (solution, iterations, solved by the iterative method)
+    let (x, iters, iterative) = match spec.solver {
         PpeSolver::Lu => {
             if refactor || st.lu.is_none() {
-                let pattern = (
-                    a.symbolic().col_ptr().to_vec(),
-                    a.symbolic().row_idx().to_vec(),
-                );
-                let reuse = st.pattern.as_ref() == Some(&pattern) && st.symbolic.is_some();
-                let symbolic = match (&st.symbolic, reuse) {
-                    (Some(s), true) => {
-                        st.stats.symbolic_reused += 1;
-                        s.clone()
-                    }
-                    _ => SymbolicLu::try_new(a.symbolic()).map_err(|e| {
-                        fail(SolverFailureKind::Factorisation(format!("symbolic: {e:?}")))
-                    })?,
-                };
-                let lu = Lu::try_new_with_symbolic(symbolic.clone(), a.as_ref())
-                    .map_err(|e| fail(SolverFailureKind::Factorisation(format!("{e:?}"))))?;
-                st.symbolic = Some(symbolic);
-                st.pattern = Some(pattern);
-                st.lu = Some(lu);
+                factorise(st, a, &fail)?;
             }
-            let lu = st
-                .lu
-                .as_ref()
-                .ok_or(Error::Internal("no LU factors to solve with"))?;
-            let x = lu.solve(&faer::Col::<f64>::from_fn(n, |i| b[i]));
-            ((0..n).map(|i| x[i]).collect::<Vec<f64>>(), 1usize)
+            (lu_apply(st, b)?, 1, false)
         }
         PpeSolver::Bicgstab | PpeSolver::Cg => {
-            use faer::dyn_stack::{MemBuffer, MemStack};
-            use faer::matrix_free::{bicgstab, conjugate_gradient, IdentityPrecond};
-            let mut diag = vec![0.0; n];
-            for j in 0..n {
-                for (i, v) in a.as_ref().row_idx_of_col(j).zip(a.as_ref().val_of_col(j)) {
-                    if i == j {
-                        diag[j] = *v;
-                    }
-                }
-            }
-            let dinv =
-                faer::Col::<f64>::from_fn(n, |i| if diag[i] != 0.0 { 1.0 / diag[i] } else { 1.0 });
-            let pre = dinv.as_diagonal();
-            let rhs = faer::Mat::<f64>::from_fn(n, 1, |i, _| b[i]);
-            // The previous solution as the initial guess (never InitialGuessStatus::Zero: see
-            // DEPENDENCIES.md, faer 0.24.4 returns wrong solutions with it).
-            let mut x =
-                faer::Mat::<f64>::from_fn(n, 1, |i, _| guess.get(i).copied().unwrap_or(0.0));
-            // The true relative residual ‖b − A x‖/‖b‖ at every HISTORY_EVERY-th iteration
-            // (an extra product with A each time: every iteration would add ~60 % to the solve).
-            let mut history = Vec::new();
-            let mut it = 0usize;
-            let mut log = |x: faer::MatRef<'_, f64>| {
-                if it % HISTORY_EVERY == 0 {
-                    let xs: Vec<f64> = (0..n).map(|i| x[(i, 0)]).collect();
-                    history.push(residual(a, &xs, b) / bn);
-                }
-                it += 1;
-            };
-            let par = faer::Par::Seq;
-            let res = if spec.solver == PpeSolver::Bicgstab {
-                let params = bicgstab::BicgParams {
-                    rel_tolerance: spec.tolerance,
-                    max_iters: spec.max_iterations,
-                    ..Default::default()
-                };
-                let mut mem = MemBuffer::new(bicgstab::bicgstab_scratch(
-                    pre,
-                    IdentityPrecond { dim: n },
-                    a.as_ref(),
-                    1,
-                    par,
-                ));
-                bicgstab::bicgstab(
-                    x.as_mut(),
-                    pre,
-                    IdentityPrecond { dim: n },
-                    a.as_ref(),
-                    rhs.as_ref(),
-                    params,
-                    &mut log,
-                    par,
-                    MemStack::new(&mut mem),
-                )
-                .map(|i| i.iter_count)
-                .map_err(|e| format!("{e:?}"))
-            } else {
-                let params = conjugate_gradient::CgParams {
-                    rel_tolerance: spec.tolerance,
-                    max_iters: spec.max_iterations,
-                    ..Default::default()
-                };
-                let mut mem = MemBuffer::new(conjugate_gradient::conjugate_gradient_scratch(
-                    pre,
-                    a.as_ref(),
-                    1,
-                    par,
-                ));
-                conjugate_gradient::conjugate_gradient(
-                    x.as_mut(),
-                    pre,
-                    a.as_ref(),
-                    rhs.as_ref(),
-                    params,
-                    &mut log,
-                    par,
-                    MemStack::new(&mut mem),
-                )
-                .map(|i| i.iter_count)
-                .map_err(|e| format!("{e:?}"))
-            };
-            let xs: Vec<f64> = (0..n).map(|i| x[(i, 0)]).collect();
-            let iters = match res {
-                Ok(k) => k,
-                Err(e) => {
-                    let r = residual(a, &xs, b) / bn;
-                    return Err(fail(SolverFailureKind::NotConverged {
-                        iterations: spec.max_iterations,
-                        residual: r,
-                        tolerance: spec.tolerance,
-                        detail: e,
-                    }));
-                }
-            };
+            let pre = jacobi(a);
+            let cg = spec.solver == PpeSolver::Cg;
+            let (xs, res, history) = krylov_one(&spec, a, b, guess, pre.as_ref().as_diagonal(), cg);
+            let iters = res.map_err(|e| not_converged(&xs, e))?;
             if refactor {
                 // The pressure solve's history (not the volume correction's).
                 st.stats.last_history = history;
             }
-            (xs, iters)
+            (xs, iters, true)
+        }
+        PpeSolver::LaggedLu => {
+            if refactor {
+                renew_lagged(st, a, unknowns, &fail)?;
+            }
+            let mut lagged = None;
+            if !st.lu_fresh {
+                if let Some(lu) = factors(st) {
+                    let pre = LaggedLu::new(lu, &st.lu_unknowns, unknowns, a);
+                    let (xs, res, history) = krylov_one(&spec, a, b, guess, &pre, false);
+                    if let Ok(k) = res {
+                        if refactor {
+                            st.stats.last_history = history;
+                            st.lagged_iterations = k;
+                        }
+                        lagged = Some((xs, k));
+                    } else {
+                        st.stats.lagged_fallbacks += 1;
+                    }
+                }
+            }
+            match lagged {
+                Some((xs, k)) => (xs, k, true),
+                None => {
+                    if !st.lu_fresh {
+                        // No factors (a volume correction before any pressure solve) or
+                        // BiCGSTAB did not converge with the old ones: renew them.
+                        factorise(st, a, &fail)?;
+                        st.lu_unknowns = unknowns.to_vec();
+                        st.lu_fresh = true;
+                        st.lagged_iterations = 0;
+                    }
+                    (lu_apply(st, b)?, 1, false)
+                }
+            }
         }
     };
     let r = residual(a, &x, b) / bn;
     // The true residual must meet the tolerance (LU: round-off; iterative: its stopping test
     // on the preconditioned residual, with a factor 10 of slack for the unpreconditioned norm).
-    let limit = match spec.solver {
-        PpeSolver::Lu => 1e-8,
-        _ => 10.0 * spec.tolerance,
+    let limit = if iterative {
+        10.0 * spec.tolerance
+    } else {
+        1e-8
     };
     if r.is_nan() || r > limit {
         return Err(fail(SolverFailureKind::Residual {
@@ -188,6 +253,297 @@ pub(crate) fn solve(
     st.stats.solves += 1;
     Ok(x)
 }
+
+/// Factorises `a` by sparse LU into `st.lu`, reusing the symbolic factorisation while the
+/// sparsity pattern is unchanged.
+fn factorise(
+    st: &mut IsphState,
+    a: &SparseColMat<usize, f64>,
+    fail: &dyn Fn(SolverFailureKind) -> Error,
+) -> Result<()> {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    let pattern = (
+        a.symbolic().col_ptr().to_vec(),
+        a.symbolic().row_idx().to_vec(),
+    );
+    let reuse = st.pattern.as_ref() == Some(&pattern) && st.symbolic.is_some();
+    let symbolic = match (&st.symbolic, reuse) {
+        (Some(s), true) => {
+            st.stats.symbolic_reused += 1;
+            s.clone()
+        }
+        _ => Arc::new(
+            faer::sparse::linalg::lu::factorize_symbolic_lu(a.symbolic(), Default::default())
+                .map_err(|e| fail(SolverFailureKind::Factorisation(format!("symbolic: {e:?}"))))?,
+        ),
+    };
+    let par = faer::get_global_parallelism();
+    // A new NumericLu each time: faer 0.24.4's simplicial factorisation only grows the column
+    // pointers of a reused one, so factors of a smaller matrix after a larger one fail its
+    // solve's shape assertion (found by the implicit resume test, a panic).
+    let mut numeric = NumericLu::new();
+    let mut mem =
+        MemBuffer::try_new(symbolic.factorize_numeric_lu_scratch::<f64>(par, Default::default()))
+            .map_err(|e| fail(SolverFailureKind::Factorisation(format!("{e:?}"))))?;
+    symbolic
+        .factorize_numeric_lu(
+            &mut numeric,
+            a.as_ref(),
+            par,
+            MemStack::new(&mut mem),
+            Default::default(),
+        )
+        .map_err(|e| fail(SolverFailureKind::Factorisation(format!("{e:?}"))))?;
+    st.symbolic = Some(symbolic);
+    st.pattern = Some(pattern);
+    st.lu = Some(numeric);
+    st.stats.factorisations += 1;
+    Ok(())
+}
+
+/// The LU factors in `st`, if any.
+fn factors(st: &IsphState) -> Option<LuRef<'_, usize, f64>> {
+    match (&st.symbolic, &st.lu) {
+        (Some(s), Some(n)) => Some(LuRef::new_unchecked(s, n)),
+        _ => None,
+    }
+}
+
+/// Solves `rhs` in place with the factors `lu`, on `par`.
+fn lu_solve_in_place(lu: LuRef<'_, usize, f64>, rhs: faer::MatMut<'_, f64>, par: faer::Par) {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    let mut mem = MemBuffer::new(
+        lu.symbolic()
+            .solve_in_place_scratch::<f64>(rhs.ncols(), par),
+    );
+    lu.solve_in_place_with_conj(faer::Conj::No, rhs, par, MemStack::new(&mut mem));
+}
+
+/// `b` solved with the LU factors in `st`.
+fn lu_apply(st: &IsphState, b: &[f64]) -> Result<Vec<f64>> {
+    let lu = factors(st).ok_or(Error::Internal("no LU factors to solve with"))?;
+    let mut x = faer::Mat::<f64>::from_fn(b.len(), 1, |i, _| b[i]);
+    lu_solve_in_place(lu, x.as_mut(), faer::get_global_parallelism());
+    Ok((0..b.len()).map(|i| x[(i, 0)]).collect())
+}
+
+/// 1/diag(a) (1 where the diagonal is 0): the Jacobi preconditioner.
+fn jacobi(a: &SparseColMat<usize, f64>) -> faer::Col<f64> {
+    let n = a.ncols();
+    let mut diag = vec![0.0; n];
+    for (j, d) in diag.iter_mut().enumerate() {
+        for (i, v) in a.as_ref().row_idx_of_col(j).zip(a.as_ref().val_of_col(j)) {
+            if i == j {
+                *d = *v;
+            }
+        }
+    }
+    faer::Col::<f64>::from_fn(n, |i| if diag[i] != 0.0 { 1.0 / diag[i] } else { 1.0 })
+}
+
+/// One right side by [`krylov`]: the solution, the iterations (or faer's error) and the
+/// residual history.
+fn krylov_one<P: faer::matrix_free::Precond<f64>>(
+    spec: &crate::scene::IsphSpec,
+    a: &SparseColMat<usize, f64>,
+    b: &[f64],
+    guess: &[f64],
+    pre: P,
+    cg: bool,
+) -> (Vec<f64>, std::result::Result<usize, String>, Vec<f64>) {
+    let n = b.len();
+    let rhs = faer::Mat::<f64>::from_fn(n, 1, |i, _| b[i]);
+    let x0 = faer::Mat::<f64>::from_fn(n, 1, |i, _| guess.get(i).copied().unwrap_or(0.0));
+    let (x, res, history) = krylov(spec, a, &rhs, x0, pre, cg);
+    ((0..n).map(|i| x[(i, 0)]).collect(), res, history)
+}
+
+/// BiCGSTAB (or CG) preconditioned by `pre`, from `x0`, for the right sides `rhs` (its
+/// columns; a block method when there are several): the solution, the iterations (or faer's
+/// error) and the true relative residual of the first column at every
+/// [`HISTORY_EVERY`]-th iteration.
+fn krylov<P: faer::matrix_free::Precond<f64>>(
+    spec: &crate::scene::IsphSpec,
+    a: &SparseColMat<usize, f64>,
+    rhs: &faer::Mat<f64>,
+    x0: faer::Mat<f64>,
+    pre: P,
+    cg: bool,
+) -> (faer::Mat<f64>, std::result::Result<usize, String>, Vec<f64>) {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::matrix_free::{bicgstab, conjugate_gradient, IdentityPrecond};
+    let (n, k) = (rhs.nrows(), rhs.ncols());
+    let b: Vec<f64> = (0..n).map(|i| rhs[(i, 0)]).collect();
+    let bn = b.iter().map(|x| x * x).sum::<f64>().sqrt();
+    // The previous solution as the initial guess (never InitialGuessStatus::Zero: see
+    // DEPENDENCIES.md, faer 0.24.4 returns wrong solutions with it).
+    let mut x = x0;
+    // The true relative residual ‖b − A x‖/‖b‖ at every HISTORY_EVERY-th iteration
+    // (an extra product with A each time: every iteration would add ~60 % to the solve).
+    let mut history = Vec::new();
+    let mut it = 0usize;
+    let mut log = |x: faer::MatRef<'_, f64>| {
+        if it % HISTORY_EVERY == 0 {
+            let xs: Vec<f64> = (0..n).map(|i| x[(i, 0)]).collect();
+            history.push(residual(a, &xs, &b) / bn);
+        }
+        it += 1;
+    };
+    let par = faer::Par::Seq;
+    let res = if !cg {
+        let params = bicgstab::BicgParams {
+            rel_tolerance: spec.tolerance,
+            max_iters: spec.max_iterations,
+            ..Default::default()
+        };
+        let mut mem = MemBuffer::new(bicgstab::bicgstab_scratch(
+            &pre,
+            IdentityPrecond { dim: n },
+            a.as_ref(),
+            k,
+            par,
+        ));
+        bicgstab::bicgstab(
+            x.as_mut(),
+            &pre,
+            IdentityPrecond { dim: n },
+            a.as_ref(),
+            rhs.as_ref(),
+            params,
+            &mut log,
+            par,
+            MemStack::new(&mut mem),
+        )
+        .map(|i| i.iter_count)
+        .map_err(|e| format!("{e:?}"))
+    } else {
+        let params = conjugate_gradient::CgParams {
+            rel_tolerance: spec.tolerance,
+            max_iters: spec.max_iterations,
+            ..Default::default()
+        };
+        let mut mem = MemBuffer::new(conjugate_gradient::conjugate_gradient_scratch(
+            &pre,
+            a.as_ref(),
+            k,
+            par,
+        ));
+        conjugate_gradient::conjugate_gradient(
+            x.as_mut(),
+            &pre,
+            a.as_ref(),
+            rhs.as_ref(),
+            params,
+            &mut log,
+            par,
+            MemStack::new(&mut mem),
+        )
+        .map(|i| i.iter_count)
+        .map_err(|e| format!("{e:?}"))
+    };
+    (x, res, history)
+}
+
+/// The lagged LU preconditioner: a vector of the new system's unknowns is carried to the
+/// factorised system's (the particles that are unknowns in both; 0 for the old unknowns that
+/// are not new ones), solved with the old factors and carried back; a new unknown that was not
+/// one of the old system's takes the Jacobi step 1/a_ii. A fixed linear map, so BiCGSTAB may
+/// use it as its preconditioner.
+#[derive(Debug)]
+struct LaggedLu<'a> {
+    lu: LuRef<'a, usize, f64>,
+    /// Each new unknown's index in the factorised system (or `usize::MAX`).
+    old: Vec<usize>,
+    m_old: usize,
+    dinv: faer::Col<f64>,
+}
+
+impl<'a> LaggedLu<'a> {
+    fn new(
+        lu: LuRef<'a, usize, f64>,
+        old_unknowns: &[usize],
+        new_unknowns: &[usize],
+        a: &SparseColMat<usize, f64>,
+    ) -> Self {
+        let mut old = vec![usize::MAX; a.ncols()];
+        for (&u_new, &u_old) in new_unknowns.iter().zip(old_unknowns) {
+            if u_new != usize::MAX {
+                old[u_new] = u_old;
+            }
+        }
+        let m_old = old_unknowns.iter().filter(|&&u| u != usize::MAX).count();
+        LaggedLu {
+            lu,
+            old,
+            m_old,
+            dinv: jacobi(a),
+        }
+    }
+}
+
+impl faer::matrix_free::LinOp<f64> for LaggedLu<'_> {
+    fn apply_scratch(&self, _rhs_ncols: usize, _par: faer::Par) -> faer::dyn_stack::StackReq {
+        faer::dyn_stack::StackReq::EMPTY
+    }
+    fn nrows(&self) -> usize {
+        self.old.len()
+    }
+    fn ncols(&self) -> usize {
+        self.old.len()
+    }
+    fn apply(
+        &self,
+        mut out: faer::MatMut<'_, f64>,
+        rhs: faer::MatRef<'_, f64>,
+        _par: faer::Par,
+        _stack: &mut faer::dyn_stack::MemStack,
+    ) {
+        let k = rhs.ncols();
+        let mut tmp = faer::Mat::<f64>::zeros(self.m_old, k);
+        for c in 0..k {
+            for (u, &o) in self.old.iter().enumerate() {
+                if o != usize::MAX {
+                    tmp[(o, c)] = rhs[(u, c)];
+                }
+            }
+        }
+        // Each column on one thread, the columns side by side: faer's parallel supernodal
+        // triangular solve is slower on two cores than on one (the implicit benchmark at 1e5:
+        // 1.50 s against 1.28 s of solve per step), and a column's result does not depend on
+        // the threads.
+        fn each_column(lu: LuRef<'_, usize, f64>, m: faer::MatMut<'_, f64>) {
+            if m.ncols() <= 1 {
+                lu_solve_in_place(lu, m, faer::Par::Seq);
+            } else {
+                let half = m.ncols() / 2;
+                let (l, r) = m.split_at_col_mut(half);
+                rayon::join(|| each_column(lu, l), || each_column(lu, r));
+            }
+        }
+        each_column(self.lu, tmp.as_mut());
+        for c in 0..k {
+            for (u, &o) in self.old.iter().enumerate() {
+                out[(u, c)] = if o != usize::MAX {
+                    tmp[(o, c)]
+                } else {
+                    rhs[(u, c)] * self.dinv[u]
+                };
+            }
+        }
+    }
+    fn conj_apply(
+        &self,
+        out: faer::MatMut<'_, f64>,
+        rhs: faer::MatRef<'_, f64>,
+        par: faer::Par,
+        stack: &mut faer::dyn_stack::MemStack,
+    ) {
+        // Real: the conjugate is the operator itself.
+        self.apply(out, rhs, par, stack)
+    }
+}
+
+impl faer::matrix_free::Precond<f64> for LaggedLu<'_> {}
 
 /// ‖b − A x‖.
 pub fn residual(a: &SparseColMat<usize, f64>, x: &[f64], b: &[f64]) -> f64 {
@@ -208,6 +564,7 @@ pub fn lu_solve(m: usize, trips: &[Triplet<usize, usize, f64>], b: &[f64]) -> Re
     let fail = |kind| SolverFailure::error("lu", m, kind);
     let a = SparseColMat::<usize, f64>::try_new_from_triplets(m, m, trips)
         .map_err(|e| fail(SolverFailureKind::Assembly(format!("{e:?}"))))?;
+    use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
     let sym = SymbolicLu::try_new(a.symbolic())
         .map_err(|e| fail(SolverFailureKind::Factorisation(format!("{e:?}"))))?;
     let lu = Lu::try_new_with_symbolic(sym, a.as_ref())
@@ -229,6 +586,180 @@ pub fn lu_solve(m: usize, trips: &[Triplet<usize, usize, f64>], b: &[f64]) -> Re
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A 1D Laplacian-like matrix of `n` unknowns, diagonal `d` and off-diagonals −1, scaled
+    /// by `s` off the diagonal (the same pattern for every `d`, `s`).
+    fn tridiagonal(n: usize, d: f64, s: f64) -> SparseColMat<usize, f64> {
+        let mut t = Vec::new();
+        for i in 0..n {
+            t.push(Triplet::new(i, i, d + 0.01 * i as f64));
+            if i > 0 {
+                t.push(Triplet::new(i, i - 1, -s));
+            }
+            if i + 1 < n {
+                t.push(Triplet::new(i, i + 1, -s * 0.9));
+            }
+        }
+        SparseColMat::try_new_from_triplets(n, n, &t).unwrap()
+    }
+
+    fn lagged(max_iterations: usize) -> IsphState {
+        let spec = crate::scene::IsphSpec {
+            solver: PpeSolver::LaggedLu,
+            max_iterations,
+            ..Default::default()
+        };
+        IsphState::with(spec, None)
+    }
+
+    fn relative_residual(a: &SparseColMat<usize, f64>, x: &[f64], b: &[f64]) -> f64 {
+        residual(a, x, b) / b.iter().map(|v| v * v).sum::<f64>().sqrt()
+    }
+
+    /// `lagged-lu` factorises the first matrix and solves by LU; a nearby matrix (the next
+    /// step's) is solved by BiCGSTAB with those factors, both right sides together, each to the
+    /// tolerance; after a solve that took more than `refactor_iterations`, the next matrix is
+    /// factorised again.
+    #[test]
+    fn lagged_lu_reuses_its_factors_for_a_nearby_matrix_and_renews_them() {
+        let n = 40;
+        let unknowns: Vec<usize> = (0..n).collect();
+        let mut st = lagged(2000);
+        let b: Vec<f64> = (0..n).map(|i| 1.0 + (i as f64).sin()).collect();
+        let bq: Vec<f64> = (0..n).map(|i| (0.3 * i as f64).cos()).collect();
+        let zero = vec![0.0; n];
+        let a1 = tridiagonal(n, 2.5, 1.0);
+        let (x, xq) = solve(&mut st, &a1, &b, &zero, &unknowns, Some((&bq, &zero))).unwrap();
+        let xq = xq.unwrap();
+        let r = [
+            relative_residual(&a1, &x, &b),
+            relative_residual(&a1, &xq, &bq),
+        ];
+        println!(
+            "first matrix: {} factorisations, residuals {r:?}",
+            st.stats.factorisations
+        );
+        assert_eq!((st.stats.factorisations, st.stats.iterations), (1, 2));
+        assert!(r[0] < 1e-14 && r[1] < 1e-14, "{r:?}");
+        // 5 % off: the old factors are a good preconditioner.
+        let a2 = tridiagonal(n, 2.5, 1.05);
+        let (x, xq) = solve(&mut st, &a2, &b, &x, &unknowns, Some((&bq, &xq))).unwrap();
+        let xq = xq.unwrap();
+        let r = [
+            relative_residual(&a2, &x, &b),
+            relative_residual(&a2, &xq, &bq),
+        ];
+        let k = st.lagged_iterations;
+        println!("nearby matrix: {k} block iterations, residuals {r:?}");
+        assert_eq!(
+            st.stats.factorisations, 1,
+            "the old factors were not reused"
+        );
+        assert!((1..=20).contains(&k), "{k} iterations");
+        let tol = 10.0 * st.spec.tolerance;
+        assert!(r[0] <= tol && r[1] <= tol, "{r:?}");
+        // More iterations than allowed: the next matrix is factorised.
+        st.spec.refactor_iterations = k - 1;
+        let a3 = tridiagonal(n, 2.5, 1.1);
+        let (x, _) = solve(&mut st, &a3, &b, &x, &unknowns, None).unwrap();
+        assert_eq!(
+            st.stats.factorisations, 2,
+            "not renewed after {k} iterations"
+        );
+        assert!(relative_residual(&a3, &x, &b) < 1e-14);
+        assert_eq!(st.stats.lagged_fallbacks, 0);
+    }
+
+    /// LU factorises a smaller matrix after a larger one (the fluid leaving the surface set, a
+    /// resumed run): each factorisation has storage of its own size (faer 0.24.4 only grows a
+    /// reused one's column pointers, and its solve then fails a shape assertion).
+    #[test]
+    fn lu_factorises_a_smaller_matrix_after_a_larger_one() {
+        let spec = crate::scene::IsphSpec::default();
+        let mut st = IsphState::with(spec, None);
+        for n in [40, 10, 25] {
+            let a = tridiagonal(n, 2.5, 1.0);
+            let b: Vec<f64> = (0..n).map(|i| 1.0 + i as f64).collect();
+            let unknowns: Vec<usize> = (0..n).collect();
+            let (x, _) = solve(&mut st, &a, &b, &vec![0.0; n], &unknowns, None).unwrap();
+            let r = relative_residual(&a, &x, &b);
+            println!("n = {n}: residual {r:.2e}");
+            assert!(r < 1e-14, "n = {n}: {r}");
+        }
+        assert_eq!(st.stats.factorisations, 3);
+    }
+
+    /// When BiCGSTAB does not converge with the old factors, the matrix is factorised and
+    /// solved by LU: counted, and the answer meets LU's residual.
+    #[test]
+    fn lagged_lu_falls_back_to_new_factors_when_bicgstab_does_not_converge() {
+        let n = 40;
+        let unknowns: Vec<usize> = (0..n).collect();
+        let mut st = lagged(1);
+        let b: Vec<f64> = (0..n).map(|i| 1.0 + (i as f64).sin()).collect();
+        let zero = vec![0.0; n];
+        solve(
+            &mut st,
+            &tridiagonal(n, 2.5, 1.0),
+            &b,
+            &zero,
+            &unknowns,
+            None,
+        )
+        .unwrap();
+        // Far from the first matrix: one iteration does not reach 1e-9.
+        let a2 = tridiagonal(n, 2.1, 1.0);
+        let (x, _) = solve(&mut st, &a2, &b, &zero, &unknowns, None).unwrap();
+        let r = relative_residual(&a2, &x, &b);
+        println!("fallbacks {}, residual {r:.2e}", st.stats.lagged_fallbacks);
+        assert_eq!((st.stats.lagged_fallbacks, st.stats.factorisations), (1, 2));
+        assert!(r < 1e-14, "{r}");
+    }
+
+    /// The lagged preconditioner carries a vector to the factorised system's unknowns and
+    /// back: the particles that are unknowns in both get the old matrix's inverse applied (0
+    /// for the old unknowns no longer in the system), a new unknown gets 1/a_ii.
+    #[test]
+    fn the_lagged_preconditioner_maps_unknowns_by_particle() {
+        use faer::matrix_free::LinOp;
+        let a_old = tridiagonal(3, 3.0, 1.0);
+        let mut st = lagged(2000);
+        // Particles 0, 1, 2 are the old unknowns; 1, 2, 3 the new ones (in another order).
+        let old = [0, 1, 2, usize::MAX];
+        let new = [usize::MAX, 2, 0, 1];
+        solve(&mut st, &a_old, &[1.0, 1.0, 1.0], &[0.0; 3], &old, None).unwrap();
+        let a_new = tridiagonal(3, 4.0, 1.0);
+        let pre = LaggedLu::new(factors(&st).unwrap(), &st.lu_unknowns, &new, &a_new);
+        let v = [5.0, 7.0, 11.0]; // new unknowns 0 (particle 2), 1 (particle 3), 2 (particle 1)
+        let mut out = faer::Mat::<f64>::zeros(3, 1);
+        let rhs = faer::Mat::<f64>::from_fn(3, 1, |i, _| v[i]);
+        let mut mem = faer::dyn_stack::MemBuffer::new(faer::dyn_stack::StackReq::EMPTY);
+        pre.apply(
+            out.as_mut(),
+            rhs.as_ref(),
+            faer::Par::Seq,
+            faer::dyn_stack::MemStack::new(&mut mem),
+        );
+        // The old system's right side: particle 0 → 0, particle 1 → 11, particle 2 → 5.
+        let trips: Vec<Triplet<usize, usize, f64>> = (0..3)
+            .flat_map(|j| {
+                let a = a_old.as_ref();
+                a.row_idx_of_col(j)
+                    .zip(a.val_of_col(j))
+                    .map(move |(i, &v)| Triplet::new(i, j, v))
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        let y = lu_solve(3, &trips, &[0.0, 11.0, 5.0]).unwrap();
+        let expect = [y[2], 7.0 / (4.0 + 0.01), y[1]];
+        println!(
+            "applied {:?}, expected {expect:?}",
+            [out[(0, 0)], out[(1, 0)], out[(2, 0)]]
+        );
+        for i in 0..3 {
+            assert!((out[(i, 0)] - expect[i]).abs() < 1e-14, "unknown {i}");
+        }
+    }
 
     /// The reference solve refuses an answer whose true residual is not small: a well-posed
     /// 2 × 2 system solves to round-off; a singular, inconsistent one (no solution: the pivot

@@ -4,7 +4,7 @@
 use crate::boundary::mirror::{Mirror, Shape};
 use crate::neighbours::Domain;
 use crate::scene::{IsphSpec, Scene};
-use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
+use faer::sparse::linalg::lu::{NumericLu, SymbolicLu};
 
 /// Counters and timers of the implicit mode.
 #[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
@@ -16,6 +16,14 @@ pub struct IsphStats {
     pub max_residual: f64,
     /// LU factorisations that reused the previous symbolic factorisation.
     pub symbolic_reused: u64,
+    #[serde(default)]
+    /// Numeric LU factorisations (every pressure solve with `lu`; the renewals of
+    /// `lagged-lu`).
+    pub factorisations: u64,
+    #[serde(default)]
+    /// `lagged-lu` solves whose BiCGSTAB did not converge with the old factors and were
+    /// factorised and solved again.
+    pub lagged_fallbacks: u64,
     pub assembly_seconds: f64,
     pub solve_seconds: f64,
     pub other_seconds: f64,
@@ -118,8 +126,15 @@ pub struct IsphState {
     /// Free-surface flags of the last step.
     pub surface: Vec<bool>,
     pub(crate) pattern: Option<(Vec<usize>, Vec<usize>)>,
-    pub(crate) symbolic: Option<SymbolicLu<usize>>,
-    pub(crate) lu: Option<Lu<usize, f64>>,
+    pub(crate) symbolic: Option<std::sync::Arc<SymbolicLu<usize>>>,
+    /// The numeric LU factors of the last factorised matrix (of `symbolic`'s pattern).
+    pub(crate) lu: Option<NumericLu<usize, f64>>,
+    /// `lagged-lu`: each particle's unknown (or `usize::MAX`) in the factorised matrix.
+    pub(crate) lu_unknowns: Vec<usize>,
+    /// `lagged-lu`: the factors are those of the current step's matrix.
+    pub(crate) lu_fresh: bool,
+    /// `lagged-lu`: the BiCGSTAB iterations of the last pressure solve with old factors.
+    pub(crate) lagged_iterations: usize,
     /// The previous volume-correction potential (the iterative solvers' initial guess).
     pub q: Vec<f64>,
 }
@@ -170,6 +185,9 @@ impl IsphState {
             pattern: None,
             symbolic: None,
             lu: None,
+            lu_unknowns: Vec::new(),
+            lu_fresh: false,
+            lagged_iterations: 0,
             q: Vec::new(),
         }
     }

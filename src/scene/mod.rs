@@ -375,6 +375,13 @@ pub enum PpeSolver {
     Bicgstab,
     /// faer's conjugate gradient with a Jacobi preconditioner (symmetric matrices only).
     Cg,
+    /// BiCGSTAB preconditioned by the sparse LU factors of an earlier step's matrix (a lagged,
+    /// or frozen, preconditioner: Knoll & Keyes 2004, §3.1): the step that factorises solves
+    /// by LU; the next steps' matrices differ little (the particles move a fraction of a
+    /// spacing per step), so BiCGSTAB with the old factors converges in a few iterations. The
+    /// factors are renewed when the last pressure solve needed more than `refactor_iterations`
+    /// iterations, when the particle count changes, or when BiCGSTAB does not converge.
+    LaggedLu,
 }
 
 /// The PPE's Laplacian in implicit mode.
@@ -436,6 +443,10 @@ pub struct IsphSpec {
     pub tolerance: f64,
     #[serde(default = "ppe_iters")]
     pub max_iterations: usize,
+    /// `solver = "lagged-lu"`: renew the LU factors after a pressure solve that took more than
+    /// this many BiCGSTAB iterations.
+    #[serde(default = "refactor_iterations")]
+    pub refactor_iterations: usize,
     /// Free surface: ∇·r below this (2 in the interior of a 2D fluid; Lee et al. 2008 use 1.5).
     #[serde(default = "free_surface")]
     pub free_surface: f64,
@@ -468,6 +479,7 @@ impl Default for IsphSpec {
             solver: PpeSolver::default(),
             tolerance: ppe_tol(),
             max_iterations: ppe_iters(),
+            refactor_iterations: refactor_iterations(),
             free_surface: free_surface(),
             surface: SurfaceCondition::default(),
             density_relaxation: density_relaxation(),
@@ -484,6 +496,9 @@ fn ppe_tol() -> f64 {
 }
 fn ppe_iters() -> usize {
     2000
+}
+fn refactor_iterations() -> usize {
+    20
 }
 fn free_surface() -> f64 {
     1.5
@@ -1712,6 +1727,13 @@ impl Scene {
                     "integrator.isph",
                     "tolerance",
                     "needs 0 < tolerance < 1 and max_iterations ≥ 1",
+                ));
+            }
+            if spec.refactor_iterations == 0 {
+                return Err(src.error(
+                    "integrator.isph",
+                    "refactor_iterations",
+                    "needs refactor_iterations ≥ 1 (the BiCGSTAB iterations after which \"lagged-lu\" renews its LU factors)",
                 ));
             }
             if spec.solver == PpeSolver::Cg

@@ -186,6 +186,7 @@ fn solver_name(s: PpeSolver) -> &'static str {
         PpeSolver::Lu => "lu",
         PpeSolver::Bicgstab => "bicgstab",
         PpeSolver::Cg => "cg",
+        PpeSolver::LaggedLu => "lagged-lu",
     }
 }
 
