@@ -162,6 +162,11 @@ fn solve_one(
         PpeSolver::LaggedLu => "lagged-lu",
     };
     let fail = |kind| SolverFailure::error(name, n, kind);
+    if refactor {
+        // A new matrix: the factors held are an older one's (also when this side is 0 and
+        // nothing is factorised for it, so that a second side is not solved with them).
+        st.lu_fresh = false;
+    }
     let bn = b.iter().map(|x| x * x).sum::<f64>().sqrt();
     if !bn.is_finite() {
         return Err(fail(SolverFailureKind::NonFiniteRhs));
@@ -181,7 +186,7 @@ fn solve_one(
     // (solution, iterations, solved by the iterative method)
     let (x, iters, iterative) = match spec.solver {
         PpeSolver::Lu => {
-            if refactor || st.lu.is_none() {
+            if !st.lu_fresh {
                 factorise(st, a, &fail)?;
             }
             (lu_apply(st, b)?, 1, false)
@@ -297,6 +302,7 @@ fn factorise(
     st.symbolic = Some(symbolic);
     st.pattern = Some(pattern);
     st.lu = Some(numeric);
+    st.lu_fresh = true;
     st.stats.factorisations += 1;
     Ok(())
 }
@@ -714,6 +720,174 @@ mod tests {
         println!("fallbacks {}, residual {r:.2e}", st.stats.lagged_fallbacks);
         assert_eq!((st.stats.lagged_fallbacks, st.stats.factorisations), (1, 2));
         assert!(r < 1e-14, "{r}");
+        // The same for the two right sides solved together.
+        let a3 = tridiagonal(n, 2.9, 1.0);
+        let bq: Vec<f64> = (0..n).map(|i| (0.3 * i as f64).cos()).collect();
+        let (x, xq) = solve(&mut st, &a3, &b, &zero, &unknowns, Some((&bq, &zero))).unwrap();
+        let r = [
+            relative_residual(&a3, &x, &b),
+            relative_residual(&a3, &xq.unwrap(), &bq),
+        ];
+        println!(
+            "pair: fallbacks {}, residuals {r:?}",
+            st.stats.lagged_fallbacks
+        );
+        assert_eq!((st.stats.lagged_fallbacks, st.stats.factorisations), (2, 3));
+        assert!(r[0] < 1e-14 && r[1] < 1e-14, "{r:?}");
+    }
+
+    /// A zero right side (no pressure, or no density error) with lagged-lu: its solution is 0
+    /// and the other side is still solved, with the old factors' BiCGSTAB, without a fallback.
+    #[test]
+    fn lagged_lu_solves_a_pair_with_a_zero_side() {
+        let n = 40;
+        let unknowns: Vec<usize> = (0..n).collect();
+        let mut st = lagged(2000);
+        let b: Vec<f64> = (0..n).map(|i| 1.0 + (i as f64).sin()).collect();
+        let zero = vec![0.0; n];
+        solve(
+            &mut st,
+            &tridiagonal(n, 2.5, 1.0),
+            &b,
+            &zero,
+            &unknowns,
+            None,
+        )
+        .unwrap();
+        let a2 = tridiagonal(n, 2.5, 1.05);
+        for zero_first in [true, false] {
+            let (p, q) = if zero_first { (&zero, &b) } else { (&b, &zero) };
+            let (x, xq) = solve(&mut st, &a2, p, &zero, &unknowns, Some((q, &zero))).unwrap();
+            let xq = xq.unwrap();
+            let (xz, xb) = if zero_first { (&x, &xq) } else { (&xq, &x) };
+            assert!(xz.iter().all(|v| *v == 0.0), "{xz:?}");
+            assert!(relative_residual(&a2, xb, &b) <= 10.0 * st.spec.tolerance);
+        }
+        println!(
+            "zero sides: {} factorisations, {} fallbacks, {} iterations",
+            st.stats.factorisations, st.stats.lagged_fallbacks, st.stats.iterations
+        );
+        assert_eq!((st.stats.factorisations, st.stats.lagged_fallbacks), (1, 0));
+    }
+
+    /// LU with a zero pressure side on a new matrix: the volume correction's side is solved
+    /// with that matrix's factors, not the previous matrix's (they were, before 2026-12-22,
+    /// and the residual check then stopped the run).
+    #[test]
+    fn lu_solves_the_second_side_of_a_new_matrix_when_the_first_is_zero() {
+        let n = 40;
+        let unknowns: Vec<usize> = (0..n).collect();
+        let mut st = IsphState::with(crate::scene::IsphSpec::default(), None);
+        let b: Vec<f64> = (0..n).map(|i| 1.0 + (i as f64).sin()).collect();
+        let zero = vec![0.0; n];
+        solve(
+            &mut st,
+            &tridiagonal(n, 2.5, 1.0),
+            &b,
+            &zero,
+            &unknowns,
+            None,
+        )
+        .unwrap();
+        let a2 = tridiagonal(n, 2.5, 1.05);
+        let (x, xq) = solve(&mut st, &a2, &zero, &zero, &unknowns, Some((&b, &zero))).unwrap();
+        let r = relative_residual(&a2, &xq.unwrap(), &b);
+        println!("second side after a zero first: residual {r:.2e}");
+        assert!(x.iter().all(|v| *v == 0.0));
+        assert!(r < 1e-14, "{r}");
+        assert_eq!(st.stats.factorisations, 2);
+    }
+
+    /// A second side of the last matrix (the extended surface condition's volume correction)
+    /// reuses its factors, for LU and for lagged-lu's fresh ones: solved, no new factorisation.
+    #[test]
+    fn a_second_side_reuses_the_last_matrix_factors() {
+        let n = 40;
+        let unknowns: Vec<usize> = (0..n).collect();
+        let b: Vec<f64> = (0..n).map(|i| 1.0 + (i as f64).sin()).collect();
+        let bq: Vec<f64> = (0..n).map(|i| (0.3 * i as f64).cos()).collect();
+        let zero = vec![0.0; n];
+        let a = tridiagonal(n, 2.5, 1.0);
+        for solver in [PpeSolver::Lu, PpeSolver::LaggedLu] {
+            let spec = crate::scene::IsphSpec {
+                solver,
+                ..Default::default()
+            };
+            let mut st = IsphState::with(spec, None);
+            solve(&mut st, &a, &b, &zero, &unknowns, None).unwrap();
+            let xq = solve_second(&mut st, &a, &bq, &zero, &unknowns).unwrap();
+            let r = relative_residual(&a, &xq, &bq);
+            println!("{solver:?}: second side residual {r:.2e}");
+            assert!(r < 1e-14, "{solver:?}: {r}");
+            assert_eq!(st.stats.factorisations, 1, "{solver:?}");
+        }
+    }
+
+    /// The iterative solves' history is the true relative residual ‖b − Ax‖/‖b‖: the same
+    /// for b and 1000 b (to round-off), and it falls.
+    #[test]
+    fn the_residual_history_is_relative_to_the_right_side() {
+        let n = 40;
+        let unknowns: Vec<usize> = (0..n).collect();
+        let a = tridiagonal(n, 2.5, 1.0);
+        let history = |scale: f64| {
+            let b: Vec<f64> = (0..n).map(|i| scale * (1.0 + (i as f64).sin())).collect();
+            let spec = crate::scene::IsphSpec {
+                solver: PpeSolver::Bicgstab,
+                tolerance: 1e-12,
+                ..Default::default()
+            };
+            let mut st = IsphState::with(spec, None);
+            solve(&mut st, &a, &b, &vec![0.0; n], &unknowns, None).unwrap();
+            st.stats.last_history
+        };
+        let (h1, h1000) = (history(1.0), history(1000.0));
+        println!("history {h1:?}; ×1000: {h1000:?}");
+        assert_eq!(h1.len(), h1000.len());
+        assert!(h1.len() >= 2 && h1[h1.len() - 1] < h1[0], "{h1:?}");
+        for (x, y) in h1.iter().zip(&h1000) {
+            assert!(
+                (x - y).abs() <= 1e-9 * x.abs().max(1e-12),
+                "{x} against {y}"
+            );
+        }
+    }
+
+    /// BiCGSTAB and CG stop at the scene's tolerance (fewer iterations at 1e-3 than at 1e-12)
+    /// and fail, with the residual reached, when `max_iterations` is too few.
+    #[test]
+    fn the_iterative_solvers_take_their_tolerance_and_iteration_limit() {
+        let n = 60;
+        let unknowns: Vec<usize> = (0..n).collect();
+        let mut t = Vec::new();
+        for i in 0..n {
+            t.push(Triplet::new(i, i, 2.05));
+            if i > 0 {
+                t.push(Triplet::new(i, i - 1, -1.0));
+                t.push(Triplet::new(i - 1, i, -1.0));
+            }
+        }
+        let a = SparseColMat::try_new_from_triplets(n, n, &t).unwrap();
+        let b: Vec<f64> = (0..n).map(|i| 1.0 + (i as f64).sin()).collect();
+        for solver in [PpeSolver::Bicgstab, PpeSolver::Cg] {
+            let run = |tolerance: f64, max_iterations: usize| {
+                let spec = crate::scene::IsphSpec {
+                    solver,
+                    tolerance,
+                    max_iterations,
+                    ..Default::default()
+                };
+                let mut st = IsphState::with(spec, None);
+                solve(&mut st, &a, &b, &vec![0.0; n], &unknowns, None).map(|_| st.stats.iterations)
+            };
+            let (loose, tight) = (run(1e-3, 2000).unwrap(), run(1e-12, 2000).unwrap());
+            println!("{solver:?}: {loose} iterations at 1e-3, {tight} at 1e-12");
+            assert!(loose < tight, "{solver:?}: {loose} against {tight}");
+            match run(1e-12, 2) {
+                Err(e) => println!("{solver:?}, 2 iterations: {e}"),
+                Ok(k) => panic!("{solver:?} converged to 1e-12 in {k} ≤ 2 iterations"),
+            }
+        }
     }
 
     /// The lagged preconditioner carries a vector to the factorised system's unknowns and

@@ -131,7 +131,7 @@ pub struct IsphState {
     pub(crate) lu: Option<NumericLu<usize, f64>>,
     /// `lagged-lu`: each particle's unknown (or `usize::MAX`) in the factorised matrix.
     pub(crate) lu_unknowns: Vec<usize>,
-    /// `lagged-lu`: the factors are those of the current step's matrix.
+    /// The factors are those of the matrix being solved (not an earlier one's).
     pub(crate) lu_fresh: bool,
     /// `lagged-lu`: the BiCGSTAB iterations of the last pressure solve with old factors.
     pub(crate) lagged_iterations: usize,

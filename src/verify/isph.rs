@@ -292,14 +292,24 @@ fn dam_break(ctx: &Ctx) -> Result<Outcome> {
         "the case's scene does not run in implicit mode",
     ))?;
     let detail = format!(
-        "{}; max |ΔV/V0| interior {:.3e} (case isph.dam-break.volume), all fluid {:.3e}; {} solves, {} steps, max true residual {:.1e}, {} pinned, {} put back at walls",
-        front.detail, stats.max_volume_change, stats.max_total_volume_change, stats.solves, s.steps, stats.max_residual, stats.pinned, stats.reflected
+        "{}; max |ΔV/V0| interior {:.3e} (case isph.dam-break.volume), all fluid {:.3e}; {} solves, {} steps, {} LU factorisations ({} lagged-LU fallbacks), {} iterations, max true residual {:.1e}, {} pinned, {} put back at walls",
+        front.detail, stats.max_volume_change, stats.max_total_volume_change, stats.solves, s.steps, stats.factorisations, stats.lagged_fallbacks, stats.iterations, stats.max_residual, stats.pinned, stats.reflected
     );
-    Ok(with_active(
+    let mut o = with_active(
         Outcome::at_most(front.measured, ctx.bound()?, detail),
         &scene,
         &s,
-    ))
+    );
+    // A lagged-LU case must have solved with old factors (or it verified LU again).
+    let spec = scene.integrator.isph().cloned().unwrap_or_default();
+    if spec.solver == crate::scene::PpeSolver::LaggedLu && stats.factorisations >= s.steps {
+        o.passed = false;
+        o.detail = format!(
+            "{}; FAILS: lagged-lu factorised at every step ({} in {} steps)",
+            o.detail, stats.factorisations, s.steps
+        );
+    }
+    Ok(o)
 }
 
 /// The viscous work the implicit step credits to the dissipated energy must be dissipative
