@@ -101,17 +101,7 @@ fn lagged_pair(
     for c in 0..2 {
         out[c] = (0..n).map(|i| x[(i, c)] * bn[c]).collect();
         let r = residual(a, &out[c], b[c]) / bn[c];
-        let limit = 10.0 * spec.tolerance;
-        if r.is_nan() || r > limit {
-            return Err(fail(SolverFailureKind::Residual {
-                residual: r,
-                limit,
-                iterations: k,
-            }));
-        }
-        st.stats.iterations += k as u64;
-        st.stats.max_residual = st.stats.max_residual.max(r);
-        st.stats.solves += 1;
+        accept(st, &fail, r, 10.0 * spec.tolerance, k)?;
     }
     st.stats.last_history = history;
     st.lagged_iterations = k;
@@ -246,17 +236,30 @@ fn solve_one(
     } else {
         1e-8
     };
+    accept(st, &fail, r, limit, iters)?;
+    Ok(x)
+}
+
+/// A solve whose true relative residual `r` meets `limit` is counted; otherwise (or NaN) it is
+/// an error naming both.
+fn accept(
+    st: &mut IsphState,
+    fail: &dyn Fn(SolverFailureKind) -> Error,
+    r: f64,
+    limit: f64,
+    iterations: usize,
+) -> Result<()> {
     if r.is_nan() || r > limit {
         return Err(fail(SolverFailureKind::Residual {
             residual: r,
             limit,
-            iterations: iters,
+            iterations,
         }));
     }
-    st.stats.iterations += iters as u64;
+    st.stats.iterations += iterations as u64;
     st.stats.max_residual = st.stats.max_residual.max(r);
     st.stats.solves += 1;
-    Ok(x)
+    Ok(())
 }
 
 /// Factorises `a` by sparse LU into `st.lu`, reusing the symbolic factorisation while the
@@ -618,6 +621,31 @@ mod tests {
         IsphState::with(spec, None)
     }
 
+    /// The tests' unknowns (one per particle), right sides b and bq and a zero vector.
+    fn sides(n: usize) -> (Vec<usize>, Vec<f64>, Vec<f64>, Vec<f64>) {
+        (
+            (0..n).collect(),
+            (0..n).map(|i| 1.0 + (i as f64).sin()).collect(),
+            (0..n).map(|i| (0.3 * i as f64).cos()).collect(),
+            vec![0.0; n],
+        )
+    }
+
+    /// `st` after solving b with the first matrix (`tridiagonal(n, 2.5, 1.0)`, factorised).
+    fn after_first_matrix(mut st: IsphState, n: usize) -> IsphState {
+        let (unknowns, b, _, zero) = sides(n);
+        solve(
+            &mut st,
+            &tridiagonal(n, 2.5, 1.0),
+            &b,
+            &zero,
+            &unknowns,
+            None,
+        )
+        .unwrap();
+        st
+    }
+
     fn relative_residual(a: &SparseColMat<usize, f64>, x: &[f64], b: &[f64]) -> f64 {
         residual(a, x, b) / b.iter().map(|v| v * v).sum::<f64>().sqrt()
     }
@@ -700,19 +728,8 @@ mod tests {
     #[test]
     fn lagged_lu_falls_back_to_new_factors_when_bicgstab_does_not_converge() {
         let n = 40;
-        let unknowns: Vec<usize> = (0..n).collect();
-        let mut st = lagged(1);
-        let b: Vec<f64> = (0..n).map(|i| 1.0 + (i as f64).sin()).collect();
-        let zero = vec![0.0; n];
-        solve(
-            &mut st,
-            &tridiagonal(n, 2.5, 1.0),
-            &b,
-            &zero,
-            &unknowns,
-            None,
-        )
-        .unwrap();
+        let (unknowns, b, bq, zero) = sides(n);
+        let mut st = after_first_matrix(lagged(1), n);
         // Far from the first matrix: one iteration does not reach 1e-9.
         let a2 = tridiagonal(n, 2.1, 1.0);
         let (x, _) = solve(&mut st, &a2, &b, &zero, &unknowns, None).unwrap();
@@ -722,7 +739,6 @@ mod tests {
         assert!(r < 1e-14, "{r}");
         // The same for the two right sides solved together.
         let a3 = tridiagonal(n, 2.9, 1.0);
-        let bq: Vec<f64> = (0..n).map(|i| (0.3 * i as f64).cos()).collect();
         let (x, xq) = solve(&mut st, &a3, &b, &zero, &unknowns, Some((&bq, &zero))).unwrap();
         let r = [
             relative_residual(&a3, &x, &b),
@@ -741,19 +757,8 @@ mod tests {
     #[test]
     fn lagged_lu_solves_a_pair_with_a_zero_side() {
         let n = 40;
-        let unknowns: Vec<usize> = (0..n).collect();
-        let mut st = lagged(2000);
-        let b: Vec<f64> = (0..n).map(|i| 1.0 + (i as f64).sin()).collect();
-        let zero = vec![0.0; n];
-        solve(
-            &mut st,
-            &tridiagonal(n, 2.5, 1.0),
-            &b,
-            &zero,
-            &unknowns,
-            None,
-        )
-        .unwrap();
+        let (unknowns, b, _, zero) = sides(n);
+        let mut st = after_first_matrix(lagged(2000), n);
         let a2 = tridiagonal(n, 2.5, 1.05);
         for zero_first in [true, false] {
             let (p, q) = if zero_first { (&zero, &b) } else { (&b, &zero) };
@@ -776,19 +781,9 @@ mod tests {
     #[test]
     fn lu_solves_the_second_side_of_a_new_matrix_when_the_first_is_zero() {
         let n = 40;
-        let unknowns: Vec<usize> = (0..n).collect();
-        let mut st = IsphState::with(crate::scene::IsphSpec::default(), None);
-        let b: Vec<f64> = (0..n).map(|i| 1.0 + (i as f64).sin()).collect();
-        let zero = vec![0.0; n];
-        solve(
-            &mut st,
-            &tridiagonal(n, 2.5, 1.0),
-            &b,
-            &zero,
-            &unknowns,
-            None,
-        )
-        .unwrap();
+        let (unknowns, b, _, zero) = sides(n);
+        let mut st =
+            after_first_matrix(IsphState::with(crate::scene::IsphSpec::default(), None), n);
         let a2 = tridiagonal(n, 2.5, 1.05);
         let (x, xq) = solve(&mut st, &a2, &zero, &zero, &unknowns, Some((&b, &zero))).unwrap();
         let r = relative_residual(&a2, &xq.unwrap(), &b);
