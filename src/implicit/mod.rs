@@ -242,6 +242,15 @@ fn predict<K: RadialKernel, const AV: bool, const LV: bool>(
     (acc, visc)
 }
 
+/// The per-particle values `v` of the particles that are unknowns (`idx[i] != usize::MAX`),
+/// in unknown order (0 for a particle beyond `v`): the solves' initial guesses.
+fn of_unknowns(idx: &[usize], v: &[f64]) -> Vec<f64> {
+    (0..idx.len())
+        .filter(|&i| idx[i] != usize::MAX)
+        .map(|i| v.get(i).copied().unwrap_or(0.0))
+        .collect()
+}
+
 /// Steps 2–6: the projection over `dt` with the prediction of [`predict`].
 fn project<K: RadialKernel, const AV: bool, const LV: bool>(
     sim: &mut Simulation,
@@ -486,18 +495,12 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
         })?;
         let t_solve = Instant::now();
         asm_seconds += (t_solve - t_pass).as_secs_f64();
-        let guess: Vec<f64> = (0..n)
-            .filter(|&i| idx[i] != usize::MAX)
-            .map(|i| sim.parts.pressure[i])
-            .collect();
+        let guess = of_unknowns(&idx, &sim.parts.pressure);
         // Without the active set this is the only pass: the volume correction's right side is
         // solved with the pressure's.
         let together = !extended && beta > 0.0;
         let guess_q: Vec<f64> = if together {
-            (0..n)
-                .filter(|&i| idx[i] != usize::MAX)
-                .map(|i| st.q.get(i).copied().unwrap_or(0.0))
-                .collect()
+            of_unknowns(&idx, &st.q)
         } else {
             Vec::new()
         };
@@ -539,13 +542,7 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
     if beta > 0.0 && m > 0 {
         let xq = match xq {
             Some(xq) => xq,
-            None => {
-                let guess: Vec<f64> = (0..n)
-                    .filter(|&i| idx[i] != usize::MAX)
-                    .map(|i| st.q.get(i).copied().unwrap_or(0.0))
-                    .collect();
-                solve::solve_second(st, &a, &bq, &guess, &idx)?
-            }
+            None => solve::solve_second(st, &a, &bq, &of_unknowns(&idx, &st.q), &idx)?,
         };
         for i in 0..n {
             if idx[i] != usize::MAX {

@@ -91,10 +91,7 @@ fn lagged_pair(
     let (x, res, history) = krylov(&spec, a, &rhs, x0, &pre, false);
     let Ok(k) = res else {
         st.stats.lagged_fallbacks += 1;
-        factorise(st, a, &fail)?;
-        st.lu_unknowns = unknowns.to_vec();
-        st.lu_fresh = true;
-        st.lagged_iterations = 0;
+        factorise(st, a, unknowns, &fail)?;
         return Ok(None);
     };
     let mut out = [Vec::new(), Vec::new()];
@@ -123,10 +120,7 @@ fn renew_lagged(
         || st.lagged_iterations > st.spec.refactor_iterations;
     st.lu_fresh = false;
     if stale {
-        factorise(st, a, fail)?;
-        st.lu_unknowns = unknowns.to_vec();
-        st.lu_fresh = true;
-        st.lagged_iterations = 0;
+        factorise(st, a, unknowns, fail)?;
     }
     Ok(())
 }
@@ -177,7 +171,7 @@ fn solve_one(
     let (x, iters, iterative) = match spec.solver {
         PpeSolver::Lu => {
             if !st.lu_fresh {
-                factorise(st, a, &fail)?;
+                factorise(st, a, unknowns, &fail)?;
             }
             (lu_apply(st, b)?, 1, false)
         }
@@ -218,10 +212,7 @@ fn solve_one(
                     if !st.lu_fresh {
                         // No factors (a volume correction before any pressure solve) or
                         // BiCGSTAB did not converge with the old ones: renew them.
-                        factorise(st, a, &fail)?;
-                        st.lu_unknowns = unknowns.to_vec();
-                        st.lu_fresh = true;
-                        st.lagged_iterations = 0;
+                        factorise(st, a, unknowns, &fail)?;
                     }
                     (lu_apply(st, b)?, 1, false)
                 }
@@ -262,11 +253,12 @@ fn accept(
     Ok(())
 }
 
-/// Factorises `a` by sparse LU into `st.lu`, reusing the symbolic factorisation while the
+/// Factorises `a` (whose unknowns are `unknowns`) by sparse LU into `st.lu`, reusing the symbolic factorisation while the
 /// sparsity pattern is unchanged.
 fn factorise(
     st: &mut IsphState,
     a: &SparseColMat<usize, f64>,
+    unknowns: &[usize],
     fail: &dyn Fn(SolverFailureKind) -> Error,
 ) -> Result<()> {
     use faer::dyn_stack::{MemBuffer, MemStack};
@@ -305,7 +297,10 @@ fn factorise(
     st.symbolic = Some(symbolic);
     st.pattern = Some(pattern);
     st.lu = Some(numeric);
+    st.lu_unknowns.clear();
+    st.lu_unknowns.extend_from_slice(unknowns);
     st.lu_fresh = true;
+    st.lagged_iterations = 0;
     st.stats.factorisations += 1;
     Ok(())
 }
