@@ -10,6 +10,7 @@ static CURRENT: AtomicUsize = AtomicUsize::new(0);
 static PEAK: AtomicUsize = AtomicUsize::new(0);
 static BASE: AtomicUsize = AtomicUsize::new(0);
 static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+static REQUESTED: AtomicU64 = AtomicU64::new(0);
 static INSTALLED: AtomicBool = AtomicBool::new(false);
 
 /// The system allocator, counting live bytes, their peak and the number of allocations.
@@ -19,6 +20,7 @@ fn grew(by: usize) {
     let now = CURRENT.fetch_add(by, Ordering::Relaxed) + by;
     PEAK.fetch_max(now, Ordering::Relaxed);
     ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+    REQUESTED.fetch_add(by as u64, Ordering::Relaxed);
     if !INSTALLED.load(Ordering::Relaxed) {
         INSTALLED.store(true, Ordering::Relaxed);
     }
@@ -85,4 +87,11 @@ pub fn allocations() -> Option<u64> {
     INSTALLED
         .load(Ordering::Relaxed)
         .then(|| ALLOCATIONS.load(Ordering::Relaxed))
+}
+
+/// Bytes requested by allocations so far, freed or not (`None` when not installed).
+pub fn requested_bytes() -> Option<u64> {
+    INSTALLED
+        .load(Ordering::Relaxed)
+        .then(|| REQUESTED.load(Ordering::Relaxed))
 }

@@ -5,7 +5,7 @@
 //! whole explicit step's count is printed and bounded: with the Verlet list (rebuilt every few
 //! tens of steps on displacement) what remains is a rebuild's share.
 
-use verisph::alloc_stats::{allocations, CountingAlloc};
+use verisph::alloc_stats::{allocations, requested_bytes, CountingAlloc};
 use verisph::scene::Scene;
 use verisph::sim::state::Simulation;
 
@@ -27,6 +27,7 @@ fn sim(sets: &[&str]) -> Simulation {
 fn the_step_loop_allocations() {
     wall_forces_allocate_nothing();
     allocations_per_explicit_step_are_the_neighbour_searchs();
+    implicit_step_allocations();
 }
 
 fn wall_forces_allocate_nothing() {
@@ -74,4 +75,52 @@ fn explicit_step_allocations(scheme: &str) {
     // skin (every few tens of steps at this Δt), so a step makes less than one on average. A
     // bound of 2: a list rebuilt at every step (11) or anything per particle or pair fails.
     assert!(per <= 2.0, "{per} allocations per step");
+}
+
+/// The implicit step's allocations do not grow with the particle count: the mirror images and
+/// the matrix rows are written into buffers kept between steps (per chunk of 256, joined), and
+/// what a step still allocates is a fixed set of per-step vectors, the matrix, the solver's
+/// work and the neighbour search, whose vectors collected from filters grow by doubling
+/// (O(log n) reallocations). A per-particle or per-row allocation adds at least one per
+/// particle (there were ~4: 3 321 per step at 800 particles); so from the smaller to the larger
+/// run the count may grow by at most 0.1 per added particle. The bytes requested per step are
+/// printed: the step's vectors and matrix are O(n), new each step.
+fn implicit_step_allocations() {
+    for (solver, wall) in [
+        ("lu", "ghost"),
+        ("lagged-lu", "ghost"),
+        ("lagged-lu", "dynamic"),
+    ] {
+        let mut counts = Vec::new();
+        for dx in ["0.01", "0.005"] {
+            let sets = [
+                "integrator.scheme=\"isph\"".to_string(),
+                format!("boundary.model=\"{wall}\""),
+                "boundary.lennard-jones=".into(),
+                "physics.negative_pressure=\"clamp\"".into(),
+                format!("particles.dx={dx}"),
+                format!("integrator.isph.solver=\"{solver}\""),
+            ];
+            let mut s = sim(&sets.iter().map(|s| s.as_str()).collect::<Vec<_>>());
+            let (a0, b0) = (allocations().unwrap(), requested_bytes().unwrap());
+            for _ in 0..10 {
+                s.step(1.0).unwrap();
+            }
+            let per = (allocations().unwrap() - a0) as f64 / 10.0;
+            let bytes = (requested_bytes().unwrap() - b0) as f64 / 10.0;
+            let n = s.parts.len();
+            println!(
+                "implicit dam break, {solver}, {wall} walls, {n} particles: {per:.1} allocations, {:.2} MB requested per step ({:.0} B per particle)",
+                bytes / 1e6,
+                bytes / n as f64
+            );
+            counts.push((n, per));
+        }
+        let ((n0, c0), (n1, c1)) = (counts[0], counts[1]);
+        let bound = 0.1 * (n1 - n0) as f64;
+        assert!(
+            c1 - c0 <= bound,
+            "{solver}, {wall}: {c0} allocations per step at {n0} particles, {c1} at {n1} (growth bound {bound})"
+        );
+    }
 }

@@ -242,6 +242,31 @@ fn predict<K: RadialKernel, const AV: bool, const LV: bool>(
     (acc, visc)
 }
 
+/// Particles (or unknowns) per parallel chunk of the implicit step's image and row buffers.
+const CHUNK: usize = 256;
+
+/// The implicit step's buffers, kept in [`IsphState`] between steps and reused (cleared, their
+/// capacity kept): the mirror images and the matrix rows, per chunk and joined.
+#[derive(Default)]
+pub(crate) struct Work {
+    images: ppe::Images,
+    chunks: Vec<Chunk>,
+    unknowns: Vec<usize>,
+    trips: Vec<faer::sparse::Triplet<usize, usize, f64>>,
+}
+
+/// One parallel chunk's buffers.
+#[derive(Default)]
+struct Chunk {
+    images: Vec<Image>,
+    counts: Vec<usize>,
+    buf: Vec<Image>,
+    tmp: Vec<u32>,
+    trips: Vec<faer::sparse::Triplet<usize, usize, f64>>,
+    b: Vec<f64>,
+    bq: Vec<f64>,
+}
+
 /// The per-particle values `v` of the particles that are unknowns (`idx[i] != usize::MAX`),
 /// in unknown order (0 for a particle beyond `v`): the solves' initial guesses.
 fn of_unknowns(idx: &[usize], v: &[f64]) -> Vec<f64> {
@@ -281,22 +306,37 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
         us[i] = [vel[i][0] + dt * acc[i][0], vel[i][1] + dt * acc[i][1]];
         ws[i] = [us[i][0] - dg[0], us[i][1] - dg[1]];
     }
-    let images: Vec<Vec<Image>> = match &st.mirror {
-        Some(m) => (0..nf)
-            .into_par_iter()
-            .map_init(
-                || (Vec::new(), Vec::new()),
-                |(buf, tmp), i| {
-                    m.images(i, pos, &ws, nl, nf, buf, tmp);
-                    for im in buf.iter_mut() {
-                        im.v = [im.v[0] + dg[0], im.v[1] + dg[1]];
-                    }
-                    buf.clone()
-                },
-            )
-            .collect(),
-        None => vec![Vec::new(); nf],
-    };
+    // The step's buffers (kept between steps: a step's allocations do not grow with the
+    // particle count).
+    let mut work = std::mem::take(&mut st.work);
+    work.images.clear();
+    if let Some(m) = &st.mirror {
+        let Work { images, chunks, .. } = &mut work;
+        let nc = nf.div_ceil(CHUNK);
+        if chunks.len() < nc {
+            chunks.resize_with(nc, Chunk::default);
+        }
+        chunks[..nc].par_iter_mut().enumerate().for_each(|(c, ch)| {
+            ch.images.clear();
+            ch.counts.clear();
+            for i in c * CHUNK..((c + 1) * CHUNK).min(nf) {
+                m.images(i, pos, &ws, nl, nf, &mut ch.buf, &mut ch.tmp);
+                ch.counts.push(ch.buf.len());
+                ch.images.extend(ch.buf.iter().map(|im| Image {
+                    v: [im.v[0] + dg[0], im.v[1] + dg[1]],
+                    ..*im
+                }));
+            }
+        });
+        images.start.push(0);
+        for ch in &chunks[..nc] {
+            for &k in &ch.counts {
+                let last = images.start[images.start.len() - 1];
+                images.start.push(last + k);
+            }
+            images.all.extend_from_slice(&ch.images);
+        }
+    }
     // Free surface (∇·r), divergence of u*, summation density, and per particle the correction
     // matrix L_i of the corrected gradient (step 4) and m_i = Σ_j c_ij x_ij of the corrected
     // Laplacian (step 3), all from one pass over the pairs at x^n.
@@ -311,7 +351,7 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
         mass,
         list: nl,
         n_fluid: nf,
-        images: &images,
+        images: &work.images,
     };
     let form = ppe::source_divergence(st.spec.source);
     let per: Vec<Moments> = (0..nf)
@@ -454,11 +494,24 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
                 m += 1;
             }
         }
-        let rows: Vec<ppe::Row> = (0..n)
-            .into_par_iter()
-            .filter(|&i| idx[i] != usize::MAX)
-            .map(|i| {
-                if i < nf {
+        // Rows in chunks of CHUNK unknowns in parallel, each into its chunk's buffers, then
+        // joined in the unknowns' order (the same triplets in the same order on any number of
+        // threads).
+        let (chunks, unknowns, trips) = (&mut work.chunks, &mut work.unknowns, &mut work.trips);
+        unknowns.clear();
+        unknowns.extend((0..n).filter(|&i| idx[i] != usize::MAX));
+        let nc = unknowns.len().div_ceil(CHUNK);
+        if chunks.len() < nc {
+            chunks.resize_with(nc, Chunk::default);
+        }
+        let unknowns = &unknowns[..];
+        chunks[..nc].par_iter_mut().enumerate().for_each(|(c, ch)| {
+            ch.trips.clear();
+            ch.b.clear();
+            ch.bq.clear();
+            for &i in &unknowns[c * CHUNK..((c + 1) * CHUNK).min(unknowns.len())] {
+                let t = &mut ch.trips;
+                let (rhs, err) = if i < nf {
                     let err = if inner[i] {
                         (rho_ref - per[i].rho) / rho_ref
                     } else {
@@ -466,27 +519,28 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
                     };
                     let s = ppe::source_term(source, &per[i], dt, alpha, err, inner[i], rho_ref);
                     // The volume correction: L q = (ρ_i − ρ_ref)/ρ_ref on the complete supports.
-                    let (t, rhs) = if surface[i] {
-                        ppe.surface_row(i, idx[i], &idx, &per[i], full[i])
+                    let rhs = if surface[i] {
+                        ppe.surface_row(i, idx[i], &idx, &per[i], full[i], t)
                     } else {
-                        ppe.fluid_row(i, idx[i], &idx, &per[i], laplacian, s, None)
+                        ppe.fluid_row(i, idx[i], &idx, &per[i], laplacian, s, None, t)
                     };
-                    (t, rhs, err)
+                    (rhs, err)
                 } else {
-                    let (t, rhs) = ppe.wall_row(i, idx[i], &idx);
-                    (t, rhs, 0.0)
-                }
-            })
-            .collect();
-        let mut trips = Vec::with_capacity(rows.iter().map(|r| r.0.len()).sum());
+                    (ppe.wall_row(i, idx[i], &idx, t), 0.0)
+                };
+                ch.b.push(rhs);
+                ch.bq.push(err);
+            }
+        });
+        trips.clear();
         let mut b = Vec::with_capacity(m);
         bq = Vec::with_capacity(m);
-        for (t, r, rq) in rows {
-            trips.extend(t);
-            b.push(r);
-            bq.push(rq);
+        for ch in &chunks[..nc] {
+            trips.extend_from_slice(&ch.trips);
+            b.extend_from_slice(&ch.b);
+            bq.extend_from_slice(&ch.bq);
         }
-        a = SparseColMat::<usize, f64>::try_new_from_triplets(m, m, &trips).map_err(|e| {
+        a = SparseColMat::<usize, f64>::try_new_from_triplets(m, m, trips).map_err(|e| {
             crate::error::SolverFailure::error(
                 "assembly",
                 m,
@@ -579,6 +633,7 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
             }
         })
         .unzip();
+    st.work = work;
     st.stats.free_surface = surface.iter().filter(|s| **s).count();
     st.surface = surface;
     // 5. Move. The viscous terms' work over the step, at the step's mean velocity, goes to the

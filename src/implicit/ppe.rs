@@ -31,8 +31,41 @@ pub struct Ppe<'a, K> {
     pub list: &'a NeighbourList,
     /// Particles `0..n_fluid` are fluid; the rest are wall particles (rows of [`Ppe::wall_row`]).
     pub n_fluid: usize,
-    /// The mirror images of each fluid particle's neighbours (empty without mirror walls).
-    pub images: &'a [Vec<Image>],
+    /// The mirror images of each fluid particle's neighbours (none without mirror walls).
+    pub images: &'a Images,
+}
+
+/// The mirror images of each fluid particle's neighbours, all in one buffer: those of particle
+/// i are `all[start[i]..start[i + 1]]` (no particle has images when `start` is empty). Kept
+/// between steps by the implicit state, so that a step writes them without allocating.
+#[derive(Clone, Debug, Default)]
+pub struct Images {
+    pub start: Vec<usize>,
+    pub all: Vec<Image>,
+}
+
+/// No images (the verification lattices, scenes without mirror walls).
+pub static NO_IMAGES: Images = Images::new();
+
+impl Images {
+    pub const fn new() -> Self {
+        Images {
+            start: Vec::new(),
+            all: Vec::new(),
+        }
+    }
+
+    /// The images of fluid particle i (`None` without mirror walls).
+    pub fn get(&self, i: usize) -> Option<&[Image]> {
+        let (a, b) = (*self.start.get(i)?, *self.start.get(i + 1)?);
+        Some(&self.all[a..b])
+    }
+
+    /// No particle has images; the buffers keep their capacity.
+    pub fn clear(&mut self) {
+        self.start.clear();
+        self.all.clear();
+    }
 }
 
 /// Per fluid particle, from one pass over its pairs at x^n.
@@ -49,10 +82,6 @@ pub struct Moments {
     /// m_i = Σ_j c_ij x_ij of the corrected Laplacian.
     pub m: [f64; 2],
 }
-
-/// One assembled row: its entries (the diagonal last), the right side of the pressure
-/// equation and of the volume correction.
-pub type Row = (Vec<Triplet<usize, usize, f64>>, f64, f64);
 
 /// The divergence form of ∇·u* in the source: (C.1) as printed is the printed (4.36).
 pub fn source_divergence(source: PpeSource) -> DivergenceForm {
@@ -167,9 +196,9 @@ impl<K: Kernel<2>> Ppe<'_, K> {
         laplacian: Laplacian,
         source: f64,
         known: Option<&[f64]>,
-    ) -> (Vec<Triplet<usize, usize, f64>>, f64) {
+        t: &mut Vec<Triplet<usize, usize, f64>>,
+    ) -> f64 {
         let (k, h, pos) = (&self.kernel, self.h, self.positions);
-        let mut t = Vec::new();
         let mut diag = 0.0;
         let mut rhs = -source;
         // The corrected Laplacian: c_ij + V_j (Lᵀm_i)·∇W_ij, exact for a linear pressure on a
@@ -200,7 +229,7 @@ impl<K: Kernel<2>> Ppe<'_, K> {
                 continue;
             }
             let p = Pair::new(k, h, j, self.domain.separation(&pos[i], &pos[j]));
-            add(j, self.coefficient(self.vol(j), &p, &lt_m), 0.0, &mut t);
+            add(j, self.coefficient(self.vol(j), &p, &lt_m), 0.0, t);
         }
         if let Some(images) = self.images.get(i) {
             let g = self.gravity;
@@ -212,13 +241,13 @@ impl<K: Kernel<2>> Ppe<'_, K> {
                     im.j,
                     self.coefficient(self.vol(im.j), &p, &lt_m),
                     self.rho0 * dot(&g, &d),
-                    &mut t,
+                    t,
                 );
             }
         }
         // The P_i coefficient of a surface neighbour is in diag; its P_j = 0 drops out.
         t.push(Triplet::new(row, row, diag));
-        (t, rhs)
+        rhs
     }
 
     /// The diagonal −Σ_j c_ij of a full support: the square lattice of spacing √V (V = m/ρ0 of
@@ -259,12 +288,14 @@ impl<K: Kernel<2>> Ppe<'_, K> {
         idx: &[usize],
         mom: &Moments,
         full: f64,
-    ) -> (Vec<Triplet<usize, usize, f64>>, f64) {
-        let (mut t, rhs) = self.fluid_row(i, row, idx, mom, Laplacian::ClearyMonaghan, 0.0, None);
+        t: &mut Vec<Triplet<usize, usize, f64>>,
+    ) -> f64 {
+        let rhs = self.fluid_row(i, row, idx, mom, Laplacian::ClearyMonaghan, 0.0, None, t);
+        // The row's diagonal is the entry it pushed last.
         if let Some(d) = t.last_mut() {
             d.val = d.val.max(full);
         }
-        (t, rhs)
+        rhs
     }
 
     /// The row of wall unknown w (Adami, Hu & Adams 2012): P_w Σ_f W_wf − Σ_f W_wf P_f =
@@ -274,9 +305,9 @@ impl<K: Kernel<2>> Ppe<'_, K> {
         w: usize,
         row: usize,
         idx: &[usize],
-    ) -> (Vec<Triplet<usize, usize, f64>>, f64) {
+        t: &mut Vec<Triplet<usize, usize, f64>>,
+    ) -> f64 {
         let (k, h, pos, g) = (&self.kernel, self.h, self.positions, self.gravity);
-        let mut t = Vec::new();
         let (mut diag, mut rhs) = (0.0, 0.0);
         for &j in self.list.of(w) {
             let j = j as usize;
@@ -291,7 +322,7 @@ impl<K: Kernel<2>> Ppe<'_, K> {
             rhs -= p.w_ij * self.rho0 * dot(&g, &[-p.x_ij[0], -p.x_ij[1]]);
         }
         t.push(Triplet::new(row, row, diag));
-        (t, rhs)
+        rhs
     }
 
     /// The corrected gradients L_i Σ_j V_j (f_j − f_i) ∇_iW_ij ([`terms::gradient`], difference
@@ -368,7 +399,7 @@ mod tests {
             mass: &mass,
             list: &nl,
             n_fluid: pos.len(),
-            images: &[],
+            images: &NO_IMAGES,
         };
         let idx: Vec<usize> = (0..pos.len()).collect();
         let rest = vec![[0.0; 2]; pos.len()];
@@ -379,10 +410,20 @@ mod tests {
         );
         let diag = |i: usize, surface: bool| {
             let mom = ppe.moments(i, &rest, DivergenceForm::Correct);
-            let (t, rhs) = if surface {
-                ppe.surface_row(i, i, &idx, &mom, full)
+            let mut t = Vec::new();
+            let rhs = if surface {
+                ppe.surface_row(i, i, &idx, &mom, full, &mut t)
             } else {
-                ppe.fluid_row(i, i, &idx, &mom, Laplacian::ClearyMonaghan, 0.0, None)
+                ppe.fluid_row(
+                    i,
+                    i,
+                    &idx,
+                    &mom,
+                    Laplacian::ClearyMonaghan,
+                    0.0,
+                    None,
+                    &mut t,
+                )
             };
             let d = t.last().unwrap();
             assert_eq!(

@@ -137,6 +137,8 @@ pub struct IsphState {
     pub(crate) lagged_iterations: usize,
     /// The previous volume-correction potential (the iterative solvers' initial guess).
     pub q: Vec<f64>,
+    /// The step's reused buffers.
+    pub(crate) work: super::Work,
 }
 
 impl IsphState {
@@ -189,6 +191,7 @@ impl IsphState {
             lu_fresh: false,
             lagged_iterations: 0,
             q: Vec::new(),
+            work: Default::default(),
         }
     }
 }

@@ -409,6 +409,30 @@ pub fn apply<const D: usize>(l: &[[f64; D]; D], v: &[f64; D]) -> [f64; D] {
 mod tests {
     use super::*;
 
+    /// Each gradient form's coefficient depends on the masses and densities only through the
+    /// volumes V_j = m_j/ρ_j (Plain and Difference: V_j f_j, V_j (f_j − f_i); Symmetric:
+    /// ρ_i m_j (f_i/ρ_i² + f_j/ρ_j²), of degree 0 in (m, ρ)): scaling every mass and density
+    /// by s = 1000 (unit density to water's) leaves it unchanged to round-off. The operator
+    /// cases run on lattices of unit density, where m_j ρ_j = m_j/ρ_j.
+    #[test]
+    fn a_gradient_coefficient_depends_on_the_volumes_only() {
+        let (m, ri, rj, fi, fj) = (0.01, 1.2, 0.9, 3.0, 5.0);
+        let s = 1000.0;
+        for form in [
+            GradientForm::Plain,
+            GradientForm::Difference,
+            GradientForm::Symmetric,
+        ] {
+            let unit = gradient(form, m, ri, rj, fi, fj);
+            let water = gradient(form, s * m, s * ri, s * rj, fi, fj);
+            println!("{form:?}: {unit:.12e} at unit density, {water:.12e} at ×{s}");
+            assert!(
+                (water - unit).abs() <= 1e-12 * unit.abs(),
+                "{form:?}: {unit} against {water}"
+            );
+        }
+    }
+
     /// Each pressure form's coefficient c_ij, evaluated by hand at P_i = 3, ρ_i = 2, P_j = 5,
     /// ρ_j = 4: the correct symmetric form −(P_i/ρ_i² + P_j/ρ_j²) = −(3/4 + 5/16), and the two
     /// printed variants kept by name, (2.42) −(P_i/ρ_i − P_j/ρ_j) = −(3/2 − 5/4) and (D.2)

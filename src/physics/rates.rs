@@ -532,3 +532,84 @@ pub fn pair_rates_gradh<K, const AV: bool, const LV: bool, const D: usize>(
             *visc_i = visc;
         });
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::CubicSpline;
+    use crate::neighbours::find_neighbours;
+    use crate::particles::Kind;
+    use crate::physics::{ArtificialViscosity, NoDiffusion, Symmetric, ViscositySign};
+
+    /// With every particle at the same h, the grad-h momentum's viscous terms (h̄_ij = h, the
+    /// mean of two equal gradients, η² = 0.01 h̄²) are the fixed-h pass's: the artificial and
+    /// the laminar viscosity of a jittered patch in shear, each particle's viscous acceleration
+    /// equal to round-off (Ω, which only the pressure part reads, set to 1.3).
+    #[test]
+    fn grad_h_viscous_terms_at_uniform_h_are_the_fixed_h_terms() {
+        let (dx, rho0) = (0.01, 1000.0);
+        let h = 1.3 * dx;
+        let mut parts = Particles::<2>::default();
+        for b in 0..14 {
+            for a in 0..14 {
+                let k = (a * 14 + b) as f64;
+                let x = [
+                    (a as f64 + 0.5 + 0.2 * (1.7 * k).sin()) * dx,
+                    (b as f64 + 0.5 + 0.2 * (2.3 * k).cos()) * dx,
+                ];
+                let v = [x[1] * 3.0, -0.5 * x[0] + (k * 0.37).sin() * 0.01];
+                let rho = rho0 * (1.0 + 0.002 * (0.9 * k).sin());
+                parts.push(Kind::Fluid, x, v, rho, rho0 * dx * dx);
+            }
+        }
+        let n = parts.len();
+        let domain = Domain::bounded([-1.0, -1.0], [1.0, 1.0]);
+        let k = CubicSpline;
+        let nl =
+            find_neighbours(&domain, Kernel::<2>::support_radius(&k, h), &parts.position).unwrap();
+        let eos = Tait::new(rho0, 20.0, 7.0);
+        let prm = PairParams {
+            h,
+            eta2: crate::pairs::ETA2_FACTOR * h * h,
+            av: ArtificialViscosity {
+                alpha: 0.1,
+                beta: 0.2,
+                sign: ViscositySign::Dissipative,
+            },
+            nu: 1e-3,
+        };
+        let mut fixed = Rates::default();
+        fixed.resize(n);
+        pair_rates::<_, Symmetric, _, true, true, false, false, 2>(
+            &k,
+            &parts,
+            &nl,
+            &domain,
+            &eos,
+            &prm,
+            NoDiffusion,
+            &mut fixed,
+        );
+        let mut gradh = Rates::default();
+        gradh.resize(n);
+        let (hs, omega) = (vec![h; n], vec![1.3; n]);
+        pair_rates_gradh::<_, true, true, 2>(
+            &k, &parts, &nl, &domain, &eos, &prm, &hs, &omega, &mut gradh,
+        );
+        let scale = fixed
+            .visc
+            .iter()
+            .map(|v| v[0].hypot(v[1]))
+            .fold(0.0, f64::max);
+        let worst = (0..n)
+            .map(|i| {
+                (gradh.visc[i][0] - fixed.visc[i][0]).hypot(gradh.visc[i][1] - fixed.visc[i][1])
+            })
+            .fold(0.0, f64::max);
+        println!(
+            "viscous accelerations up to {scale:.4e} m/s²; grad-h against fixed h: {worst:.2e}"
+        );
+        assert!(scale > 1.0, "the viscous terms must be active: {scale}");
+        assert!(worst <= 1e-10 * scale, "{worst:e} of {scale:e}");
+    }
+}

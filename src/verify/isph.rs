@@ -90,7 +90,7 @@ fn lattice_ppe<'a>(
         mass,
         list: nl,
         n_fluid: lat.pos.len(),
-        images: &[],
+        images: &ppe::NO_IMAGES,
     }
 }
 
@@ -128,7 +128,7 @@ fn manufactured_error(n: usize, h_dx: f64, laplacian: Laplacian, rho0: f64) -> R
             continue;
         }
         let mom = ppe.moments(i, &rest, DivergenceForm::Correct);
-        let (t, rhs) = ppe.fluid_row(
+        let rhs = ppe.fluid_row(
             i,
             idx[i],
             &idx,
@@ -136,8 +136,8 @@ fn manufactured_error(n: usize, h_dx: f64, laplacian: Laplacian, rho0: f64) -> R
             laplacian,
             lap(lat.pos[i]) / rho0,
             Some(&known),
+            &mut trips,
         );
-        trips.extend(t);
         b[idx[i]] = rhs;
     }
     let p = lu_solve(m, &trips, &b)?;
@@ -219,8 +219,7 @@ fn projection_ratio(
             continue;
         }
         let s = ppe::source_term(source, &mom, 1.0, 0.0, 0.0, false, 1.0);
-        let (t, rhs) = ppe.fluid_row(i, idx[i], &idx, &mom, laplacian, s, None);
-        trips.extend(t);
+        let rhs = ppe.fluid_row(i, idx[i], &idx, &mom, laplacian, s, None, &mut trips);
         b[idx[i]] = rhs;
     }
     let x = lu_solve(m, &trips, &b)?;
