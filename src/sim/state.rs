@@ -1353,6 +1353,17 @@ mod tests {
         s.ensure_rates().unwrap();
         let sheared = s.xsph[..n].iter().map(|v| v[0].abs()).fold(0.0, f64::max);
         assert!(sheared > 0.0, "a shear is corrected");
+        // The correction smooths: Σ_i m_i v_i·Δv_i = −½ ε Σ_ij m_i m_j/ρ̄_ij W_ij |v_i − v_j|²
+        // (the pair weight is symmetric) is negative for any non-uniform field; an
+        // anti-smoothing sum (a pair term added with the wrong sign) makes it positive.
+        let (mut work, mut scale) = (0.0, 0.0);
+        for i in 0..n {
+            let (m, v, d) = (s.parts.mass[i], s.parts.velocity[i], s.xsph[i]);
+            work += m * (v[0] * d[0] + v[1] * d[1]);
+            scale += m * v[0].hypot(v[1]) * d[0].hypot(d[1]);
+        }
+        println!("XSPH of the shear: Σ m v·Δv = {work:.4e} (Σ m |v||Δv| = {scale:.4e})");
+        assert!(work < -1e-3 * scale, "{work:e}");
     }
 
     /// A state of `name` with the Verlet scheme and every fused term active: densities and
