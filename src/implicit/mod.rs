@@ -822,6 +822,39 @@ mod tests {
         assert!((0.9..=1.0).contains(&fy), "y: {fy}");
     }
 
+    /// The extended surface condition's active set (surface unknowns solved to P < 0 set to
+    /// P = 0 and the system solved again) on the dam break: it engages (the collapsing
+    /// column's surface rows go negative at some steps) and each step's set settles within
+    /// its limit of passes, i.e. a step re-solves only while the set changes.
+    #[test]
+    fn the_active_set_re_solves_only_while_it_changes() {
+        let sets: Vec<String> = [
+            "integrator.scheme=\"isph\"",
+            "integrator.isph.surface=\"extended\"",
+            "boundary.model=\"ghost\"",
+            "boundary.lennard-jones=",
+            "particles.dx=0.02",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        let (scene, _) = Scene::load("dam-break", &sets).unwrap();
+        let mut s = Simulation::new(scene).unwrap();
+        for _ in 0..400 {
+            s.step(1.0).unwrap();
+        }
+        let st = s.isph.as_ref().unwrap();
+        println!(
+            "400 steps: {} solves, {} active-set passes, {} unfinished",
+            st.stats.solves, st.stats.active_set_passes, st.stats.active_set_unfinished
+        );
+        assert!(
+            st.stats.active_set_passes > 0,
+            "the active set never engaged"
+        );
+        assert_eq!(st.stats.active_set_unfinished, 0);
+    }
+
     /// The implicit mode's prediction with free-slip dynamic walls: fluid moving as a whole
     /// along the walls gets gravity only (no viscous drag from the wall particles), while the
     /// default no-slip walls drag it backwards.
