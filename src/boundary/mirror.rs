@@ -486,16 +486,17 @@ mod tests {
     fn ghost_images_restore_the_full_lattice_density() {
         let dx = 0.1;
         let h = 1.3 * dx;
-        let lo = [0.0, 0.0];
-        let hi = [2.0, 2.0];
+        // A box off the origin, so that a face's distance x − lo and hi − x are not x ± 0.
+        let lo = [0.25, -0.5];
+        let hi = [2.25, 1.5];
         let mut parts = Particles::<2>::default();
         for j in 0..20 {
             for i in 0..20 {
-                let x = [(i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx];
+                let x = [lo[0] + (i as f64 + 0.5) * dx, lo[1] + (j as f64 + 0.5) * dx];
                 parts.push(Kind::Fluid, x, [0.0; 2], 1.0, dx * dx);
             }
         }
-        let domain = Domain::bounded([-1.0, -1.0], [3.0, 3.0]);
+        let domain = Domain::bounded([-1.0, -1.5], [3.5, 2.5]);
         let k = CubicSpline;
         let nl =
             find_neighbours(&domain, Kernel::<2>::support_radius(&k, h), &parts.position).unwrap();
