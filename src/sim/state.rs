@@ -1318,6 +1318,23 @@ mod tests {
         assert!(s.guard().is_ok());
     }
 
+    /// The stop report's cause: a flow faster than c0/10 (the weakly compressible limit,
+    /// Monaghan 1994: density errors grow as (v/c0)²) names fluid.c0; a slower one, with the
+    /// step and its coefficients in range, is not identified.
+    #[test]
+    fn the_cause_names_c0_only_for_a_flow_faster_than_c0_over_ten() {
+        let (scene, _) = Scene::load("dam-break", &["particles.dx=0.02".to_string()]).unwrap();
+        let mut s = Simulation::new(scene).unwrap();
+        let c0 = s.eos.c0;
+        s.parts.velocity[0] = [0.05 * c0, 0.0];
+        let slow = s.cause();
+        s.parts.velocity[0] = [0.0, -0.2 * c0];
+        let fast = s.cause();
+        println!("0.05 c0: {slow}\n0.2 c0: {fast}");
+        assert!(slow.starts_with("not identified"), "{slow}");
+        assert!(fast.contains("raise fluid.c0"), "{fast}");
+    }
+
     /// XSPH (Monaghan 1989) averages the velocity over fluid neighbours only: fluid moving as
     /// a whole beside the resting wall particles of the tank gets no correction at all, and a
     /// shear gets one (the wall particles, at rest, would otherwise pull the near-wall fluid
