@@ -836,7 +836,7 @@ mod tests {
         run(load("0.0125"), &short).unwrap();
     }
 
-    /// A probe sampled every 10 ms over 50 ms of a still tank: one sample at t = 0 and one at
+    /// A probe and a gauge sampled every 10 ms over 50 ms of a still tank: one sample at t = 0 and one at
     /// the first step at or after each multiple of the interval — six samples, consecutive ones
     /// an interval apart to within one step (C h/c0 = 0.5 ms, h = 1.3 dx = 0.065 m, c0 = 32 m/s).
     #[test]
@@ -851,16 +851,25 @@ mod tests {
             position: [0.25, 0.1],
             every: Some(0.01),
         });
+        scene.gauges.push(crate::probes::GaugeSpec {
+            name: "g".into(),
+            from: [0.25, 0.0],
+            to: [0.25, 0.5],
+            every: Some(0.01),
+        });
         let s = run(scene, &RunOptions::default()).unwrap();
-        let times: Vec<f64> = s.series.probes[0].1.iter().map(|x| x.t).collect();
+        let probe: Vec<f64> = s.series.probes[0].1.iter().map(|x| x.t).collect();
+        let gauge: Vec<f64> = s.series.gauges[0].1.iter().map(|x| x.t).collect();
         // The adaptive step is at most C h/c0 (the sound speed dominates a still tank).
         let dt_max = 0.25 * 0.065 / 32.0 * 1.1;
-        eprintln!("samples at {times:?}, steps ≤ {dt_max:.2e} s");
-        assert_eq!(times.len(), 6, "{times:?}");
-        assert_eq!(times[0], 0.0);
-        for w in times.windows(2) {
-            let gap = w[1] - w[0];
-            assert!((gap - 0.01).abs() <= dt_max + 1e-12, "{times:?}");
+        for (what, times) in [("probe", probe), ("gauge", gauge)] {
+            eprintln!("{what} samples at {times:?}, steps ≤ {dt_max:.2e} s");
+            assert_eq!(times.len(), 6, "{what}: {times:?}");
+            assert_eq!(times[0], 0.0);
+            for w in times.windows(2) {
+                let gap = w[1] - w[0];
+                assert!((gap - 0.01).abs() <= dt_max + 1e-12, "{what}: {times:?}");
+            }
         }
     }
 
