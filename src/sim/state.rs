@@ -1293,6 +1293,40 @@ mod tests {
         assert!(!s.is_outside(p1) && v1[0] != 0.0, "{p1:?} {v1:?}");
     }
 
+    /// The guard's non-finite check: a NaN or an infinity in any one of a particle's position
+    /// components, velocity components or density, alone, stops the run at once with a report
+    /// naming the particle (a NaN velocity left for a step spreads to the neighbours' rates).
+    #[test]
+    fn the_guard_stops_on_any_one_non_finite_value() {
+        let mut s = sim(&["particles.dx=0.1"]);
+        assert!(s.guard().is_ok());
+        let k = 3;
+        for what in 0..5 {
+            let mut t = s.parts.clone();
+            let bad = if what % 2 == 0 {
+                f64::NAN
+            } else {
+                f64::INFINITY
+            };
+            match what {
+                0 | 1 => t.position[k][what] = bad,
+                2 | 3 => t.velocity[k][what - 2] = bad,
+                _ => t.density[k] = bad,
+            }
+            std::mem::swap(&mut s.parts, &mut t);
+            match s.guard() {
+                Err(Error::Unstable(r)) => assert_eq!(
+                    (r.quantity.as_str(), r.particles.as_slice()),
+                    ("position/velocity/density", &[k][..]),
+                    "case {what}"
+                ),
+                other => panic!("case {what}: {other:?}"),
+            }
+            std::mem::swap(&mut s.parts, &mut t);
+        }
+        assert!(s.guard().is_ok());
+    }
+
     /// The guard's density band: a fluid density above or below the band stops the run with
     /// a report naming the quantity and the particle; inside it, the guard passes.
     #[test]
