@@ -828,18 +828,16 @@ mod tests {
     /// its limit of passes, i.e. a step re-solves only while the set changes.
     #[test]
     fn the_active_set_re_solves_only_while_it_changes() {
-        let sets: Vec<String> = [
-            "integrator.scheme=\"isph\"",
-            "integrator.isph.surface=\"extended\"",
-            "boundary.model=\"ghost\"",
-            "boundary.lennard-jones=",
-            "particles.dx=0.02",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-        let (scene, _) = Scene::load("dam-break", &sets).unwrap();
-        let mut s = Simulation::new(scene).unwrap();
+        let mut s = crate::sim::state::scene_sim(
+            "dam-break",
+            &[
+                "integrator.scheme=\"isph\"",
+                "integrator.isph.surface=\"extended\"",
+                "boundary.model=\"ghost\"",
+                "boundary.lennard-jones=",
+                "particles.dx=0.02",
+            ],
+        );
         for _ in 0..400 {
             s.step(1.0).unwrap();
         }

@@ -1170,6 +1170,14 @@ impl Simulation {
     }
 }
 
+/// A built-in scene with `--set` style overrides, as a simulation (the unit tests' set-up).
+#[cfg(test)]
+pub(crate) fn scene_sim(name: &str, sets: &[&str]) -> Simulation {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let (scene, _) = Scene::load(name, &sets).unwrap();
+    Simulation::new(scene).unwrap()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1357,8 +1365,7 @@ mod tests {
     /// step and its coefficients in range, is not identified.
     #[test]
     fn the_cause_names_c0_only_for_a_flow_faster_than_c0_over_ten() {
-        let (scene, _) = Scene::load("dam-break", &["particles.dx=0.02".to_string()]).unwrap();
-        let mut s = Simulation::new(scene).unwrap();
+        let mut s = super::scene_sim("dam-break", &["particles.dx=0.02"]);
         let c0 = s.eos.c0;
         s.parts.velocity[0] = [0.05 * c0, 0.0];
         let slow = s.cause();
@@ -1694,17 +1701,15 @@ mod tests {
     /// the CFL criterion bind; at rest only the force criterion (gravity) is left.
     #[test]
     fn implicit_dt_takes_the_flow_speed_then_the_force() {
-        let sets: Vec<String> = [
-            "integrator.scheme=\"isph\"",
-            "boundary.model=\"dynamic\"",
-            "boundary.lennard-jones=",
-            "particles.dx=0.02",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-        let (scene, _) = Scene::load("dam-break", &sets).unwrap();
-        let mut s = Simulation::new(scene).unwrap();
+        let mut s = super::scene_sim(
+            "dam-break",
+            &[
+                "integrator.scheme=\"isph\"",
+                "boundary.model=\"dynamic\"",
+                "boundary.lennard-jones=",
+                "particles.dx=0.02",
+            ],
+        );
         let mut scheme = crate::sim::build_scheme(&s.scene);
         let (h, cfl, force) = (s.prm.h, s.params.cfl, s.params.force);
         for i in 0..s.parts.n_fluid {
