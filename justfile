@@ -39,9 +39,12 @@ mutant_dirs := "-f 'src/kernel/*.rs' -f 'src/ops/*.rs' -f 'src/pairs/*.rs' -f 's
 # binaries were built too). `-C` passes the target selection to the build as well as the test
 # run. The src/sim mutants also run the run driver's robustness tests (tests/robustness.rs:
 # load errors, stops, reruns, resumes, signals, a full disk; they run the CLI), which need the
-# plain library and the CLI built: `mutant_tests_sim`.
-mutant_tests := "-C --lib -- -- --include-ignored --skip verlet_cases --skip pair_layer_cases"
-mutant_tests_sim := "-C --lib -C --test=robustness -- -- --include-ignored --skip verlet_cases --skip pair_layer_cases"
+# plain library and the CLI built: `mutant_tests_sim`. The tests run under nextest (one process
+# per test, two at a time), whose fail-fast ends the run at the first failing test, where
+# libtest would finish every other test first; the mutation profile hands out its cheap cases
+# first (src/verify/profile.rs).
+mutant_tests := "--test-tool nextest -C --lib -- --run-ignored all -E 'not test(verlet_cases) and not test(pair_layer_cases)'"
+mutant_tests_sim := "--test-tool nextest -C --lib -C --test=robustness -- --run-ignored all -E 'not test(verlet_cases) and not test(pair_layer_cases)'"
 mutant_dirs_lib := "-f 'src/kernel/*.rs' -f 'src/ops/*.rs' -f 'src/pairs/*.rs' -f 'src/physics/*.rs' -f 'src/integrate/*.rs' -f 'src/boundary/*.rs' -f 'src/geometry/*.rs' -f 'src/implicit/*.rs'"
 
 # A systematic sample of the production code's mutants: shard K of N, round-robin (every Nth

@@ -79,25 +79,19 @@ pub const VERLET_CASES: &[&str] = &[
 ];
 
 /// Runs the cases on as many workers as the machine has cores (each case is small and mostly
-/// sequential), the costliest first, and stops handing out cases once one has failed: a mutant
+/// sequential), the cheap ones first, and stops handing out cases once one has failed: a mutant
 /// is caught by its first failing case, so a caught mutant costs less than a full run. The
 /// verdict does not depend on the order: any failure fails the test.
+///
+/// Cheap first because most mutants that the profile catches fail a cheap case (a kernel, an
+/// operator on a lattice): measured 2026-12-23 on four mutants of `Lucy::w`, the heavy-first
+/// order reached the failing `kernel.f64-matches-exact` case after 46 s of the profile's 84 s.
+/// The heavy cases go last, where they still share the workers (the longest, the leapfrog
+/// energy order, takes 11 s of the whole 84 s), so a full pass ends at about the same time.
 pub fn run_until_first_failure(cases: &[Case]) -> Vec<String> {
     use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
     use std::sync::Mutex;
-    // The heavy cases first (measured in a debug build: the catenary wall energies ≈ 13 s,
-    // the energy orders and the high-speed impact 5–8 s), so that no worker is left with one
-    // long case at the end.
-    let heavy = |c: &Case| {
-        let n = &c.name;
-        !(n.starts_with("catenary.wall.")
-            || n.starts_with("solver.energy.")
-            || n.starts_with("boundary.high-speed-impact")
-            || n.starts_with("boundary.lennard-jones")
-            || n.starts_with("isph.dam-break"))
-    };
-    let mut order: Vec<&Case> = cases.iter().collect();
-    order.sort_by_key(|c| heavy(c));
+    let order = cheap_first(cases);
     let next = AtomicUsize::new(0);
     let failed = AtomicBool::new(false);
     let failures = Mutex::new(Vec::new());
@@ -129,6 +123,30 @@ pub fn run_until_first_failure(cases: &[Case]) -> Vec<String> {
     });
     // A worker that panicked poisons the lock; the rows it holds are still the failures.
     failures.into_inner().unwrap_or_else(|p| p.into_inner())
+}
+
+/// The cases that take seconds each in the mutants profile (measured 2026-12-23, sums by
+/// family: the solver energy orders 43 s, the catenary wall energies 31 s, the Buchner runs
+/// 26 s, the wall-model impacts 17 s, the implicit dam break 13 s, of 168 s in all).
+fn is_heavy(name: &str) -> bool {
+    [
+        "catenary.wall.",
+        "solver.energy.",
+        "boundary.high-speed-impact",
+        "boundary.lennard-jones",
+        "isph.dam-break",
+        "validation.",
+    ]
+    .iter()
+    .any(|p| name.starts_with(p))
+}
+
+/// The cases in the order the runner hands them out: the cheap ones, then the heavy ones, each
+/// in the order given.
+fn cheap_first(cases: &[Case]) -> Vec<&Case> {
+    let mut order: Vec<&Case> = cases.iter().collect();
+    order.sort_by_key(|c| is_heavy(&c.name));
+    order
 }
 
 /// Select `filters` from every embedded case and run them until the first failure; the
@@ -169,6 +187,32 @@ mod tests {
     #[ignore = "the mutation selection of the pair layer (just mutants)"]
     fn pair_layer_cases() {
         must_pass(PAIR_LAYER_CASES);
+    }
+
+    /// The profile hands out its cheap cases first: the kernel cases lead and every heavy case
+    /// comes after every cheap one.
+    #[test]
+    fn the_profile_runs_its_cheap_cases_first() {
+        let filters: Vec<String> = MUTATION_PROFILE.iter().map(|s| s.to_string()).collect();
+        let cases = super::super::select(super::super::all_cases().unwrap(), &filters).unwrap();
+        let order = cheap_first(&cases);
+        let heavy: Vec<bool> = order.iter().map(|c| is_heavy(&c.name)).collect();
+        let first_heavy = heavy
+            .iter()
+            .position(|&h| h)
+            .expect("the profile has heavy cases");
+        println!(
+            "{} cases, {} cheap first; the first: {}",
+            order.len(),
+            first_heavy,
+            order[0].name
+        );
+        assert!(order[0].name.starts_with("kernel."), "{}", order[0].name);
+        assert!(
+            heavy[first_heavy..].iter().all(|&h| h),
+            "a cheap case after a heavy one"
+        );
+        assert!(first_heavy > order.len() / 2, "most cases are cheap");
     }
 
     /// A runner that stops at the first failure still reports it: a case that cannot pass (an
