@@ -691,8 +691,8 @@ fn run_scene(a: RunArgs) -> ExitCode {
             }
             if let Some(st) = &s.isph {
                 eprintln!(
-                    "implicit mode: {} solves, {} iterations, max true residual {:.2e}, {} LU factorisations (symbolic reused {}×, {} lagged-LU fallbacks), max volume change {:.3e} interior / {:.3e} all fluid, max shift {:.3} h ({} capped), {} pinned, {} active-set passes ({} steps unfinished), {} put back at walls; time assembly {:.2} s, solve {:.2} s, rest {:.2} s",
-                    st.solves, st.iterations, st.max_residual, st.factorisations, st.symbolic_reused, st.lagged_fallbacks, st.max_volume_change, st.max_total_volume_change, st.max_shift, st.shift_capped, st.pinned, st.active_set_passes, st.active_set_unfinished, st.reflected, st.assembly_seconds, st.solve_seconds, st.other_seconds
+                    "implicit mode: {} solves, {} iterations, max true residual {:.2e}, {} LU factorisations (symbolic reused {}×, {} lagged-LU fallbacks, {} pair solves), max volume change {:.3e} interior / {:.3e} all fluid, max shift {:.3} h ({} capped), {} pinned, {} active-set passes ({} steps unfinished), {} put back at walls; time assembly {:.2} s, solve {:.2} s, rest {:.2} s",
+                    st.solves, st.iterations, st.max_residual, st.factorisations, st.symbolic_reused, st.lagged_fallbacks, st.pair_solves, st.max_volume_change, st.max_total_volume_change, st.max_shift, st.shift_capped, st.pinned, st.active_set_passes, st.active_set_unfinished, st.reflected, st.assembly_seconds, st.solve_seconds, st.other_seconds
                 );
                 if !st.last_history.is_empty() {
                     let h: Vec<String> =

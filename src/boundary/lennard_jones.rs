@@ -249,6 +249,22 @@ impl Boundary for LennardJones {
 mod tests {
     use super::*;
 
+    /// The default law is Monaghan 1994's (p1, p2) = (4, 2), whether the table is left out or
+    /// given empty; a table that names one exponent keeps the other's default.
+    #[test]
+    fn the_default_exponents_are_monaghan_1994s() {
+        let d = LennardJonesSpec::default();
+        let empty: LennardJonesSpec = toml::from_str("").unwrap();
+        let only_p1: LennardJonesSpec = toml::from_str("p1 = 12.0").unwrap();
+        println!(
+            "default ({}, {}), empty table ({}, {}), p1 = 12: ({}, {})",
+            d.p1, d.p2, empty.p1, empty.p2, only_p1.p1, only_p1.p2
+        );
+        assert_eq!((d.p1, d.p2), (4.0, 2.0));
+        assert_eq!((empty.p1, empty.p2), (4.0, 2.0));
+        assert_eq!((only_p1.p1, only_p1.p2), (12.0, 2.0));
+    }
+
     /// The wall potential is the force's: −dU/dr equals the radial component of `accel`
     /// (a sixth-order central difference, error O(δ⁶) far below the 1e-9 asked), U(r0) = 0
     /// where the force ends, for both forms and two exponent pairs.

@@ -101,6 +101,7 @@ fn lagged_pair(
         accept(st, &fail, r, 10.0 * spec.tolerance, k)?;
     }
     st.stats.last_history = history;
+    st.stats.pair_solves += 1;
     st.lagged_iterations = k;
     let [x, xq] = out;
     Ok(Some((x, Some(xq))))
@@ -669,6 +670,7 @@ mod tests {
             st.stats.factorisations
         );
         assert_eq!((st.stats.factorisations, st.stats.iterations), (1, 2));
+        assert_eq!(st.stats.pair_solves, 0, "fresh factors: both sides by LU");
         assert!(r[0] < 1e-14 && r[1] < 1e-14, "{r:?}");
         // 5 % off: the old factors are a good preconditioner.
         let a2 = tridiagonal(n, 2.5, 1.05);
@@ -685,6 +687,10 @@ mod tests {
             "the old factors were not reused"
         );
         assert!((1..=20).contains(&k), "{k} iterations");
+        assert_eq!(
+            st.stats.pair_solves, 1,
+            "the two sides were not solved together"
+        );
         let tol = 10.0 * st.spec.tolerance;
         assert!(r[0] <= tol && r[1] <= tol, "{r:?}");
         // More iterations than allowed: the next matrix is factorised.

@@ -24,6 +24,10 @@ pub struct IsphStats {
     /// `lagged-lu` solves whose BiCGSTAB did not converge with the old factors and were
     /// factorised and solved again.
     pub lagged_fallbacks: u64,
+    #[serde(default)]
+    /// `lagged-lu` steps whose two right sides (pressure and volume correction) were solved
+    /// together, by block BiCGSTAB with the old factors.
+    pub pair_solves: u64,
     pub assembly_seconds: f64,
     pub solve_seconds: f64,
     pub other_seconds: f64,

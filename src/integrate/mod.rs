@@ -95,15 +95,11 @@ impl Scheme for Leapfrog {
             use rayon::prelude::*;
             let mut half = std::mem::take(&mut sim.half);
             let xs = sim.params.xsph.is_some();
-            let (pos, vel, xsph, nf) = (
-                &sim.parts.position,
-                &sim.parts.velocity,
-                &sim.xsph,
-                sim.parts.n_fluid,
-            );
+            let (pos, vel, xsph) = (&sim.parts.position, &sim.parts.velocity, &sim.xsph);
             half.par_iter_mut().enumerate().for_each(|(i, hx)| {
                 let (x, v) = (pos[i], vel[i]);
-                let c = if xs && i < nf { xsph[i] } else { [0.0; 2] };
+                // XSPH's correction is 0 on the walls (`physics::rates::xsph` fills the fluid).
+                let c = if xs { xsph[i] } else { [0.0; 2] };
                 *hx = [
                     x[0] + 0.5 * dt * (v[0] + c[0]),
                     x[1] + 0.5 * dt * (v[1] + c[1]),

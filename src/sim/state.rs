@@ -1411,6 +1411,12 @@ mod tests {
         s.ensure_rates().unwrap();
         let sheared = s.xsph[..n].iter().map(|v| v[0].abs()).fold(0.0, f64::max);
         assert!(sheared > 0.0, "a shear is corrected");
+        // The walls get none (the drift and the leapfrog half-step positions read the whole
+        // vector), even beside a sheared fluid.
+        assert!(
+            s.xsph[n..].iter().all(|v| *v == [0.0, 0.0]),
+            "a wall particle corrected"
+        );
         // The correction smooths: Σ_i m_i v_i·Δv_i = −½ ε Σ_ij m_i m_j/ρ̄_ij W_ij |v_i − v_j|²
         // (the pair weight is symmetric) is negative for any non-uniform field; an
         // anti-smoothing sum (a pair term added with the wrong sign) makes it positive.
@@ -1474,6 +1480,37 @@ mod tests {
         ),
         ("buchner", &["particles.dx=0.06"]),
     ];
+
+    /// A fused evaluation's (and a momentum pass's) force time is its own pass less the neighbour time spent inside
+    /// it, whatever neighbour time the run had accumulated before (here 1000 s, as after a
+    /// long run: subtracting the total instead of the increment would leave 0).
+    #[test]
+    fn a_fused_evaluation_times_its_own_pass() {
+        use std::time::{Duration, Instant};
+        let (name, extra) = FUSED_CASES[0];
+        let mut s = fused_state(name, extra);
+        s.phases.neighbours = Duration::from_secs(1000);
+        s.phases.forces = Duration::ZERO;
+        let t0 = Instant::now();
+        s.evaluate_together().unwrap();
+        let wall = t0.elapsed();
+        let inside = s.phases.neighbours - Duration::from_secs(1000);
+        println!(
+            "{name}: forces {:?}, neighbours inside {inside:?}, wall {wall:?}",
+            s.phases.forces
+        );
+        assert!(s.phases.forces > Duration::ZERO, "no force time");
+        assert!(s.phases.forces + inside <= wall, "more than the wall time");
+        // The same for the momentum pass alone (`ensure_rates`, the other schemes' pass).
+        s.phases.forces = Duration::ZERO;
+        s.rates_valid = false;
+        s.ensure_rates().unwrap();
+        println!("momentum pass alone: forces {:?}", s.phases.forces);
+        assert!(
+            s.phases.forces > Duration::ZERO,
+            "no force time in ensure_rates"
+        );
+    }
 
     /// The fused momentum-and-continuity pass of the Verlet scheme, two-sided, gives bitwise
     /// the rates of the momentum pass followed by the continuity pass at the same state, for
