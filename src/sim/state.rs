@@ -1481,8 +1481,8 @@ mod tests {
         ("buchner", &["particles.dx=0.06"]),
     ];
 
-    /// A fused evaluation's (and a momentum pass's) force time is its own pass less the neighbour time spent inside
-    /// it, whatever neighbour time the run had accumulated before (here 1000 s, as after a
+    /// A fused evaluation's (and a momentum pass's) force time is its own pass less the
+    /// neighbour time spent inside it, whatever neighbour time the run had accumulated before (here 1000 s, as after a
     /// long run: subtracting the total instead of the increment would leave 0).
     #[test]
     fn a_fused_evaluation_times_its_own_pass() {
