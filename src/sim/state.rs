@@ -1482,8 +1482,9 @@ mod tests {
     ];
 
     /// A fused evaluation's (and a momentum pass's) force time is its own pass less the
-    /// neighbour time spent inside it, whatever neighbour time the run had accumulated before (here 1000 s, as after a
-    /// long run: subtracting the total instead of the increment would leave 0).
+    /// neighbour time spent inside it, whatever neighbour time the run had accumulated
+    /// before (here 1000 s, as after a long run: subtracting the total instead of the
+    /// increment would leave 0).
     #[test]
     fn a_fused_evaluation_times_its_own_pass() {
         use std::time::{Duration, Instant};
