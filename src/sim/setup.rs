@@ -280,6 +280,24 @@ mod tests {
         }
     }
 
+    /// Two blocks that claim the same lattice nodes: the error is the second block's and names
+    /// the first (`tests/solver.rs` checks the same through a scene file and `sim::run`).
+    #[test]
+    fn an_overlapping_block_names_itself_and_the_block_it_overlaps() {
+        let (mut scene, _) =
+            Scene::load("hydrostatic-tank", &["particles.dx=0.05".to_string()]).unwrap();
+        let mut b = scene.blocks[0].clone();
+        b.lo = vec![0.1, 0.1];
+        b.hi = vec![0.2, 0.2];
+        scene.blocks.push(b);
+        let e = Simulation::new(scene)
+            .err()
+            .expect("overlap accepted")
+            .to_string();
+        println!("{e}");
+        assert!(e.contains("[[block]] 2: overlaps block 1 at"), "{e}");
+    }
+
     /// A scene built through the typed API skips the loader's checks (`Simulation::new` takes
     /// any `Scene`): an expression that does not parse (an open parenthesis) in the second block
     /// is an error of block 2, for each expression field, not a panic.
