@@ -1828,6 +1828,20 @@ mod tests {
         };
         assert!(warns("19.0"));
         assert!(!warns("20.0"));
+        // An initial velocity (−3, 4) m/s, |v| = 5 above the free-fall speed: the bound is
+        // 10|v| = 50 m/s.
+        let warns_moving = |c0: f64| {
+            let (mut scene, _) = Scene::load("dam-break", &["particles.dx=0.005".into()]).unwrap();
+            scene.fluid.c0 = c0;
+            scene.blocks[0].velocity = vec!["-3".into(), "4".into()];
+            crate::sim::build_particles(&scene)
+                .unwrap()
+                .warnings
+                .iter()
+                .any(|w| w.contains("fluid.c0") && w.contains("5.000 m/s"))
+        };
+        assert!(warns_moving(49.0));
+        assert!(!warns_moving(51.0));
     }
 
     /// The Lennard-Jones strength defaults to D = 5 g H (Monaghan 1994) with H the fluid column
