@@ -72,3 +72,21 @@ impl<K: RadialKernel, const D: usize> Kernel<D> for TensorProduct<K> {
             .sum()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::{CubicSpline, WendlandC2};
+
+    /// A tensor-product kernel names its radial factor ("tensor-" + its name), so that output
+    /// and verification rows tell it from the radial kernel.
+    #[test]
+    fn a_tensor_kernel_names_its_factor() {
+        let names = [
+            Kernel::<2>::name(&TensorProduct(CubicSpline)),
+            Kernel::<2>::name(&TensorProduct(WendlandC2)),
+        ];
+        println!("{names:?}");
+        assert_eq!(names, ["tensor-cubic-spline", "tensor-wendland-c2"]);
+    }
+}

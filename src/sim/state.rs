@@ -1430,6 +1430,44 @@ mod tests {
         assert!(work < -1e-3 * scale, "{work:e}");
     }
 
+    /// Leapfrog's continuity pass at x^(n+½) uses the positions half way along the drift that
+    /// follows, XSPH's correction included: x^(n+½) = (x^n + x^(n+1))/2 for every fluid
+    /// particle, to round-off, on a sheared dam break with XSPH (ε = 0.5).
+    #[test]
+    fn leapfrog_half_step_positions_are_the_drift_midpoints() {
+        let mut s = scene_sim(
+            "dam-break-dynamic",
+            &[
+                "integrator.scheme=\"leapfrog\"",
+                "physics.density=\"continuity\"",
+                "physics.xsph=0.5",
+            ],
+        );
+        let n = s.parts.n_fluid;
+        for i in 0..n {
+            let y = s.parts.position[i][1];
+            s.parts.velocity[i] = [0.5 * y, 0.1 * (7.0 * y).sin()];
+        }
+        s.rates_valid = false;
+        s.ensure_rates().unwrap();
+        let c_max = s.xsph[..n]
+            .iter()
+            .map(|c| c[0].hypot(c[1]))
+            .fold(0.0, f64::max);
+        let x0 = s.parts.position.clone();
+        let (dt, _) = s.step(f64::INFINITY).unwrap();
+        let mut worst: f64 = 0.0;
+        for i in 0..n {
+            for a in 0..2 {
+                let mid = 0.5 * (x0[i][a] + s.parts.position[i][a]);
+                worst = worst.max((s.half[i][a] - mid).abs());
+            }
+        }
+        println!("max |XSPH| {c_max:.3e} m/s, dt {dt:.3e} s: max |x½ − midpoint| {worst:.2e} m");
+        assert!(c_max * dt > 1e-9, "XSPH did not act");
+        assert!(worst < 1e-14, "{worst:e}");
+    }
+
     /// A state of `name` with the Verlet scheme and every fused term active: densities and
     /// fluid velocities perturbed.
     fn fused_state(name: &str, extra: &[&str]) -> Simulation {
