@@ -280,15 +280,22 @@ mod tests {
         }
     }
 
+    /// The still tank at dx = 0.05 and a copy of its block moved to [lo, hi], for a second
+    /// block of a typed scene.
+    fn tank_and_block(lo: [f64; 2], hi: [f64; 2]) -> (Scene, crate::scene::BlockSpec) {
+        let (scene, _) =
+            Scene::load("hydrostatic-tank", &["particles.dx=0.05".to_string()]).unwrap();
+        let mut b = scene.blocks[0].clone();
+        b.lo = lo.to_vec();
+        b.hi = hi.to_vec();
+        (scene, b)
+    }
+
     /// Two blocks that claim the same lattice nodes: the error is the second block's and names
     /// the first (`tests/solver.rs` checks the same through a scene file and `sim::run`).
     #[test]
     fn an_overlapping_block_names_itself_and_the_block_it_overlaps() {
-        let (mut scene, _) =
-            Scene::load("hydrostatic-tank", &["particles.dx=0.05".to_string()]).unwrap();
-        let mut b = scene.blocks[0].clone();
-        b.lo = vec![0.1, 0.1];
-        b.hi = vec![0.2, 0.2];
+        let (mut scene, b) = tank_and_block([0.1, 0.1], [0.2, 0.2]);
         scene.blocks.push(b);
         let e = Simulation::new(scene)
             .err()
@@ -305,11 +312,7 @@ mod tests {
     fn a_bad_expression_of_a_typed_scene_names_its_block() {
         use crate::scene::Shape;
         for field in ["region", "velocity", "pressure"] {
-            let (mut scene, _) =
-                Scene::load("hydrostatic-tank", &["particles.dx=0.05".to_string()]).unwrap();
-            let mut b = scene.blocks[0].clone();
-            b.lo = vec![0.0, 0.5];
-            b.hi = vec![0.1, 0.6];
+            let (mut scene, mut b) = tank_and_block([0.0, 0.5], [0.1, 0.6]);
             b.hydrostatic = false;
             match field {
                 "region" => {
