@@ -114,5 +114,15 @@ mod tests {
                 "y = {y}, x = {x}: {got} vs {want}"
             );
         }
+        // h = ½, so that q = y/h read wrongly shows: the same three pieces at half the
+        // distances, 1/y twice as large, and nothing at y = 1.1 (q = 2.2).
+        let s = Scales { h: 0.5, ..s };
+        for (y, want) in [(0.25, 8.0 / 3.0), (0.4, 1.6), (0.75, 1.0 / 6.0), (1.1, 0.0)] {
+            let got = law.magnitude(&s, y, 0.0, 0.0);
+            assert!(
+                (got - want).abs() < 1e-13,
+                "h = ½, y = {y}: {got} vs {want}"
+            );
+        }
     }
 }

@@ -119,6 +119,20 @@ mod tests {
                 "y = {y}, x = {x}, vn = {vn}: {got} vs {want}"
             );
         }
+        // h = ½ and β = 2, so that a 1/h or a β read wrongly shows: A = (1 + 2·10·2)/½ = 82
+        // approaching at 2 m/s, (0.01c²)/h = 2 at rest.
+        let s = Scales {
+            h: 0.5,
+            beta: 2.0,
+            ..s
+        };
+        for (y, x, vn, want) in [(0.5, 0.0, -2.0, 82.0 * r), (0.5, 0.0, 0.0, 2.0 * r)] {
+            let got = law.magnitude(&s, y, x, vn);
+            assert!(
+                (got - want).abs() < 1e-12 * want,
+                "h = ½, β = 2, y = {y}, vn = {vn}: {got} vs {want}"
+            );
+        }
     }
     /// The printed (5.1–5.2), kept as the named variant `monaghan-kos-printed`, evaluated by
     /// hand at the same scales: A = (0.01c + βc v·n)/h only while approaching, R = A(1 − q)/√q
@@ -147,5 +161,16 @@ mod tests {
                 "y = {y}, x = {x}, vn = {vn}: {got} vs {want}"
             );
         }
+        // h = ½ and β = 2: A = (0.1 + 2·10·(−2))/½ = −79.8.
+        let s = Scales {
+            h: 0.5,
+            beta: 2.0,
+            ..s
+        };
+        let (got, want) = (law.magnitude(&s, 0.5, 0.0, -2.0), -79.8 * r(0.5));
+        assert!(
+            (got - want).abs() < 1e-12 * want.abs(),
+            "h = ½, β = 2: {got} vs {want}"
+        );
     }
 }

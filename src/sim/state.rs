@@ -1468,6 +1468,43 @@ mod tests {
         assert!(worst < 1e-14, "{worst:e}");
     }
 
+    /// A drift hands the moved fluid to `after_drift`: a particle pushed across a periodic
+    /// side comes back at the far side (Taylor–Green's periodic box), one pushed through a
+    /// geometric floor is reflected to its mirror image, its normal velocity turned round and
+    /// the crossing counted (5.1.5).
+    #[test]
+    fn a_drift_wraps_periodic_sides_and_reflects_at_geometric_walls() {
+        let mut s = scene_sim("taylor-green", &[]);
+        assert!(s.domain.periodic[0]);
+        let (lo, l) = (s.domain.lo[0], s.domain.length(0));
+        s.parts.position[0][0] = lo + l - 1e-4;
+        s.parts.velocity[0] = [1.0, 0.0];
+        s.drift(1e-3);
+        let x = s.parts.position[0][0];
+        println!(
+            "periodic: x − lo = {:.6e} m after crossing x = lo + L",
+            x - lo
+        );
+        assert!((x - (lo + 9e-4)).abs() < 1e-12, "wrapped to {x}, lo = {lo}");
+
+        let mut s = scene_sim("hydrostatic-tank", &["boundary.model=\"geometric\""]);
+        let floor = s.tank.0[1];
+        s.parts.position[0][1] = floor + 1e-4;
+        s.parts.velocity[0] = [0.0, -1.0];
+        s.drift(1e-3);
+        let (y, vy) = (s.parts.position[0][1], s.parts.velocity[0][1]);
+        println!(
+            "geometric floor: y − floor = {:.6e} m, v_y = {vy} m/s",
+            y - floor
+        );
+        assert!(
+            (y - (floor + 9e-4)).abs() < 1e-12,
+            "reflected to {y}, floor {floor}"
+        );
+        assert_eq!(vy, 1.0);
+        assert!(s.crossed[0] && !s.crossed[1..].iter().any(|&c| c));
+    }
+
     /// A state of `name` with the Verlet scheme and every fused term active: densities and
     /// fluid velocities perturbed.
     fn fused_state(name: &str, extra: &[&str]) -> Simulation {

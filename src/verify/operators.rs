@@ -26,12 +26,22 @@ pub const CHECKS: &[(&str, Check)] = &[
     ("ops-pair-antisymmetry", pair_antisymmetry),
 ];
 
-/// A block of particles with unit density and volume dx^D, built through the real search.
+/// The smoothing length of the lattice cases: not 1, so that a power of h misplaced in an
+/// operator or a kernel (h^D against h, 1/h against h) changes the result; every bound of these
+/// cases is in units of h (h/dx, η² = 0.01h², fields polynomial in x), so it holds at any h.
+const H: f64 = 0.7;
+/// The lattice cases' density: water's, not 1, so that an operator that confuses m with m/ρ
+/// (or ρ with 1/ρ) changes the result; the operators are invariant under m, ρ → λm, λρ.
+const RHO: f64 = 1000.0;
+
+/// A block of particles with density [`RHO`], volume dx^D and mass ρV, built through the real
+/// search.
 pub struct Block<const D: usize> {
     pub pos: Vec<[f64; D]>,
     pub regular: Vec<[f64; D]>,
     pub domain: Domain<D>,
     pub nl: NeighbourList,
+    pub volume: Vec<f64>,
     pub mass: Vec<f64>,
     pub rho: Vec<f64>,
     pub len: f64,
@@ -49,8 +59,9 @@ impl<const D: usize> Block<D> {
         let nl = find_neighbours(&domain, radius, &pos)?;
         let v = dx.powi(D as i32);
         Ok(Block {
-            mass: vec![v; pos.len()],
-            rho: vec![1.0; pos.len()],
+            volume: vec![v; pos.len()],
+            mass: vec![RHO * v; pos.len()],
+            rho: vec![RHO; pos.len()],
             pos,
             regular,
             domain,
@@ -127,11 +138,11 @@ fn gradient_linear_corrected(ctx: &Ctx) -> Result<Outcome> {
     let h_dx = ctx.f64("h_dx")?;
     let jitter = ctx.f64("jitter")?;
     let (worst, n) = with_kernel!(k, kk => with_dim!(d, D => {
-        let h = 1.0;
+        let h = H;
         let b = Block::<D>::new(kk.support_radius_h(h), h / h_dx, jitter, 3)?;
         let sph = b.sph(kk, h);
         let f: Vec<f64> = b.pos.iter().map(linear_field).collect();
-        let l = sph.bonet_lok(&b.mass);
+        let l = sph.bonet_lok(&b.volume);
         let g = sph.gradient(&f, &b.mass, &b.rho, GradientForm::Difference, Some(&l));
         let exact = [2.0, -3.0, 0.5];
         let mut worst = 0.0f64;
@@ -161,7 +172,7 @@ fn gradient_linear_regular(ctx: &Ctx) -> Result<Outcome> {
     let (k, d) = (ctx.kernel()?, ctx.dim()?);
     let h_dx = ctx.f64("h_dx")?;
     let worst = with_kernel!(k, kk => with_dim!(d, D => {
-        let h = 1.0;
+        let h = H;
         let radius = kk.support_radius_h(h);
         let b = Block::<D>::new(radius, h / h_dx, 0.0, 0)?;
         let sph = b.sph(kk, h);
@@ -192,7 +203,7 @@ fn divergence_on<const D: usize, K: Kernel<D> + Copy>(
     jitter: f64,
     form: DivergenceForm,
 ) -> Result<(Vec<f64>, Vec<usize>)> {
-    let h = 1.0;
+    let h = H;
     let b = Block::<D>::new(radius, h / h_dx, jitter, 21)?;
     let sph = b.sph(kk, h);
     let a: Vec<[f64; D]> = b
@@ -224,7 +235,7 @@ fn divergence_identity(ctx: &Ctx) -> Result<Outcome> {
     let form = parse_div_form(ctx)?;
     let expect = ctx.f64("expect_per_dimension")? * d as f64;
     let (worst, mean) = with_kernel!(k, kk => with_dim!(d, D => {
-        let (div, interior) = divergence_on::<D, _>(kk, kk.support_radius_h(1.0), h_dx, 0.0, form)?;
+        let (div, interior) = divergence_on::<D, _>(kk, kk.support_radius_h(H), h_dx, 0.0, form)?;
         let worst = interior.iter().map(|&i| (div[i] - expect).abs()).fold(0.0, f64::max);
         let mean = interior.iter().map(|&i| div[i]).sum::<f64>() / interior.len() as f64;
         (worst, mean)
@@ -242,7 +253,7 @@ fn divergence_sign_jittered(ctx: &Ctx) -> Result<Outcome> {
     let h_dx = ctx.f64("h_dx")?;
     let jitter = ctx.f64("jitter")?;
     let (wrong, n, lo, hi) = with_kernel!(k, kk => with_dim!(d, D => {
-        let r = kk.support_radius_h(1.0);
+        let r = kk.support_radius_h(H);
         let (c, interior) = divergence_on::<D, _>(kk, r, h_dx, jitter, DivergenceForm::Correct)?;
         let (p, _) = divergence_on::<D, _>(kk, r, h_dx, jitter, DivergenceForm::Printed)?;
         let wrong = interior.iter().filter(|&&i| !(c[i] > 0.0 && p[i] < 0.0)).count();
@@ -269,7 +280,7 @@ pub fn check_cm_quadratic(
     fraction: f64,
 ) -> Result<Outcome> {
     let (values, n) = with_kernel!(k, kk => with_dim!(dim, D => {
-        let h = 1.0;
+        let h = H;
         let radius = kk.support_radius_h(h);
         let b = Block::<D>::new(radius, h / h_dx, 0.0, 0)?;
         let sph = b.sph(kk, h);
@@ -335,7 +346,7 @@ fn laplacian_cm_printed_half(ctx: &Ctx) -> Result<Outcome> {
     let h_dx = ctx.f64("h_dx")?;
     let jitter = ctx.f64("jitter")?;
     let (worst, scale, n) = with_kernel!(k, kk => with_dim!(d, D => {
-        let h = 1.0;
+        let h = H;
         let radius = kk.support_radius_h(h);
         let b = Block::<D>::new(radius, h / h_dx, jitter, 11)?;
         let sph = b.sph(kk, h);
