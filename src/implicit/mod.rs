@@ -107,10 +107,6 @@ pub fn build<K: RadialKernel>(_k: K, artificial: bool, laminar: bool) -> Box<dyn
 }
 
 impl<K: RadialKernel, const AV: bool, const LV: bool> Scheme for Projection<K, AV, LV> {
-    fn name(&self) -> &'static str {
-        "isph"
-    }
-
     /// CFL on the velocity, Δt ≤ C h/|u|_max, the force criterion C_f √(h/|a|_max) and the
     /// viscous one; never the sound speed.
     fn dt_limit(&mut self, sim: &mut Simulation) -> Result<(f64, Limiter)> {

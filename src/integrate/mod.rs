@@ -33,10 +33,6 @@ fn explicit_limit(sim: &mut Simulation) -> Result<(f64, Limiter)> {
 pub struct ForwardEuler;
 
 impl Scheme for ForwardEuler {
-    fn name(&self) -> &'static str {
-        "forward-euler"
-    }
-
     fn dt_limit(&mut self, sim: &mut Simulation) -> Result<(f64, Limiter)> {
         explicit_limit(sim)
     }
@@ -57,10 +53,6 @@ impl Scheme for ForwardEuler {
 pub struct SymplecticEuler;
 
 impl Scheme for SymplecticEuler {
-    fn name(&self) -> &'static str {
-        "symplectic-euler"
-    }
-
     fn dt_limit(&mut self, sim: &mut Simulation) -> Result<(f64, Limiter)> {
         explicit_limit(sim)
     }
@@ -81,10 +73,6 @@ impl Scheme for SymplecticEuler {
 pub struct Leapfrog;
 
 impl Scheme for Leapfrog {
-    fn name(&self) -> &'static str {
-        "leapfrog"
-    }
-
     fn dt_limit(&mut self, sim: &mut Simulation) -> Result<(f64, Limiter)> {
         explicit_limit(sim)
     }
@@ -146,10 +134,6 @@ impl Verlet {
 }
 
 impl Scheme for Verlet {
-    fn name(&self) -> &'static str {
-        "verlet"
-    }
-
     fn dt_limit(&mut self, sim: &mut Simulation) -> Result<(f64, Limiter)> {
         Self::evaluate(sim)?;
         explicit_limit(sim)

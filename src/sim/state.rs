@@ -231,7 +231,6 @@ impl StepParams {
 /// once at load. The driver ([`Simulation::step`]) owns the step length: it asks the scheme for
 /// its limit, applies the scene's fixed Δt and the output times, and then advances.
 pub trait Scheme: Send + Sync {
-    fn name(&self) -> &'static str;
     /// The scheme's Δt limit at the current state and the criterion that set it.
     fn dt_limit(&mut self, sim: &mut Simulation) -> Result<(f64, Limiter)>;
     /// Advance the state by `dt` (the driver then advances t and runs the guard).
@@ -1503,6 +1502,39 @@ mod tests {
         );
         assert_eq!(vy, 1.0);
         assert!(s.crossed[0] && !s.crossed[1..].iter().any(|&c| c));
+    }
+
+    /// Verlet's drift is the second-order Taylor step r^(n+1) = r^n + Δt (v^n + XSPH) +
+    /// ½Δt² a^n (Monaghan 1989; DualSPHysics' Verlet), for every fluid particle, with XSPH on
+    /// and the accelerations evaluated before the step; the walls stay put.
+    #[test]
+    fn verlet_positions_are_the_second_order_taylor_step() {
+        let mut s = fused_state("dam-break-dynamic", &["physics.xsph=0.5"]);
+        s.evaluate_together().unwrap();
+        let n = s.parts.n_fluid;
+        let (x0, v0, a0, c0) = (
+            s.parts.position.clone(),
+            s.parts.velocity.clone(),
+            s.rates.accel.clone(),
+            s.xsph.clone(),
+        );
+        let (dt, _) = s.step(f64::INFINITY).unwrap();
+        let (mut worst, mut accel_part): (f64, f64) = (0.0, 0.0);
+        for i in 0..n {
+            for a in 0..2 {
+                let want = x0[i][a] + dt * (v0[i][a] + c0[i][a]) + 0.5 * dt * dt * a0[i][a];
+                worst = worst.max((s.parts.position[i][a] - want).abs());
+                accel_part = accel_part.max((0.5 * dt * dt * a0[i][a]).abs());
+            }
+        }
+        let walls = (n..s.parts.len()).all(|i| s.parts.position[i] == x0[i]);
+        println!("dt {dt:.3e} s, max ½Δt²|a| {accel_part:.2e} m: max deviation {worst:.2e} m");
+        assert!(
+            accel_part > 1e-9,
+            "the acceleration term is too small to test"
+        );
+        assert!(worst < 1e-14, "{worst:e}");
+        assert!(walls, "a wall particle moved");
     }
 
     /// A state of `name` with the Verlet scheme and every fused term active: densities and
