@@ -290,6 +290,27 @@ mod tests {
     /// The printed (5.12) density is SPEC §5's erratum text, √(1 + 64β²/α² x¹⁴ sinh(βx⁸)), at
     /// shapes where every factor matters (α, β ≠ 1), and it differs from the correct
     /// √(1 + f′²) = √(1 + 64β²/α² x¹⁴ sinh²(βx⁸)) by the missing square.
+    /// Uniform-x sampling (Fig. 20) runs from −X to X in n = round(2X/Δ) equal steps, so each
+    /// step is within ½/n of Δ relative (the default well: X = 1.049, Δ = 0.01, n = 210).
+    #[test]
+    fn uniform_x_sampling_takes_equal_steps_closest_to_the_spacing() {
+        let c = Catenary::default();
+        let (xw, spacing) = (c.half_width(), 0.01);
+        let xs = c.sample(spacing, Sampling::UniformX);
+        let n = xs.len() - 1;
+        let steps: Vec<f64> = xs.windows(2).map(|w| w[1] - w[0]).collect();
+        let (lo, hi) = steps
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(a, b), &s| (a.min(s), b.max(s)));
+        println!("X = {xw:.6}, n = {n}, steps {lo:.9}–{hi:.9} (Δ = {spacing})");
+        assert_eq!((xs[0], xs[n]), (-xw, xw));
+        assert!(hi - lo < 1e-14, "unequal steps {lo}–{hi}");
+        assert!(
+            (lo - spacing).abs() <= 0.5 / n as f64 * spacing,
+            "step {lo} for Δ = {spacing}"
+        );
+    }
+
     #[test]
     fn printed_density_is_the_printed_5_12() {
         for (alpha, beta, x) in [(1.0, 1.0, 0.9), (1.7, 0.6, -0.8), (0.8, 1.3, 0.95)] {

@@ -798,6 +798,27 @@ fn drive(
 mod tests {
     use super::*;
 
+    /// The implicit guard measures |v| from both components: a particle at 1.01 × support/Δt
+    /// along x, along y or along (0.6, 0.8) stops the step; at 0.99 × it does not.
+    #[test]
+    fn the_displacement_guard_reads_the_speed_from_both_components() {
+        let mut s = crate::sim::state::scene_sim("taylor-green", &["integrator.scheme=\"isph\""]);
+        let (support, dt) = (s.params.kernel.support() * s.prm.h, 1e-3);
+        for dir in [[1.0, 0.0], [0.0, 1.0], [0.6, 0.8]] {
+            for (f, stops) in [(1.01, true), (0.99, false)] {
+                s.parts.velocity.iter_mut().for_each(|v| *v = [0.0; 2]);
+                let speed = f * support / dt;
+                s.parts.velocity[5] = [speed * dir[0], speed * dir[1]];
+                let got = s.guard_displacement(dt);
+                assert_eq!(
+                    got.is_err(),
+                    stops,
+                    "direction {dir:?}, {f} × support/Δt: {got:?}"
+                );
+            }
+        }
+    }
+
     /// The implicit mode keeps ρ = ρ0, so only the displacement guard sees a step that
     /// amplifies the flow: Taylor–Green at Δt = 0.2 s (C = Δt U/h = 4) grows from 1 m/s to
     /// 900 m/s in four steps; the guard stops it at the first step whose |v|Δt exceeds the

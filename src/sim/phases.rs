@@ -3,7 +3,7 @@
 //! the rest of the step (integration, the Δt limit, the guard), the sensors and diagnostics, and
 //! the output. Two `Instant` reads per phase per step (tens of ns against a step of ms).
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Accumulated wall time per phase.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -73,15 +73,6 @@ impl PhaseTimes {
                 String::new()
             }
     }
-}
-
-/// Time `f` into `slot`.
-#[inline]
-pub fn timed<T>(slot: &mut Duration, f: impl FnOnce() -> T) -> T {
-    let t0 = Instant::now();
-    let out = f();
-    *slot += t0.elapsed();
-    out
 }
 
 #[cfg(test)]

@@ -1359,6 +1359,33 @@ mod tests {
         assert!(s.guard().is_ok());
     }
 
+    /// A fluid particle outside the tank stops the run with a cause that names what it left:
+    /// the scene's domain in a free flow (the elliptical drop has no walls), the wall model it
+    /// crossed in a tank (the hydrostatic tank's dynamic wall particles).
+    #[test]
+    fn the_guard_names_the_domain_or_the_wall_a_particle_left() {
+        for (name, want) in [
+            ("elliptical-drop", "the fluid left the scene's domain"),
+            (
+                "hydrostatic-tank",
+                "a fluid particle crossed the dynamic wall",
+            ),
+        ] {
+            let mut s = scene_sim(name, &[]);
+            assert!(s.guard().is_ok(), "{name}");
+            let (lo, _) = s.tank;
+            s.parts.position[0][1] = lo[1] - 0.01;
+            match s.guard() {
+                Err(Error::Unstable(r)) => {
+                    println!("{name}: {}", r.cause);
+                    assert_eq!(r.quantity, "position", "{name}");
+                    assert!(r.cause.contains(want), "{name}: {}", r.cause);
+                }
+                other => panic!("{name}: {other:?}"),
+            }
+        }
+    }
+
     /// The stop report's cause: a flow faster than c0/10 (the weakly compressible limit,
     /// Monaghan 1994: density errors grow as (v/c0)²) names fluid.c0; a slower one, with the
     /// step and its coefficients in range, is not identified.
@@ -1518,7 +1545,9 @@ mod tests {
             s.rates.accel.clone(),
             s.xsph.clone(),
         );
+        let c_max = c0[..n].iter().map(|c| c[0].hypot(c[1])).fold(0.0, f64::max);
         let (dt, _) = s.step(f64::INFINITY).unwrap();
+        assert!(c_max * dt > 1e-9, "XSPH did not act: max |c| {c_max:e} m/s");
         let (mut worst, mut accel_part): (f64, f64) = (0.0, 0.0);
         for i in 0..n {
             for a in 0..2 {
@@ -1535,6 +1564,34 @@ mod tests {
         );
         assert!(worst < 1e-14, "{worst:e}");
         assert!(walls, "a wall particle moved");
+    }
+
+    /// The step's ratio to the sound-speed CFL limit (what the stop report's cause reads):
+    /// Δt · max c(ρ) / (C_cfl h) at the densities the limit saw, here with a fixed Δt.
+    #[test]
+    fn the_cfl_ratio_is_the_step_over_the_sound_speed_limit() {
+        let mut s = scene_sim("dam-break-dynamic", &["time.dt=2e-5"]);
+        s.ensure_rates().unwrap();
+        for (i, r) in s.parts.density.iter_mut().enumerate() {
+            *r *= 1.0 + 0.01 * (i as f64 * 0.37).sin();
+        }
+        let c_max = s
+            .parts
+            .density
+            .iter()
+            .map(|&r| s.eos.sound_speed(r))
+            .fold(0.0, f64::max);
+        let want = 2e-5 * c_max / (s.params.cfl * s.prm.h);
+        s.step(f64::INFINITY).unwrap();
+        println!(
+            "c_max {c_max:.4} m/s, Δt/Δt_cfl {:.6} (expected {want:.6})",
+            s.last_cfl_ratio
+        );
+        assert!(
+            (s.last_cfl_ratio - want).abs() < 1e-12 * want,
+            "{}",
+            s.last_cfl_ratio
+        );
     }
 
     /// A state of `name` with the Verlet scheme and every fused term active: densities and
