@@ -669,7 +669,8 @@ fn c_visc() -> f64 {
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct OutputSpec {
-    /// Output interval (frames and diagnostics rows) in simulated seconds.
+    /// Output interval (frames and diagnostics rows) in simulated seconds; by default a
+    /// twentieth of the run's time span (20 rows after the one at t = 0).
     #[serde(default)]
     pub every: Option<f64>,
     #[serde(default = "yes")]

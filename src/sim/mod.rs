@@ -798,6 +798,22 @@ fn drive(
 mod tests {
     use super::*;
 
+    /// Without `output.every` a run writes a row every twentieth of its time span: 21 rows to
+    /// t = 0.02 s, the last at the end.
+    #[test]
+    fn a_run_without_an_output_interval_writes_twenty_rows_after_the_first() {
+        let (mut scene, _) = Scene::load("taylor-green", &["time.end=0.02".to_string()]).unwrap();
+        scene.output.every = None;
+        let s = run(scene, &RunOptions::default()).unwrap();
+        let t: Vec<f64> = s.rows.iter().map(|r| r.t).collect();
+        println!("{} rows, t = {:?} … {:?}", t.len(), &t[..2], t.last());
+        assert_eq!(t.len(), 21);
+        assert!(
+            (t[1] - 0.001).abs() < 1e-9 && (t[20] - 0.02).abs() < 1e-9,
+            "{t:?}"
+        );
+    }
+
     /// The implicit guard measures |v| from both components: a particle at 1.01 × support/Δt
     /// along x, along y or along (0.6, 0.8) stops the step; at 0.99 × it does not.
     #[test]

@@ -1594,6 +1594,38 @@ mod tests {
         );
     }
 
+    /// The implicit mode's volume error (its `density_error_max`, since ρ stays ρ0) is the
+    /// largest |Σ V W − 1| over the fluid particles whose neighbours all have a full support
+    /// (Σ V W ≥ 0.97), so that the free surface's truncated supports do not count as
+    /// compression: on the dam break at t = 0 it is small but not 0, and particles with a full
+    /// support of their own next to the surface are left out.
+    #[test]
+    fn the_implicit_volume_error_reads_only_fully_interior_supports() {
+        let s = scene_sim(
+            "dam-break",
+            &[
+                "particles.dx=0.02",
+                "integrator.scheme=\"isph\"",
+                "boundary.model=\"dynamic\"",
+                "boundary.lennard-jones=",
+                "physics.negative_pressure=\"clamp\"",
+            ],
+        );
+        let (sh, nl) = s.shepard_with_neighbours().unwrap();
+        let n = s.parts.n_fluid;
+        let full: Vec<bool> = sh.iter().map(|v| *v >= 0.97).collect();
+        let inner = |i: usize| nl.of(i).iter().all(|&j| full[j as usize]);
+        let want = (0..n)
+            .filter(|&i| inner(i))
+            .map(|i| (sh[i] - 1.0).abs())
+            .fold(0.0, f64::max);
+        let left_out = (0..n).filter(|&i| full[i] && !inner(i)).count();
+        let got = s.diagnostics(0.0).unwrap().density_error_max;
+        println!("volume error {got:.3e} (expected {want:.3e}); {left_out} of {n} full supports left out");
+        assert!(want > 1e-6 && left_out > 0);
+        assert_eq!(got, want);
+    }
+
     /// A state of `name` with the Verlet scheme and every fused term active: densities and
     /// fluid velocities perturbed.
     fn fused_state(name: &str, extra: &[&str]) -> Simulation {
