@@ -311,6 +311,25 @@ mod tests {
         );
     }
 
+    /// Inside the well: strictly above the curve, within |x| < X and below the level.
+    #[test]
+    fn inside_is_above_the_curve_within_the_wall_and_below_the_level() {
+        let c = Catenary::default();
+        let xw = c.half_width();
+        let y9 = c.f(0.9);
+        for (x, level, want) in [
+            ([0.0, 0.5], 1.0, true),
+            ([0.9, y9 + 1e-9], 1.0, true),
+            ([0.9, y9], 1.0, false),
+            ([0.9, y9 - 1e-9], 1.0, false),
+            ([-0.5, 1.1], 1.0, false),
+            ([-xw - 1e-9, 1.2], 2.0, false),
+            ([-xw + 1e-6, 1.2818], 2.0, true),
+        ] {
+            assert_eq!(c.inside(x, level), want, "{x:?} below {level}");
+        }
+    }
+
     #[test]
     fn printed_density_is_the_printed_5_12() {
         for (alpha, beta, x) in [(1.0, 1.0, 0.9), (1.7, 0.6, -0.8), (0.8, 1.3, 0.95)] {

@@ -1388,18 +1388,21 @@ mod tests {
 
     /// The stop report's cause: a flow faster than c0/10 (the weakly compressible limit,
     /// Monaghan 1994: density errors grow as (v/c0)²) names fluid.c0; a slower one, with the
-    /// step and its coefficients in range, is not identified.
+    /// step and its coefficients in range, is not identified; the speed is |v| in any
+    /// direction (c0 = 50 m/s, so that no other function of v crosses c0/10 where |v| does).
     #[test]
     fn the_cause_names_c0_only_for_a_flow_faster_than_c0_over_ten() {
-        let mut s = super::scene_sim("dam-break", &["particles.dx=0.02"]);
+        let mut s = super::scene_sim("dam-break", &["particles.dx=0.02", "fluid.c0=50"]);
         let c0 = s.eos.c0;
-        s.parts.velocity[0] = [0.05 * c0, 0.0];
-        let slow = s.cause();
-        s.parts.velocity[0] = [0.0, -0.2 * c0];
-        let fast = s.cause();
-        println!("0.05 c0: {slow}\n0.2 c0: {fast}");
-        assert!(slow.starts_with("not identified"), "{slow}");
-        assert!(fast.contains("raise fluid.c0"), "{fast}");
+        for dir in [[1.0, 0.0], [0.0, -1.0], [0.6, 0.8]] {
+            s.parts.velocity[0] = [0.05 * c0 * dir[0], 0.05 * c0 * dir[1]];
+            let slow = s.cause();
+            s.parts.velocity[0] = [0.2 * c0 * dir[0], 0.2 * c0 * dir[1]];
+            let fast = s.cause();
+            println!("{dir:?} 0.05 c0: {slow}\n{dir:?} 0.2 c0: {fast}");
+            assert!(slow.starts_with("not identified"), "{dir:?}: {slow}");
+            assert!(fast.contains("raise fluid.c0"), "{dir:?}: {fast}");
+        }
     }
 
     /// XSPH (Monaghan 1989) averages the velocity over fluid neighbours only: fluid moving as
