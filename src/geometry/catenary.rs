@@ -311,6 +311,28 @@ mod tests {
         );
     }
 
+    /// The half-width solves f(X) = H_w for any α, β, n and H_w (the defaults are all 1 or 4:
+    /// a β or an α on the wrong side would not show there).
+    #[test]
+    fn the_half_width_is_where_the_curve_reaches_the_wall_height() {
+        for (alpha, beta, n, height) in [
+            (1.0, 1.0, 4, 1.2818),
+            (0.7, 1.6, 4, 0.9),
+            (2.5, 0.4, 36, 1.7),
+        ] {
+            let c = Catenary {
+                alpha,
+                beta,
+                n,
+                height,
+            };
+            let x = c.half_width();
+            let f = c.f(x);
+            println!("α {alpha}, β {beta}, n {n}: X = {x:.9}, f(X) = {f:.15} (H_w = {height})");
+            assert!((f - height).abs() < 1e-12 * height, "f(X) = {f}");
+        }
+    }
+
     /// Inside the well: strictly above the curve, within |x| < X and below the level.
     #[test]
     fn inside_is_above_the_curve_within_the_wall_and_below_the_level() {
