@@ -253,6 +253,36 @@ every = 0.01
         s.step(1.0).unwrap();
     }
 
+    /// A resume repeats the saved removals and keeps the saved counters, but the removal
+    /// height and the surviving indices are the fresh simulation's: a checkpoint written
+    /// before the top was opened (no height, no indices) resumes with the scene's open top.
+    #[test]
+    fn a_replay_keeps_the_saved_counters_and_the_scenes_height_and_indices() {
+        let mut s = Simulation::new(jet(&[]).unwrap()).unwrap();
+        s.remove(&[0, 7]);
+        let mut saved = s.outflow.clone();
+        saved.top = None;
+        saved.origin.clear();
+        let mut fresh = Simulation::new(jet(&[]).unwrap()).unwrap();
+        let top = fresh.outflow.top;
+        fresh.replay_outflow(&saved);
+        println!(
+            "top {:?}, {} removed, {} surviving indices",
+            fresh.outflow.top,
+            fresh.outflow.count,
+            fresh.outflow.origin.len()
+        );
+        assert!(top.is_some());
+        assert_eq!(fresh.outflow.top, top);
+        assert_eq!(
+            (fresh.outflow.count, fresh.outflow.mass),
+            (2, s.outflow.mass)
+        );
+        assert_eq!(fresh.outflow.removed, s.outflow.removed);
+        assert_eq!(fresh.outflow.origin, s.outflow.origin);
+        assert_eq!(fresh.parts.position, s.parts.position);
+    }
+
     /// The run: fluid above the top is removed (not a crossing, not a stop), the count is in
     /// the diagnostics, mass + outflow stays the initial mass; the closed tank removes none.
     #[test]
