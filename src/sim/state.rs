@@ -1569,6 +1569,12 @@ mod tests {
         assert!(walls, "a wall particle moved");
     }
 
+    /// The largest sound speed c(ρ) over every particle, as the CFL limit reads it.
+    fn max_sound_speed(s: &Simulation) -> f64 {
+        let c = s.parts.density.iter().map(|&r| s.eos.sound_speed(r));
+        c.fold(0.0, f64::max)
+    }
+
     /// The step's ratio to the sound-speed CFL limit (what the stop report's cause reads):
     /// Δt · max c(ρ) / (C_cfl h) at the densities the limit saw, here with a fixed Δt.
     #[test]
@@ -1578,12 +1584,7 @@ mod tests {
         for (i, r) in s.parts.density.iter_mut().enumerate() {
             *r *= 1.0 + 0.01 * (i as f64 * 0.37).sin();
         }
-        let c_max = s
-            .parts
-            .density
-            .iter()
-            .map(|&r| s.eos.sound_speed(r))
-            .fold(0.0, f64::max);
+        let c_max = max_sound_speed(&s);
         let want = 2e-5 * c_max / (s.params.cfl * s.prm.h);
         s.step(f64::INFINITY).unwrap();
         println!(
@@ -1908,12 +1909,7 @@ mod tests {
             .iter()
             .map(|v| v[0].hypot(v[1]))
             .fold(0.0, f64::max);
-        let c_max = s
-            .parts
-            .density
-            .iter()
-            .map(|&r| s.eos.sound_speed(r))
-            .fold(0.0, f64::max);
+        let c_max = max_sound_speed(&s);
         assert!((dt - ts.cfl * h / (c_max + v_max)).abs() <= 1e-15 * dt);
         // An acceleration at which the force criterion is 1/10 of the CFL step.
         let a = (ts.force * 10.0 * (c + v_max) / ts.cfl).powi(2) / h;
