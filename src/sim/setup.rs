@@ -280,6 +280,11 @@ mod tests {
         }
     }
 
+    /// The message of the error `Simulation::new` must return for `scene`.
+    fn build_error(scene: Scene, accepted: &str) -> String {
+        Simulation::new(scene).err().expect(accepted).to_string()
+    }
+
     /// The still tank at dx = 0.05 and a copy of its block moved to [lo, hi], for a second
     /// block of a typed scene.
     fn tank_and_block(lo: [f64; 2], hi: [f64; 2]) -> (Scene, crate::scene::BlockSpec) {
@@ -297,10 +302,7 @@ mod tests {
     fn an_overlapping_block_names_itself_and_the_block_it_overlaps() {
         let (mut scene, b) = tank_and_block([0.1, 0.1], [0.2, 0.2]);
         scene.blocks.push(b);
-        let e = Simulation::new(scene)
-            .err()
-            .expect("overlap accepted")
-            .to_string();
+        let e = build_error(scene, "overlap accepted");
         println!("{e}");
         assert!(e.contains("[[block]] 2: overlaps block 1 at"), "{e}");
     }
@@ -323,10 +325,7 @@ mod tests {
                 _ => b.pressure = Some("(x".into()),
             }
             scene.blocks.push(b);
-            let err = Simulation::new(scene)
-                .err()
-                .expect("a parse error")
-                .to_string();
+            let err = build_error(scene, "a parse error");
             println!("{field}: {err}");
             assert!(err.contains("[[block]] 2:"), "{field}: {err}");
         }
