@@ -152,29 +152,41 @@ impl Catenary {
                 xs.push(-xw);
                 let mut lo = -xw;
                 for _ in 1..n {
-                    // Newton on ∫_lo^x √(1+f′²) = step, safeguarded by bisection.
-                    let (mut a, mut b) = (lo, xw);
-                    let mut x = (lo + step / self.df(lo).hypot(1.0)).min(xw);
-                    for _ in 0..100 {
-                        let g = self.arc_between(lo, x) - step;
-                        if g.abs() < 1e-14 * step {
-                            break;
-                        }
-                        if g > 0.0 {
-                            b = x;
-                        } else {
-                            a = x;
-                        }
-                        let nx = x - g / self.df(x).hypot(1.0);
-                        x = if nx > a && nx < b { nx } else { 0.5 * (a + b) };
-                    }
-                    lo = x;
+                    lo = self.arc_step(lo, step, xw).0;
                     xs.push(lo);
                 }
                 xs.push(xw);
                 xs
             }
         }
+    }
+
+    /// One point of the arc-length sampling: the x in (lo, X] where ∫_lo^x √(1 + f′²) = step,
+    /// to [`ARC_TOLERANCE`] of the step or to the resolution of x, whichever is coarser. Newton on
+    /// that integral, from the tangent estimate lo + step/√(1 + f′(lo)²), safeguarded by
+    /// bisection on the bracket [lo, X] (a Newton iterate outside the current bracket is
+    /// replaced by its midpoint). Returns the point and the number of corrections taken (100 at
+    /// most; 100 means neither tolerance was reached). The tangent estimate is off by
+    /// O(κ step²), so Newton's quadratic convergence reaches the tolerance in a few corrections
+    /// (`arc_steps_converge_in_a_few_newton_corrections`).
+    fn arc_step(&self, lo: f64, step: f64, xw: f64) -> (f64, u32) {
+        let (mut a, mut b) = (lo, xw);
+        let mut x = (lo + step / self.df(lo).hypot(1.0)).min(xw);
+        for k in 0..100 {
+            let g = self.arc_between(lo, x) - step;
+            let slope = self.df(x).hypot(1.0);
+            if g.abs() < ARC_TOLERANCE * step || g.abs() <= resolution(xw, slope) {
+                return (x, k);
+            }
+            if g > 0.0 {
+                b = x;
+            } else {
+                a = x;
+            }
+            let nx = x - g / slope;
+            x = if nx > a && nx < b { nx } else { 0.5 * (a + b) };
+        }
+        (x, 100)
     }
 
     /// Arc length between a and b (adaptive Gauss–Kronrod).
@@ -192,6 +204,17 @@ impl Catenary {
     pub fn inside(&self, x: [f64; 2], level: f64) -> bool {
         x[0].abs() < self.half_width() && x[1] > self.f(x[0]) && x[1] < level
     }
+}
+
+/// The arc-length sampling's tolerance on each step's arc, relative to the step.
+pub const ARC_TOLERANCE: f64 = 1e-14;
+
+/// The arc that x in [−X, X] resolves where the arc-length density is `slope` = √(1 + f′²): a
+/// Newton correction below 4 ulp of X moves the arc by less than this. On steep walls it is
+/// coarser than [`ARC_TOLERANCE`]: up to 3e-12 of a step of 0.01 on the n = 36 well (before this
+/// floor, such points ran Newton's 100 corrections; so did one of the n = 1 well at 1.1e-14).
+fn resolution(xw: f64, slope: f64) -> f64 {
+    4.0 * f64::EPSILON * xw * slope
 }
 
 /// Chord lengths between consecutive points.
@@ -287,9 +310,6 @@ mod tests {
         println!("max relative error of f′, f″ against AD: {worst:.2e}");
     }
 
-    /// The printed (5.12) density is SPEC §5's erratum text, √(1 + 64β²/α² x¹⁴ sinh(βx⁸)), at
-    /// shapes where every factor matters (α, β ≠ 1), and it differs from the correct
-    /// √(1 + f′²) = √(1 + 64β²/α² x¹⁴ sinh²(βx⁸)) by the missing square.
     /// Uniform-x sampling (Fig. 20) runs from −X to X in n = round(2X/Δ) equal steps, so each
     /// step is within ½/n of Δ relative (the default well: X = 1.049, Δ = 0.01, n = 210).
     #[test]
@@ -347,11 +367,17 @@ mod tests {
             ([-0.5, 1.1], 1.0, false),
             ([-xw - 1e-9, 1.2], 2.0, false),
             ([-xw + 1e-6, 1.2818], 2.0, true),
+            // On the wall's ends |x| = X exactly: outside (the open interval).
+            ([xw, 1.5], 2.0, false),
+            ([-xw, 1.5], 2.0, false),
         ] {
             assert_eq!(c.inside(x, level), want, "{x:?} below {level}");
         }
     }
 
+    /// The printed (5.12) density is SPEC §5's erratum text, √(1 + 64β²/α² x¹⁴ sinh(βx⁸)), at
+    /// shapes where every factor matters (α, β ≠ 1), and it differs from the correct
+    /// √(1 + f′²) = √(1 + 64β²/α² x¹⁴ sinh²(βx⁸)) by the missing square.
     #[test]
     fn printed_density_is_the_printed_5_12() {
         for (alpha, beta, x) in [(1.0, 1.0, 0.9), (1.7, 0.6, -0.8), (0.8, 1.3, 0.95)] {
@@ -376,5 +402,70 @@ mod tests {
                 "the square must matter here"
             );
         }
+    }
+
+    /// Each arc-length point is Newton's root to [`ARC_TOLERANCE`] of the step or to the
+    /// resolution of x (its residual recomputed), and Newton, started at the tangent estimate,
+    /// converges quadratically: the start is off by O(κ step²), a relative error
+    /// ε0 ≈ κ step/2, and ε_(k+1) = O(ε_k²): where κ_max step ≤ 0.1 (ε0 ≤ 0.05) that is 0.05,
+    /// 2.5e-3, 6e-6, 4e-11, 1e-21, so at most 4 corrections reach 1e-14. A start on the wrong side of lo, or a safeguard that rejected
+    /// every Newton step (bisection: ~40), needs more. Where κ_max step is larger (the n = 36
+    /// well's corners) the start is outside Newton's quadratic range and only convergence is
+    /// asserted. Wells n = 1, 4, 36 and an α, β ≠ 1 shape, spacings 0.05 and 0.01.
+    #[test]
+    fn arc_steps_converge_in_a_few_newton_corrections() {
+        for (alpha, beta, n) in [(1.0, 1.0, 1), (1.0, 1.0, 4), (1.0, 1.0, 36), (1.7, 0.6, 4)] {
+            let c = Catenary {
+                alpha,
+                beta,
+                n,
+                height: 1.2818,
+            };
+            let xw = c.half_width();
+            let kappa = (0..=2000)
+                .map(|k| c.curvature(-xw + xw * k as f64 / 1000.0))
+                .fold(0.0, f64::max);
+            for spacing in [0.05, 0.01] {
+                let total = c.arc_length(xw);
+                let n_steps = (total / spacing).round() as usize;
+                let step = total / n_steps as f64;
+                let (mut lo, mut most, mut sum, mut worst) = (-xw, 0u32, 0u32, 0.0f64);
+                for _ in 1..n_steps {
+                    let (x, k) = c.arc_step(lo, step, xw);
+                    let residual = (c.arc_between(lo, x) - step).abs() / step;
+                    assert!(
+                        x > lo && x <= xw,
+                        "n = {n}: the point {x} left ({lo}, {xw}]"
+                    );
+                    let floor = resolution(xw, c.df(x).hypot(1.0)) / step;
+                    assert!(
+                        residual < ARC_TOLERANCE || residual <= floor,
+                        "n = {n}, x = {x}: residual {residual:e} after {k} corrections"
+                    );
+                    (most, sum, worst) = (most.max(k), sum + k, worst.max(residual));
+                    lo = x;
+                }
+                println!(
+                    "α {alpha}, β {beta}, n {n}, Δ {spacing}: κ_max step {:.3}, {} points, corrections max {most}, mean {:.2}, residual ≤ {worst:.1e}",
+                    kappa * step,
+                    n_steps - 1,
+                    sum as f64 / (n_steps - 1) as f64
+                );
+                assert!(most < 100, "n = {n}, Δ {spacing}: not converged");
+                if kappa * step <= 0.1 {
+                    assert!(most <= 4, "n = {n}, Δ {spacing}: {most} corrections");
+                }
+            }
+        }
+    }
+
+    /// An empty `[boundary.catenary]` table is the dissertation's well (SPEC §5: α = β = 1,
+    /// n = 4, wall height 1.2818, arc-length sampling, Δ from the scene's dx).
+    #[test]
+    fn an_empty_catenary_table_is_the_dissertations_well() {
+        let spec: CatenarySpec = toml::from_str("").unwrap();
+        let c = spec.curve();
+        assert_eq!((c.alpha, c.beta, c.n, c.height), (1.0, 1.0, 4, 1.2818));
+        assert_eq!((spec.spacing, spec.sampling), (None, Sampling::ArcLength));
     }
 }
