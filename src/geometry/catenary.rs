@@ -161,21 +161,31 @@ impl Catenary {
         }
     }
 
+    /// The tangent estimate of the next arc-length point, lo + step/√(1 + f′(lo)²), at most X.
+    /// It is off the root by at most ½ κ_max step²: the tangent turns by at most κ_max per unit
+    /// arc, so the x-projection of an arc of length step differs from step·cos θ(lo) by at most
+    /// ∫₀^step κ_max s ds.
+    fn tangent_start(&self, lo: f64, step: f64, xw: f64) -> f64 {
+        (lo + step / self.df(lo).hypot(1.0)).min(xw)
+    }
+
     /// One point of the arc-length sampling: the x in (lo, X] where ∫_lo^x √(1 + f′²) = step,
-    /// to [`ARC_TOLERANCE`] of the step or to the resolution of x, whichever is coarser. Newton on
-    /// that integral, from the tangent estimate lo + step/√(1 + f′(lo)²), safeguarded by
-    /// bisection on the bracket [lo, X] (a Newton iterate outside the current bracket is
-    /// replaced by its midpoint). Returns the point and the number of corrections taken (100 at
-    /// most; 100 means neither tolerance was reached). The tangent estimate is off by
-    /// O(κ step²), so Newton's quadratic convergence reaches the tolerance in a few corrections
-    /// (`arc_steps_converge_in_a_few_newton_corrections`).
+    /// to the resolution of the positions (the Newton correction within 4 ulp of X). Newton on that
+    /// integral from [`Self::tangent_start`], safeguarded by bisection on the bracket [lo, X]
+    /// (a Newton iterate outside the current bracket is replaced by its midpoint). Returns the
+    /// point and the number of corrections taken (100 at most; 100 means the resolution was not
+    /// reached). A tolerance on the arc itself (1e-14 of the step, before 2026-12-24) can sit
+    /// below what x resolves where the wall is steep (one ulp of x moves the arc by
+    /// ulp·√(1 + f′²)): 244 of the default n = 36 well's 449 points then ran all 100
+    /// corrections. From the tangent start Newton converges quadratically, so a few corrections
+    /// reach the resolution (`arc_steps_converge_in_a_few_newton_corrections`).
     fn arc_step(&self, lo: f64, step: f64, xw: f64) -> (f64, u32) {
         let (mut a, mut b) = (lo, xw);
-        let mut x = (lo + step / self.df(lo).hypot(1.0)).min(xw);
+        let mut x = self.tangent_start(lo, step, xw);
         for k in 0..100 {
             let g = self.arc_between(lo, x) - step;
-            let slope = self.df(x).hypot(1.0);
-            if g.abs() < ARC_TOLERANCE * step || g.abs() <= resolution(xw, slope) {
+            let dx = g / self.df(x).hypot(1.0);
+            if dx.abs() <= 4.0 * ulp(xw) {
                 return (x, k);
             }
             if g > 0.0 {
@@ -183,7 +193,7 @@ impl Catenary {
             } else {
                 a = x;
             }
-            let nx = x - g / slope;
+            let nx = x - dx;
             x = if nx > a && nx < b { nx } else { 0.5 * (a + b) };
         }
         (x, 100)
@@ -206,15 +216,9 @@ impl Catenary {
     }
 }
 
-/// The arc-length sampling's tolerance on each step's arc, relative to the step.
-pub const ARC_TOLERANCE: f64 = 1e-14;
-
-/// The arc that x in [−X, X] resolves where the arc-length density is `slope` = √(1 + f′²): a
-/// Newton correction below 4 ulp of X moves the arc by less than this. On steep walls it is
-/// coarser than [`ARC_TOLERANCE`]: up to 3e-12 of a step of 0.01 on the n = 36 well (before this
-/// floor, such points ran Newton's 100 corrections; so did one of the n = 1 well at 1.1e-14).
-fn resolution(xw: f64, slope: f64) -> f64 {
-    4.0 * f64::EPSILON * xw * slope
+/// The spacing of the f64 values at |x|: at X, the resolution of the wall points' positions.
+fn ulp(x: f64) -> f64 {
+    x.abs().next_up() - x.abs()
 }
 
 /// Chord lengths between consecutive points.
@@ -404,14 +408,16 @@ mod tests {
         }
     }
 
-    /// Each arc-length point is Newton's root to [`ARC_TOLERANCE`] of the step or to the
-    /// resolution of x (its residual recomputed), and Newton, started at the tangent estimate,
-    /// converges quadratically: the start is off by O(κ step²), a relative error
-    /// ε0 ≈ κ step/2, and ε_(k+1) = O(ε_k²): where κ_max step ≤ 0.1 (ε0 ≤ 0.05) that is 0.05,
-    /// 2.5e-3, 6e-6, 4e-11, 1e-21, so at most 4 corrections reach 1e-14. A start on the wrong side of lo, or a safeguard that rejected
-    /// every Newton step (bisection: ~40), needs more. Where κ_max step is larger (the n = 36
-    /// well's corners) the start is outside Newton's quadratic range and only convergence is
-    /// asserted. Wells n = 1, 4, 36 and an α, β ≠ 1 shape, spacings 0.05 and 0.01.
+    /// Each arc-length point is Newton's root to the resolution of the positions: the arc from
+    /// lo is below the step 8 ulp of X to the left of the point and above it 8 ulp of X to the
+    /// right (twice the stopping rule's 4 ulp; near x = 0 the ulp of x itself is no measure). The tangent start is within ½ κ_max step² of that root
+    /// ([`Catenary::tangent_start`]'s bound). And Newton, from that start, converges
+    /// quadratically: the start's relative error is ε0 ≤ ½ κ_max step and ε_(k+1) = O(ε_k²), so
+    /// where κ_max step ≤ 0.1 (ε0 ≤ 0.05: 0.05, 2.5e-3, 6e-6, 4e-11, 1e-21) at most 4
+    /// corrections reach f64's resolution; a start on the wrong side of lo, or a safeguard that
+    /// rejects every Newton step (bisection: ~50), needs more. Where κ_max step is larger (the
+    /// n = 36 well's corners) only convergence is asserted. Wells n = 1, 4, 36 and an α, β ≠ 1
+    /// shape, spacings 0.05 and 0.01.
     #[test]
     fn arc_steps_converge_in_a_few_newton_corrections() {
         for (alpha, beta, n) in [(1.0, 1.0, 1), (1.0, 1.0, 4), (1.0, 1.0, 36), (1.7, 0.6, 4)] {
@@ -429,24 +435,26 @@ mod tests {
                 let total = c.arc_length(xw);
                 let n_steps = (total / spacing).round() as usize;
                 let step = total / n_steps as f64;
-                let (mut lo, mut most, mut sum, mut worst) = (-xw, 0u32, 0u32, 0.0f64);
+                let (mut lo, mut most, mut sum, mut start_off) = (-xw, 0u32, 0u32, 0.0f64);
                 for _ in 1..n_steps {
                     let (x, k) = c.arc_step(lo, step, xw);
-                    let residual = (c.arc_between(lo, x) - step).abs() / step;
+                    assert!(x > lo && x < xw, "n = {n}: the point {x} left ({lo}, {xw})");
+                    let d = 8.0 * (xw.next_up() - xw);
+                    let (left, right) = (c.arc_between(lo, x - d), c.arc_between(lo, x + d));
                     assert!(
-                        x > lo && x <= xw,
-                        "n = {n}: the point {x} left ({lo}, {xw}]"
+                        left < step && right > step,
+                        "n = {n}, x = {x}: the arc {left:e}, {right:e} 8 ulp either side of {step:e}"
                     );
-                    let floor = resolution(xw, c.df(x).hypot(1.0)) / step;
+                    let off = (c.tangent_start(lo, step, xw) - x).abs();
                     assert!(
-                        residual < ARC_TOLERANCE || residual <= floor,
-                        "n = {n}, x = {x}: residual {residual:e} after {k} corrections"
+                        off <= 0.5 * kappa * step * step,
+                        "n = {n}, x = {x}: the start is {off:e} off"
                     );
-                    (most, sum, worst) = (most.max(k), sum + k, worst.max(residual));
+                    (most, sum, start_off) = (most.max(k), sum + k, start_off.max(off / step));
                     lo = x;
                 }
                 println!(
-                    "α {alpha}, β {beta}, n {n}, Δ {spacing}: κ_max step {:.3}, {} points, corrections max {most}, mean {:.2}, residual ≤ {worst:.1e}",
+                    "α {alpha}, β {beta}, n {n}, Δ {spacing}: κ_max step {:.3}, {} points, start off ≤ {start_off:.1e} step, corrections max {most}, mean {:.2}",
                     kappa * step,
                     n_steps - 1,
                     sum as f64 / (n_steps - 1) as f64
