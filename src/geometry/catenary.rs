@@ -173,20 +173,20 @@ impl Catenary {
     /// to the resolution of the positions (the Newton correction within 4 ulp of X). Newton on that
     /// integral from [`Self::tangent_start`], safeguarded by bisection on the bracket [lo, X]
     /// (a Newton iterate outside the current bracket is replaced by its midpoint). Returns the
-    /// point and the number of corrections taken (100 at most; 100 means the resolution was not
-    /// reached). A tolerance on the arc itself (1e-14 of the step, before 2026-12-24) can sit
+    /// point, the number of corrections taken (100 at most; 100 means the resolution was not
+    /// reached) and how many of them were bisections. A tolerance on the arc itself (1e-14 of the step, before 2026-12-24) can sit
     /// below what x resolves where the wall is steep (one ulp of x moves the arc by
     /// ulp·√(1 + f′²)): 244 of the default n = 36 well's 449 points then ran all 100
     /// corrections. From the tangent start Newton converges quadratically, so a few corrections
     /// reach the resolution (`arc_steps_converge_in_a_few_newton_corrections`).
-    fn arc_step(&self, lo: f64, step: f64, xw: f64) -> (f64, u32) {
-        let (mut a, mut b) = (lo, xw);
+    fn arc_step(&self, lo: f64, step: f64, xw: f64) -> (f64, u32, u32) {
+        let (mut a, mut b, mut bisections) = (lo, xw, 0);
         let mut x = self.tangent_start(lo, step, xw);
         for k in 0..100 {
             let g = self.arc_between(lo, x) - step;
             let dx = g / self.df(x).hypot(1.0);
             if dx.abs() <= 4.0 * ulp(xw) {
-                return (x, k);
+                return (x, k, bisections);
             }
             if g > 0.0 {
                 b = x;
@@ -194,9 +194,14 @@ impl Catenary {
                 a = x;
             }
             let nx = x - dx;
-            x = if nx > a && nx < b { nx } else { 0.5 * (a + b) };
+            x = if nx > a && nx < b {
+                nx
+            } else {
+                bisections += 1;
+                0.5 * (a + b)
+            };
         }
-        (x, 100)
+        (x, 100, bisections)
     }
 
     /// Arc length between a and b (adaptive Gauss–Kronrod).
@@ -374,6 +379,8 @@ mod tests {
             // On the wall's ends |x| = X exactly: outside (the open interval).
             ([xw, 1.5], 2.0, false),
             ([-xw, 1.5], 2.0, false),
+            // At the level exactly: outside.
+            ([0.0, 1.0], 1.0, false),
         ] {
             assert_eq!(c.inside(x, level), want, "{x:?} below {level}");
         }
@@ -416,10 +423,13 @@ mod tests {
     /// where κ_max step ≤ 0.1 (ε0 ≤ 0.05: 0.05, 2.5e-3, 6e-6, 4e-11, 1e-21) at most 4
     /// corrections reach f64's resolution; a start on the wrong side of lo, or a safeguard that
     /// rejects every Newton step (bisection: ~50), needs more. Where κ_max step is larger (the
-    /// n = 36 well's corners) only convergence is asserted. Wells n = 1, 4, 36 and an α, β ≠ 1
-    /// shape, spacings 0.05 and 0.01.
+    /// n = 36 well's corners; the coarse spacings 0.2 and 0.5) only convergence is asserted;
+    /// there the safeguard acts (Newton iterates outside the bracket, bisected instead), and it
+    /// must have acted somewhere. Wells n = 1, 4, 36 and an α, β ≠ 1 shape, spacings 0.5, 0.2,
+    /// 0.05 and 0.01.
     #[test]
     fn arc_steps_converge_in_a_few_newton_corrections() {
+        let mut bisections = 0;
         for (alpha, beta, n) in [(1.0, 1.0, 1), (1.0, 1.0, 4), (1.0, 1.0, 36), (1.7, 0.6, 4)] {
             let c = Catenary {
                 alpha,
@@ -431,13 +441,15 @@ mod tests {
             let kappa = (0..=2000)
                 .map(|k| c.curvature(-xw + xw * k as f64 / 1000.0))
                 .fold(0.0, f64::max);
-            for spacing in [0.05, 0.01] {
+            for spacing in [0.5, 0.2, 0.05, 0.01] {
                 let total = c.arc_length(xw);
                 let n_steps = (total / spacing).round() as usize;
                 let step = total / n_steps as f64;
                 let (mut lo, mut most, mut sum, mut start_off) = (-xw, 0u32, 0u32, 0.0f64);
+                let mut bisected = 0;
                 for _ in 1..n_steps {
-                    let (x, k) = c.arc_step(lo, step, xw);
+                    let (x, k, b) = c.arc_step(lo, step, xw);
+                    bisected += b;
                     assert!(x > lo && x < xw, "n = {n}: the point {x} left ({lo}, {xw})");
                     let d = 8.0 * (xw.next_up() - xw);
                     let (left, right) = (c.arc_between(lo, x - d), c.arc_between(lo, x + d));
@@ -454,17 +466,20 @@ mod tests {
                     lo = x;
                 }
                 println!(
-                    "α {alpha}, β {beta}, n {n}, Δ {spacing}: κ_max step {:.3}, {} points, start off ≤ {start_off:.1e} step, corrections max {most}, mean {:.2}",
+                    "α {alpha}, β {beta}, n {n}, Δ {spacing}: κ_max step {:.3}, {} points, start off ≤ {start_off:.1e} step, corrections max {most}, mean {:.2}, bisections {bisected}",
                     kappa * step,
                     n_steps - 1,
                     sum as f64 / (n_steps - 1) as f64
                 );
                 assert!(most < 100, "n = {n}, Δ {spacing}: not converged");
+                bisections += bisected;
                 if kappa * step <= 0.1 {
                     assert!(most <= 4, "n = {n}, Δ {spacing}: {most} corrections");
                 }
             }
         }
+        println!("bisections in all: {bisections}");
+        assert!(bisections > 0, "the safeguard never acted");
     }
 
     /// An empty `[boundary.catenary]` table is the dissertation's well (SPEC §5: α = β = 1,

@@ -777,18 +777,16 @@ impl Simulation {
             .map(|a| (a[0] * a[0] + a[1] * a[1]).sqrt())
             .reduce(|| 0.0, f64::max);
         let ts = &self.params;
+        // No acceleration (or no viscosity) makes its limit +∞ (or NaN, 0/0, with a zero
+        // coefficient), which never binds: no test for zero is needed.
         let mut best = (ts.cfl * self.prm.h / (c_max + v_max), Limiter::Cfl);
-        if a_max > 0.0 {
-            let f = ts.force * (self.prm.h / a_max).sqrt();
-            if f < best.0 {
-                best = (f, Limiter::Force);
-            }
+        let f = ts.force * (self.prm.h / a_max).sqrt();
+        if f < best.0 {
+            best = (f, Limiter::Force);
         }
-        if self.prm.nu > 0.0 {
-            let v = ts.viscous * self.prm.h * self.prm.h / self.prm.nu;
-            if v < best.0 {
-                best = (v, Limiter::Viscous);
-            }
+        let v = ts.viscous * self.prm.h * self.prm.h / self.prm.nu;
+        if v < best.0 {
+            best = (v, Limiter::Viscous);
         }
         best
     }
@@ -971,7 +969,9 @@ impl Simulation {
 
     /// Stop on NaN/∞, a fluid particle outside the tank, or a density outside the band.
     pub(crate) fn guard(&mut self) -> Result<()> {
-        if self.remove_outflow() > 0 && self.parts.n_fluid == 0 {
+        // A scene with no fluid is a load error, so no fluid left means the open top took it.
+        self.remove_outflow();
+        if self.parts.n_fluid == 0 {
             return Err(Error::Setting {
                 field: "domain.open_top".into(),
                 reason: format!(
@@ -1596,6 +1596,40 @@ mod tests {
             "{}",
             s.last_cfl_ratio
         );
+    }
+
+    /// The fluid takes the EOS pressure and every wall particle, from index n_fluid on, the
+    /// wall pressure (never negative): at ρ below ρ0 the two differ, so the first wall particle
+    /// with the fluid's pressure would show.
+    #[test]
+    fn walls_take_the_non_negative_wall_pressure_from_the_first_wall_particle_on() {
+        let mut s = scene_sim("dam-break-dynamic", &[]);
+        let n = s.parts.n_fluid;
+        assert!(s.parts.len() > n, "the scene has wall particles");
+        let rho = 0.99 * s.eos.rho0;
+        s.parts.density.iter_mut().for_each(|r| *r = rho);
+        update_pressure(&mut s.parts, &s.eos);
+        let (fluid, wall) = (s.eos.pressure(rho), s.eos.wall_pressure(rho));
+        println!("ρ = 0.99 ρ0: fluid {fluid:.3} Pa, wall {wall:.3} Pa");
+        assert!(fluid < 0.0 && wall == 0.0);
+        assert!(s.parts.pressure[..n].iter().all(|&p| p == fluid));
+        assert!(s.parts.pressure[n..].iter().all(|&p| p == wall));
+    }
+
+    /// A fixed Δt above the sound-speed CFL limit is the cause that a stop report names, with
+    /// its ratio (a fixed step has no coefficients to be out of range); below the limit it is
+    /// not named.
+    #[test]
+    fn the_cause_of_a_fixed_step_above_the_cfl_limit_is_that_step() {
+        for (dt, above) in [("6e-5", true), ("2e-5", false)] {
+            let mut s = scene_sim("dam-break-dynamic", &[&format!("time.dt={dt}")]);
+            s.step(f64::INFINITY).unwrap();
+            let (ratio, cause) = (s.last_cfl_ratio, s.cause());
+            println!("Δt {dt} s: Δt/Δt_cfl {ratio:.3}, cause: {cause}");
+            assert_eq!(ratio > 1.0, above, "{ratio}");
+            let named = format!("dt above the CFL limit by {ratio:.1}×");
+            assert_eq!(cause.starts_with(&named), above, "{cause}");
+        }
     }
 
     /// The implicit mode's volume error (its `density_error_max`, since ρ stays ρ0) is the
