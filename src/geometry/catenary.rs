@@ -133,12 +133,13 @@ impl Catenary {
                 let printed = how == Sampling::RecurrencePrinted;
                 let mut xs = vec![-xw];
                 let mut x = -xw;
-                while x < xw {
+                // At most 10 000 000 points: a scene cannot ask for more (a wall spacing below
+                // dx/100 is a load error); the cap is the loop's bound, not a test in it.
+                for _ in 0..10_000_000 {
                     x += spacing / self.root(x, printed);
                     if x <= xw {
                         xs.push(x);
-                    }
-                    if xs.len() > 10_000_000 {
+                    } else {
                         break;
                     }
                 }
@@ -204,10 +205,13 @@ impl Catenary {
         (x, 100, bisections)
     }
 
-    /// Arc length between a and b (adaptive Gauss–Kronrod).
+    /// Arc length between a and b (adaptive Gauss–Kronrod) to round-off: each panel is
+    /// accepted when its Kronrod–Gauss difference is below 50 ε of its value
+    /// ([`integrate`]'s floor). A tolerance of 1e-13 of a bound on the arc, used before
+    /// 2026-12-24, sat just above that floor, so its size did not matter (shard 8/10: its sign
+    /// mutated, nothing changed).
     pub fn arc_between(&self, a: f64, b: f64) -> f64 {
-        let scale = (b - a).abs() * (1.0 + self.df(a).abs().max(self.df(b).abs()));
-        integrate(&mut |t| self.df(t).hypot(1.0), a, b, 1e-13 * scale).0
+        integrate(&mut |t| self.df(t).hypot(1.0), a, b, 0.0).0
     }
 
     /// The points (x, f(x)) of a sampling.
