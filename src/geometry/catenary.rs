@@ -170,14 +170,14 @@ impl Catenary {
         (lo + step / self.df(lo).hypot(1.0)).min(xw)
     }
 
-    /// One point of the arc-length sampling: the x in (lo, X] where ∫_lo^x √(1 + f′²) = step,
-    /// to the resolution of the positions (the Newton correction within 4 ulp of X). Newton on that
-    /// integral from [`Self::tangent_start`], safeguarded by bisection on the bracket [lo, X]
-    /// (a Newton iterate outside the current bracket is replaced by its midpoint). Returns the
-    /// point, the number of corrections taken (100 at most; 100 means the resolution was not
-    /// reached) and how many of them were bisections. A tolerance on the arc itself (1e-14 of the step, before 2026-12-24) can sit
-    /// below what x resolves where the wall is steep (one ulp of x moves the arc by
-    /// ulp·√(1 + f′²)): 244 of the default n = 36 well's 449 points then ran all 100
+    /// One point of the arc-length sampling: the x in (lo, X] where ∫_lo^x √(1 + f′²) = step, to
+    /// the resolution of the positions (the Newton correction within 4 ulp of X). Newton on that
+    /// integral from [`Self::tangent_start`], safeguarded by bisection on the bracket [lo, X] (a
+    /// Newton iterate outside the current bracket is replaced by its midpoint). Returns the point,
+    /// the number of corrections taken (100 at most; 100 means the resolution was not reached) and
+    /// how many of them were bisections. A tolerance on the arc itself (1e-14 of the step, before
+    /// 2026-12-24) can sit below what x resolves where the wall is steep (one ulp of x moves the
+    /// arc by ulp·√(1 + f′²)): 244 of the default n = 36 well's 449 points then ran all 100
     /// corrections. From the tangent start Newton converges quadratically, so a few corrections
     /// reach the resolution (`arc_steps_converge_in_a_few_newton_corrections`).
     fn arc_step(&self, lo: f64, step: f64, xw: f64) -> (f64, u32, u32) {
@@ -419,18 +419,18 @@ mod tests {
         }
     }
 
-    /// Each arc-length point is Newton's root to the resolution of the positions: the arc from
-    /// lo is below the step 8 ulp of X to the left of the point and above it 8 ulp of X to the
-    /// right (twice the stopping rule's 4 ulp; near x = 0 the ulp of x itself is no measure). The tangent start is within ½ κ_max step² of that root
-    /// ([`Catenary::tangent_start`]'s bound). And Newton, from that start, converges
-    /// quadratically: the start's relative error is ε0 ≤ ½ κ_max step and ε_(k+1) = O(ε_k²), so
-    /// where κ_max step ≤ 0.1 (ε0 ≤ 0.05: 0.05, 2.5e-3, 6e-6, 4e-11, 1e-21) at most 4
-    /// corrections reach f64's resolution; a start on the wrong side of lo, or a safeguard that
-    /// rejects every Newton step (bisection: ~50), needs more. Where κ_max step is larger (the
-    /// n = 36 well's corners; the coarse spacings 0.2 and 0.5) only convergence is asserted;
-    /// there the safeguard acts (Newton iterates outside the bracket, bisected instead), and it
-    /// must have acted somewhere. Wells n = 1, 4, 36 and an α, β ≠ 1 shape, spacings 0.5, 0.2,
-    /// 0.05 and 0.01.
+    /// Each arc-length point is Newton's root to the resolution of the positions: the arc from lo
+    /// is below the step 8 ulp of X to the left of the point and above it 8 ulp of X to the right
+    /// (twice the stopping rule's 4 ulp; near x = 0 the ulp of x itself is no measure). The tangent
+    /// start is within ½ κ_max step² of that root ([`Catenary::tangent_start`]'s bound). And
+    /// Newton, from that start, converges quadratically: the start's relative error is ε0 ≤ ½ κ_max
+    /// step and ε_(k+1) = O(ε_k²), so where κ_max step ≤ 0.1 (ε0 ≤ 0.05: 0.05, 2.5e-3, 6e-6, 4e-11,
+    /// 1e-21) at most 4 corrections reach f64's resolution; a start on the wrong side of lo, or a
+    /// safeguard that rejects every Newton step (bisection: ~50), needs more. Where κ_max step is
+    /// larger (the n = 36 well's corners; the coarse spacings 0.2 and 0.5) only convergence is
+    /// asserted; there the safeguard acts (Newton iterates outside the bracket, bisected instead),
+    /// and it must have acted somewhere. Wells n = 1, 4, 36 and an α, β ≠ 1 shape, spacings 0.5,
+    /// 0.2, 0.05 and 0.01.
     #[test]
     fn arc_steps_converge_in_a_few_newton_corrections() {
         let mut bisections = 0;
