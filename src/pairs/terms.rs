@@ -488,4 +488,27 @@ mod tests {
             );
         }
     }
+
+    /// The laminar pair term ν m_j (1/ρ_i + 1/ρ_j) v_ij (x_ij·∇_i W_ij)/(r_ij² + η²) (Cleary &
+    /// Monaghan 1999, dissertation 3.31, Morris et al. 1997's weighting) by hand at distinct
+    /// densities, ρ_i = 1000 and ρ_j = 1200: the viscosity cases run at one density, or at unit
+    /// density, where 1/ρ_j = ρ_j (shard 7/10 of src/pairs: `1.0 / rho_j` → `1.0 * rho_j` missed).
+    #[test]
+    fn the_laminar_term_is_morris_weighting_by_hand() {
+        let (nu, eta2, m_j, ri, rj) = (0.5, 1e-6, 2.0, 1000.0, 1200.0);
+        let (v, x, g, r2) = ([3.0, -4.0], [0.01, 0.02], [-5.0, 7.0], 5e-4);
+        let got = laminar_viscosity(nu, eta2, m_j, ri, rj, &v, &x, &g, r2);
+        let f =
+            0.5 * 2.0 * (1.0 / 1000.0 + 1.0 / 1200.0) * (0.01 * -5.0 + 0.02 * 7.0) / (5e-4 + 1e-6);
+        let want = [3.0 * f, -4.0 * f];
+        println!("laminar term {got:?}, by hand {want:?}");
+        for k in 0..2 {
+            assert!(
+                (got[k] - want[k]).abs() <= 1e-14 * want[k].abs(),
+                "component {k}: {} vs {}",
+                got[k],
+                want[k]
+            );
+        }
+    }
 }
