@@ -445,8 +445,8 @@ mod tests {
             let kappa = (0..=2000)
                 .map(|k| c.curvature(-xw + xw * k as f64 / 1000.0))
                 .fold(0.0, f64::max);
+            let total = c.arc_length(xw);
             for spacing in [0.5, 0.2, 0.05, 0.01] {
-                let total = c.arc_length(xw);
                 let n_steps = (total / spacing).round() as usize;
                 let step = total / n_steps as f64;
                 let (mut lo, mut most, mut sum, mut start_off) = (-xw, 0u32, 0u32, 0.0f64);
