@@ -511,4 +511,40 @@ mod tests {
             );
         }
     }
+
+    /// The floored correction matrix (the implicit mode's and the Cleary–Monaghan Laplacian's,
+    /// floor 0.25): M⁻¹ where the smaller eigenvalue of M exceeds the floor, I / max(tr M/2, ½)
+    /// below it. Hand values: diag(3, 0.1) has eigenvalue 0.1 < 0.25, so L = I / 1.55; diag(0.2,
+    /// 0.1) has tr/2 = 0.15 < ½, so L = 2 I; [[2, 1], [1, 2]] (eigenvalues 1 and 3) inverts to
+    /// [[2, −1], [−1, 2]]/3. Shard 7/10 of src/pairs missed `tr` → `m₀₀ m₁₁` in the fallback: the
+    /// cases reach it only at splashes, where both give about the same scale.
+    #[test]
+    fn the_floored_correction_falls_back_to_the_trace_scale() {
+        let reg = Regularisation::Floor(0.25);
+        let cases: [([[f64; 2]; 2], [[f64; 2]; 2]); 3] = [
+            (
+                [[3.0, 0.0], [0.0, 0.1]],
+                [[1.0 / 1.55, 0.0], [0.0, 1.0 / 1.55]],
+            ),
+            ([[0.2, 0.0], [0.0, 0.1]], [[2.0, 0.0], [0.0, 2.0]]),
+            (
+                [[2.0, 1.0], [1.0, 2.0]],
+                [[2.0 / 3.0, -1.0 / 3.0], [-1.0 / 3.0, 2.0 / 3.0]],
+            ),
+        ];
+        for (m, want) in cases {
+            let got = correction_matrix(m, reg);
+            println!("M = {m:?}: L = {got:?}, by hand {want:?}");
+            for a in 0..2 {
+                for b in 0..2 {
+                    assert!(
+                        (got[a][b] - want[a][b]).abs() <= 1e-15,
+                        "M = {m:?}: L[{a}][{b}] = {} vs {}",
+                        got[a][b],
+                        want[a][b]
+                    );
+                }
+            }
+        }
+    }
 }
