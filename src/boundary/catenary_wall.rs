@@ -169,11 +169,10 @@ impl Boundary for CatenaryDistance {
             .enumerate()
             .for_each_init(Vec::new, |buf, (i, a)| {
                 if let Some((_, d, eta)) = self.foot(parts.position[i], buf) {
-                    if d > 0.0 && d < self.lj.r0 {
-                        let mag = self.lj.accel([d, 0.0], d)[0];
-                        a[0] += mag * eta[0];
-                        a[1] += mag * eta[1];
-                    }
+                    // The law is zero outside 0 < d < r0 (`LennardJones::accel`'s range).
+                    let mag = self.lj.accel([d, 0.0], d)[0];
+                    a[0] += mag * eta[0];
+                    a[1] += mag * eta[1];
                 }
             });
     }
@@ -184,9 +183,8 @@ impl Boundary for CatenaryDistance {
         let mut total = 0.0;
         for i in 0..parts.n_fluid {
             if let Some((_, d, _)) = self.foot(parts.position[i], &mut buf) {
-                if d > 0.0 {
-                    total += parts.mass[i] * self.lj.potential(d);
-                }
+                // Zero outside 0 < d < r0 (`LennardJones::potential`'s range).
+                total += parts.mass[i] * self.lj.potential(d);
             }
         }
         total
@@ -285,5 +283,60 @@ mod tests {
             );
         }
         println!("max |d − nearest| over five points, ends included: {worst:.2e} (r0 = {r0})");
+    }
+
+    /// A particle on the curve (d = 0) takes no force and adds no potential: the law φ(d) and
+    /// U(d) are singular there (∝ d^−(p1+1) and d^−p1), the wall acts for 0 < d < r0 only (the
+    /// Lennard-Jones law's own range), and a particle at d ≤ 0 is the put-back's. A particle
+    /// placed on a wall point is at d = 0 exactly (the foot's Newton starts there with g = 0).
+    /// A particle at r0/2 on the fluid side is pushed along η with a finite force, so the test
+    /// is not vacuous. (Shard 8/10 of src/boundary missed `d > 0` → `d >= 0` in a guard of its
+    /// own that repeated the law's range: equivalent, and the guard is gone.)
+    #[test]
+    fn a_particle_on_the_curve_takes_no_singular_force() {
+        let (scene, _) = crate::scene::Scene::load("catenary-n4", &[]).unwrap();
+        let c = scene.boundary.catenary.as_ref().unwrap().curve();
+        let (lo, hi) = (&scene.domain.lo, &scene.domain.hi);
+        let domain = Domain::bounded([lo[0], lo[1]], [hi[0], hi[1]]);
+        let hw = c.half_width();
+        let n = 101;
+        let walls: Vec<[f64; 2]> = (0..n)
+            .map(|k| {
+                let x = -hw + 2.0 * hw * k as f64 / (n - 1) as f64;
+                [x, c.f(x)]
+            })
+            .collect();
+        let r0 = 0.03;
+        let lj =
+            LennardJones::new(walls.clone(), &domain, r0, 1.0, 4.0, 2.0, LjForm::RSquared).unwrap();
+        let grid = CellGrid::build(&domain, 1.5 * r0, &walls).unwrap();
+        let wall = CatenaryDistance { curve: c, lj, grid };
+        let w = 30;
+        let (_, eta) = c.frame(walls[w][0]);
+        let mut parts = Particles::<2>::default();
+        for off in [0.0, 0.5 * r0] {
+            let x = [walls[w][0] + off * eta[0], walls[w][1] + off * eta[1]];
+            parts.push(crate::particles::Kind::Fluid, x, [0.0; 2], 1.0, 1.0);
+        }
+        let (_, d, _) = wall.foot(parts.position[0], &mut Vec::new()).unwrap();
+        assert_eq!(d, 0.0, "a particle on a wall point is at d = 0");
+        let mut a = vec![[0.0; 2]; 2];
+        wall.add_forces(&parts, &mut a);
+        println!("on the curve: a = {:?}; at r0/2: a = {:?}", a[0], a[1]);
+        assert_eq!(a[0], [0.0, 0.0], "no force on the curve");
+        let along = a[1][0] * eta[0] + a[1][1] * eta[1];
+        assert!(
+            along.is_finite() && along > 0.0,
+            "pushed into the fluid at r0/2: {along}"
+        );
+        let mut on = Particles::<2>::default();
+        on.push(
+            crate::particles::Kind::Fluid,
+            parts.position[0],
+            [0.0; 2],
+            1.0,
+            1.0,
+        );
+        assert_eq!(wall.potential_energy(&on), 0.0, "no potential on the curve");
     }
 }

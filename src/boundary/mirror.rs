@@ -706,4 +706,107 @@ mod tests {
             assert!(im.x[1] < 0.0, "{im:?}");
         }
     }
+
+    fn av_params(h: f64, alpha: f64) -> PairParams {
+        PairParams {
+            h,
+            eta2: 0.01 * h * h,
+            av: crate::physics::ArtificialViscosity {
+                alpha,
+                beta: 0.0,
+                sign: crate::physics::ViscositySign::Dissipative,
+            },
+            nu: 0.0,
+        }
+    }
+
+    /// A fluid particle that the images did not hold (it is behind a face after the drift) is
+    /// put back: reflected across the face it crossed, its normal velocity reversed, and counted
+    /// as crossed; a particle inside is left alone. Both rules, on the box. (Shard 8/10 of
+    /// src/boundary missed `post_drift` → `()`: in the cases the images hold every particle.)
+    #[test]
+    fn a_particle_behind_a_mirror_wall_is_put_back_and_counted() {
+        let (lo, hi) = ([0.0, 0.0], [2.0, 2.0]);
+        for rule in [Rule::Ghost { free_slip: false }, Rule::Ferrari] {
+            let w = MirrorWall::<CubicSpline, false, false>::new(
+                rule,
+                Shape::Box { lo, hi },
+                av_params(0.13, 0.0),
+            );
+            let mut parts = Particles::<2>::default();
+            parts.push(Kind::Fluid, [-0.01, 0.5], [-1.0, 0.3], 1.0, 0.01);
+            parts.push(Kind::Fluid, [1.0, 2.02], [0.2, 0.5], 1.0, 0.01);
+            parts.push(Kind::Fluid, [1.0, 1.0], [0.4, -0.7], 1.0, 0.01);
+            let mut crossed = vec![false; 3];
+            w.post_drift(&mut parts, &mut crossed);
+            println!(
+                "{rule:?}: {:?}, {:?}, {crossed:?}",
+                parts.position, parts.velocity
+            );
+            let want_x = [[0.01, 0.5], [1.0, 1.98], [1.0, 1.0]];
+            let want_v = [[1.0, 0.3], [0.2, -0.5], [0.4, -0.7]];
+            for i in 0..3 {
+                for a in 0..2 {
+                    assert!(
+                        (parts.position[i][a] - want_x[i][a]).abs() < 1e-15,
+                        "{rule:?}: particle {i} at {:?}",
+                        parts.position[i]
+                    );
+                    assert_eq!(parts.velocity[i][a], want_v[i][a], "{rule:?}: particle {i}");
+                }
+            }
+            assert_eq!(crossed, [true, true, false], "{rule:?}");
+        }
+    }
+
+    /// The images' artificial viscosity is Monaghan's Π_ij = −α c̄_ij μ_ij / ρ̄_ij (β = 0), with
+    /// c̄_ij the mean of the two sound speeds: linear in c̄, so doubling c0 (at ρ = ρ0, where
+    /// c = c0 for both) doubles the image accelerations to round-off. The lattice falls onto the
+    /// floor at 1 m/s (P = 0, so only the viscosity acts); the no-slip images (u_g = −u_f)
+    /// approach, and the floor rows are pushed up. (Shard 8/10 of src/boundary missed
+    /// c̄ = 0.5 (c_i + c_j) → 0.5 + (c_i + c_j): the cases run one c0.)
+    #[test]
+    fn ghost_images_viscosity_is_linear_in_the_mean_sound_speed() {
+        let dx = 0.1;
+        let h = 1.3 * dx;
+        let (lo, hi) = ([0.0, 0.0], [2.0, 2.0]);
+        let mut parts = Particles::<2>::default();
+        for j in 0..20 {
+            for i in 0..20 {
+                let x = [(i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx];
+                parts.push(Kind::Fluid, x, [0.0, -1.0], 1.0, dx * dx);
+            }
+        }
+        let domain = Domain::bounded([-1.0, -1.0], [3.0, 3.0]);
+        let k = CubicSpline;
+        let nl =
+            find_neighbours(&domain, Kernel::<2>::support_radius(&k, h), &parts.position).unwrap();
+        let w = MirrorWall::<CubicSpline, true, false>::new(
+            Rule::Ghost { free_slip: false },
+            Shape::Box { lo, hi },
+            av_params(h, 1.0),
+        );
+        let accel = |c0: f64| {
+            let eos = Tait::new(1.0, c0, 7.0);
+            let mut rates = Rates::<2>::default();
+            rates.resize(parts.len());
+            w.add_rates(&parts, &nl, &eos, &mut rates);
+            rates.accel
+        };
+        let (a1, a2) = (accel(10.0), accel(20.0));
+        let big = a1.iter().map(|a| a[0].hypot(a[1])).fold(0.0, f64::max);
+        let worst = a1
+            .iter()
+            .zip(&a2)
+            .map(|(a, b)| (b[0] - 2.0 * a[0]).hypot(b[1] - 2.0 * a[1]))
+            .fold(0.0, f64::max);
+        let floor_up = (0..20).map(|i| a1[i][1]).fold(f64::INFINITY, f64::min);
+        println!("image viscosity: max |a| {big:.4e} at c0 = 10, max |a(20) − 2 a(10)| {worst:.2e}, floor row a_y ≥ {floor_up:.4e}");
+        assert!(big > 1.0, "the images' viscosity acts: {big:e}");
+        assert!(floor_up > 0.0, "the floor row is pushed up: {floor_up:e}");
+        assert!(
+            worst <= 1e-12 * big,
+            "not linear in c̄: {worst:e} of {big:e}"
+        );
+    }
 }

@@ -365,6 +365,10 @@ pub fn xsph<K: Kernel<D>, const D: usize>(
     });
 }
 
+/// The most Newton iterations [`solve_h`] takes for one particle's h; a particle that reaches
+/// it has not converged to |Δh/h| < 1e-12 (`verisph run` reports the most any solve took).
+pub const H_NEWTON_CAP: usize = 30;
+
 /// Variable smoothing length (dissertation 2.36–2.40; Springel & Hernquist 2002, Price 2012):
 /// h_i = η (m_i/ρ_i)^(1/d) with ρ_i = Σ_j m_j W(r_ij, h_i), solved together by Newton
 /// iterations per particle, and Ω_i = 1 − (∂h_i/∂ρ_i) Σ_j m_j ∂W_ij(h_i)/∂h_i with
@@ -410,7 +414,7 @@ pub fn solve_h<K: Kernel<D>, const D: usize>(
                 let fp = ds + d * target / hh;
                 let step = f / fp;
                 let new = (hh - step).clamp(0.5 * hh, 2.0 * hh);
-                let done = ((new - hh) / hh).abs() < 1e-12 || it >= 30;
+                let done = ((new - hh) / hh).abs() < 1e-12 || it >= H_NEWTON_CAP;
                 hh = new;
                 if done {
                     let rho_i = mass[i] * (eta / hh).powi(D as i32);

@@ -16,6 +16,9 @@ pub struct PhaseTimes {
     /// back to the two-sided pass (the particle order had degraded).
     pub half_evaluations: u64,
     pub half_fallbacks: u64,
+    /// Variable h: the most Newton iterations one particle's h took in any solve (0 without
+    /// variable h; [`crate::physics::rates::H_NEWTON_CAP`] means a solve did not converge).
+    pub h_newton_max: usize,
     /// The momentum pass: pressure, viscosity, wall terms and forces, gravity, XSPH.
     pub forces: Duration,
     /// The continuity pass (with density diffusion and its gradient pass).
@@ -71,7 +74,13 @@ impl PhaseTimes {
                 )
             } else {
                 String::new()
-            }
+            } + &match self.h_newton_max {
+            0 => String::new(),
+            n if n >= crate::physics::rates::H_NEWTON_CAP => format!(
+                "; variable h: a solve stopped at the cap of {n} Newton iterations (not converged)"
+            ),
+            n => format!("; variable h: at most {n} Newton iterations"),
+        }
     }
 }
 
@@ -91,12 +100,30 @@ mod tests {
             neighbour_builds: 0,
             half_evaluations: 0,
             half_fallbacks: 0,
+            h_newton_max: 0,
         };
         assert_eq!(p.integration(), Duration::from_millis(3));
         let s = p.summary();
         assert!(s.contains("forces 0.01 s (28 %)"), "{s}");
         assert!(s.contains("integration 0.00 s (17 %)"), "{s}");
         assert!(!s.contains("pair once"), "{s}");
+        assert!(!s.contains("variable h"), "{s}");
+        let v = PhaseTimes {
+            h_newton_max: 4,
+            ..p
+        };
+        assert!(v
+            .summary()
+            .ends_with("; variable h: at most 4 Newton iterations"));
+        let capped = PhaseTimes {
+            h_newton_max: crate::physics::rates::H_NEWTON_CAP,
+            ..p
+        };
+        assert!(
+            capped.summary().ends_with("(not converged)"),
+            "{}",
+            capped.summary()
+        );
         let h = PhaseTimes {
             half_evaluations: 40,
             half_fallbacks: 3,

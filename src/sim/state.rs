@@ -456,7 +456,7 @@ fn rates_gradh_impl<K: RadialKernel, const AV: bool, const LV: bool>(
         sim.phases.neighbour_builds += 1;
         let mut h = std::mem::take(&mut sim.hs);
         let mut om = std::mem::take(&mut sim.omega);
-        solve_h(
+        let its = solve_h(
             &k,
             &sim.parts,
             &sim.nl,
@@ -467,6 +467,7 @@ fn rates_gradh_impl<K: RadialKernel, const AV: bool, const LV: bool>(
             &mut sim.scratch,
             &mut om,
         );
+        sim.phases.h_newton_max = sim.phases.h_newton_max.max(its);
         sim.hs = h;
         sim.omega = om;
         let need = K::SUPPORT * sim.hs.iter().copied().fold(0.0, f64::max);
@@ -2154,6 +2155,14 @@ mod tests {
              max |Ω − Ω(def)| = {worst_omega:.2e}, max |h_i − η dx| / η dx = {moved:.3}"
         );
         assert!(moved > 0.05, "h did not move from its start: {moved}");
+        // Newton converges quadratically from a start within 10–20 % of the root: a handful of
+        // iterations, at least one, never the cap.
+        let its = s.phases.h_newton_max;
+        println!("most Newton iterations of one h: {its}");
+        assert!(
+            (1..crate::physics::rates::H_NEWTON_CAP).contains(&its),
+            "{its} Newton iterations"
+        );
         // The evaluation's own search is counted in the phase split `verisph run` prints.
         assert!(
             s.phases.neighbour_builds >= 1,
