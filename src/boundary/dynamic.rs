@@ -240,3 +240,71 @@ pub fn wall_shell(lo: [f64; 2], hi: [f64; 2], dx: f64, layers: usize) -> Vec<[f6
     }
     pts
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::CubicSpline;
+    use crate::neighbours::find_neighbours;
+
+    /// Adami et al. 2012 (eq. 27) by hand: P_w = Σ_f (P_f + ρ_f g·(x_w − x_f)) W_wf / Σ_f W_wf
+    /// over the wall particle's fluid neighbours, ρ_w from the EOS, P_w ≥ 0; a wall particle with
+    /// no fluid neighbour keeps P = 0 and ρ = ρ0. Three fluid particles at different distances
+    /// and pressures (the weights matter: on a linear hydrostatic profile every term is the same
+    /// pressure, so any weights pass), a wall particle beside them, one far away, and one below
+    /// fluid at negative pressure (clamped). (Shard 8/10 of src/boundary missed r = √(x² + y²)
+    /// → √(x² + 2y) in the weights: the cases extrapolate hydrostatic profiles.)
+    #[test]
+    fn the_extrapolated_wall_pressure_is_adamis_shepard_sum_by_hand() {
+        let h = 0.02;
+        let k = CubicSpline;
+        let g = [0.0, -9.81];
+        let eos = Tait::new(1000.0, 20.0, 7.0);
+        let mut parts = Particles::<2>::default();
+        let fluid = [
+            ([0.005, 0.01], 1000.0, 120.0),
+            ([-0.012, 0.02], 1004.0, 310.0),
+            ([0.02, 0.025], 998.0, 55.0),
+            ([0.5, 0.51], 1000.0, -400.0),
+        ];
+        for (x, rho, _) in fluid {
+            parts.push(Kind::Fluid, x, [0.0; 2], rho, 0.4);
+        }
+        for (f, (_, _, p)) in fluid.iter().enumerate() {
+            parts.pressure[f] = *p;
+        }
+        let walls = [[0.0, 0.0], [-0.3, -0.3], [0.5, 0.5]];
+        for x in walls {
+            parts.push(Kind::Wall, x, [0.0; 2], 1000.0, 0.4);
+        }
+        let domain = Domain::bounded([-1.0, -1.0], [1.0, 1.0]);
+        let nl =
+            find_neighbours(&domain, Kernel::<2>::support_radius(&k, h), &parts.position).unwrap();
+        extrapolate_wall_pressure(&k, h, g, &mut parts, &nl, &domain, &eos);
+        let (mut sw, mut sp) = (0.0, 0.0);
+        for (x, rho, p) in &fluid[..3] {
+            let d = [walls[0][0] - x[0], walls[0][1] - x[1]];
+            let w = Kernel::<2>::value(&k, &d, d[0].hypot(d[1]), h);
+            sw += w;
+            sp += (p + rho * (g[0] * d[0] + g[1] * d[1])) * w;
+        }
+        let want = sp / sw;
+        let n = fluid.len();
+        println!(
+            "P_w = {:.9} Pa by hand {want:.9} Pa; far: {} Pa, ρ {}; under negative fluid: {} Pa",
+            parts.pressure[n],
+            parts.pressure[n + 1],
+            parts.density[n + 1],
+            parts.pressure[n + 2]
+        );
+        assert!(want > 0.0 && sw > 0.0);
+        assert!(
+            (parts.pressure[n] - want).abs() <= 1e-12 * want,
+            "{} against {want}",
+            parts.pressure[n]
+        );
+        assert_eq!(parts.density[n], eos.density(want));
+        assert_eq!((parts.pressure[n + 1], parts.density[n + 1]), (0.0, 1000.0));
+        assert_eq!(parts.pressure[n + 2], 0.0, "negative extrapolation clamped");
+    }
+}

@@ -74,13 +74,14 @@ impl PhaseTimes {
                 )
             } else {
                 String::new()
-            } + &match self.h_newton_max {
-            0 => String::new(),
-            n if n >= crate::physics::rates::H_NEWTON_CAP => format!(
+            }
+            + &match self.h_newton_max {
+                0 => String::new(),
+                n if n >= crate::physics::rates::H_NEWTON_CAP => format!(
                 "; variable h: a solve stopped at the cap of {n} Newton iterations (not converged)"
             ),
-            n => format!("; variable h: at most {n} Newton iterations"),
-        }
+                n => format!("; variable h: at most {n} Newton iterations"),
+            }
     }
 }
 
