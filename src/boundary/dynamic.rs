@@ -307,4 +307,68 @@ mod tests {
         assert_eq!((parts.pressure[n + 1], parts.density[n + 1]), (0.0, 1000.0));
         assert_eq!(parts.pressure[n + 2], 0.0, "negative extrapolation clamped");
     }
+
+    /// On the catenary the dynamic wall's layers are offsets of the curve's arc-length sampling
+    /// along the outward normal −η, layer l at (l + ½) dx: every wall particle is outside the
+    /// well, at one of the distances (l + ½) dx from the curve (brute force over 2·10⁴ points of
+    /// the curve refined by a ternary search between the nearest one's neighbours: an
+    /// independent path, to round-off), and every layer is there. (Shard 8/10 of src/boundary missed the offset's d η_y → d/η_y: the cases run the
+    /// dynamic wall in the box only.)
+    #[test]
+    fn catenary_dynamic_layers_lie_at_half_integer_spacings_outside_the_well() {
+        let sets = [
+            "boundary.model=\"dynamic\"".to_string(),
+            "boundary.lennard-jones=".to_string(),
+        ];
+        let (scene, _) = crate::scene::Scene::load("catenary-n4", &sets).unwrap();
+        let c = scene.boundary.catenary.as_ref().unwrap().curve();
+        let dx = scene.particles.dx;
+        let s = crate::sim::Simulation::new(scene).unwrap();
+        let p = &s.parts;
+        let hw = c.half_width();
+        let fine = 20_000;
+        let curve: Vec<[f64; 2]> = (0..=fine)
+            .map(|k| {
+                let x = -hw + 2.0 * hw * k as f64 / fine as f64;
+                [x, c.f(x)]
+            })
+            .collect();
+        let mut per_layer = std::collections::BTreeMap::new();
+        let mut worst = 0.0f64;
+        for x in &p.position[p.n_fluid..] {
+            assert!(
+                !c.inside(*x, f64::INFINITY),
+                "wall particle {x:?} inside the well"
+            );
+            // The nearest of the fine points, then a ternary search between its neighbours.
+            let dist = |t: f64| (x[0] - t).hypot(x[1] - c.f(t));
+            let k = (0..curve.len())
+                .min_by(|&a, &b| {
+                    let q = |k: usize| (x[0] - curve[k][0]).hypot(x[1] - curve[k][1]);
+                    q(a).total_cmp(&q(b))
+                })
+                .unwrap();
+            let (mut lo, mut hi) = (curve[k.saturating_sub(1)][0], curve[(k + 1).min(fine)][0]);
+            for _ in 0..200 {
+                let (m1, m2) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
+                if dist(m1) < dist(m2) {
+                    hi = m2;
+                } else {
+                    lo = m1;
+                }
+            }
+            let d = dist(0.5 * (lo + hi));
+            let l = (d / dx - 0.5).round();
+            worst = worst.max((d / dx - 0.5 - l).abs());
+            *per_layer.entry(l as i64).or_insert(0usize) += 1;
+        }
+        println!(
+            "{} wall particles, per layer {per_layer:?}; max |d/dx − (l + ½)| {worst:.2e}",
+            p.len() - p.n_fluid
+        );
+        assert!(worst <= 1e-9, "{worst:e}");
+        let layers: Vec<i64> = per_layer.keys().copied().collect();
+        assert!(layers.len() >= 2 && layers[0] == 0, "{layers:?}");
+        assert!(layers.windows(2).all(|w| w[1] == w[0] + 1), "{layers:?}");
+    }
 }

@@ -175,4 +175,33 @@ mod tests {
         // Not (5.1–5.2) as printed: it has no range (no q < 1), so it acts from every wall
         // point; it is evaluated within the published law's reach (`MonaghanKosPrinted::reach`).
     }
+
+    /// `accel_from` reads the law at the normal distance y = d·n and the tangential distance
+    /// x = d·τ, τ = (n_y, −n_x), on a tilted wall (n = (0.6, 0.8)): a particle placed at
+    /// y n + x τ from the wall point gets `magnitude(y, x, v·n)` along n, with y, x and v·n by
+    /// hand. On the box's faces a wrong tangential formula can give ±x (the laws are even in x),
+    /// so the tilt is what tests it. (Shard 8/10 of src/boundary missed x = d_x n_y − d_y n_x →
+    /// d_x n_y + d_y n_x.)
+    #[test]
+    fn accel_from_reads_the_law_at_the_normal_and_tangential_distances() {
+        let (p0, h, c) = (0.01, 0.026, 20.0);
+        let n = [0.6, 0.8];
+        let tau = [0.8, -0.6];
+        let w0 = [0.3, -0.2];
+        let domain = Domain::bounded([-0.6, -0.6], [0.6, 0.6]);
+        let wall =
+            NormalForceWall::new(MonaghanKos::default(), vec![w0], vec![n], &domain, p0, h, c)
+                .unwrap();
+        let (y, x) = (0.006, 0.004);
+        let xi = [w0[0] + y * n[0] + x * tau[0], w0[1] + y * n[1] + x * tau[1]];
+        let vi = [0.5, -1.0];
+        let vn = 0.5 * 0.6 - 0.8;
+        let a = wall.accel_from(0, xi, vi);
+        let m = wall.magnitude(y, x, vn);
+        println!("a = {a:?}, law at (y, x, v·n) = ({y}, {x}, {vn}): {m}");
+        assert!(m > 0.0, "inside the law's reach");
+        for k in 0..2 {
+            assert!((a[k] - m * n[k]).abs() <= 1e-12 * m, "{a:?} against {m} n");
+        }
+    }
 }
