@@ -309,9 +309,8 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
     if let Some(m) = &st.mirror {
         let Work { images, chunks, .. } = &mut work;
         let nc = nf.div_ceil(CHUNK);
-        if chunks.len() < nc {
-            chunks.resize_with(nc, Chunk::default);
-        }
+        // Grown, never shrunk: the buffers are kept between steps.
+        chunks.resize_with(chunks.len().max(nc), Chunk::default);
         chunks[..nc].par_iter_mut().enumerate().for_each(|(c, ch)| {
             ch.images.clear();
             ch.counts.clear();
@@ -497,9 +496,8 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
         unknowns.clear();
         unknowns.extend((0..n).filter(|&i| idx[i] != usize::MAX));
         let nc = unknowns.len().div_ceil(CHUNK);
-        if chunks.len() < nc {
-            chunks.resize_with(nc, Chunk::default);
-        }
+        // Grown, never shrunk: the buffers are kept between steps.
+        chunks.resize_with(chunks.len().max(nc), Chunk::default);
         let unknowns = &unknowns[..];
         chunks[..nc].par_iter_mut().enumerate().for_each(|(c, ch)| {
             ch.trips.clear();
