@@ -521,7 +521,8 @@ mod tests {
     #[test]
     fn the_floored_correction_falls_back_to_the_trace_scale() {
         let reg = Regularisation::Floor(0.25);
-        let cases: [([[f64; 2]; 2], [[f64; 2]; 2]); 3] = [
+        type M = [[f64; 2]; 2];
+        let cases: [(M, M); 3] = [
             (
                 [[3.0, 0.0], [0.0, 0.1]],
                 [[1.0 / 1.55, 0.0], [0.0, 1.0 / 1.55]],
