@@ -809,4 +809,78 @@ mod tests {
             "not linear in c̄: {worst:e} of {big:e}"
         );
     }
+
+    /// Ferrari images on a steep part of the catenary (tangent at about 45°, where neither of
+    /// the normal's components is 0 or 1): the image of neighbour j is its reflection across the
+    /// tangent line at the wall sample nearest to i, and it carries u_i reflected across that
+    /// line (tangential part kept, normal part reversed) and −u_i for the viscous terms. The
+    /// nearest sample is found by brute force over the shape's samples. (Shard 8/10 of
+    /// src/boundary missed u − 2(u·n) n_y → u − 2(u·n)/n_y: the test above has n = (0, 1).)
+    #[test]
+    fn ferrari_images_on_a_steep_wall_reflect_across_its_tangent() {
+        let curve = crate::geometry::catenary::Catenary {
+            alpha: 1.0,
+            beta: 1.0,
+            n: 4,
+            height: 1.2818,
+        };
+        let radius = 0.052;
+        let domain = Domain::bounded([-1.5, -0.5], [1.5, 1.5]);
+        let shape = Shape::curve(curve, 0.01, &domain, radius).unwrap();
+        let (points, tangents) = match &shape {
+            Shape::Curve {
+                points, tangents, ..
+            } => (points.clone(), tangents.clone()),
+            Shape::Box { .. } => unreachable!(),
+        };
+        // The sample whose tangent is nearest to 45°.
+        let k45 = (0..points.len())
+            .min_by(|&a, &b| {
+                let off = |k: usize| (tangents[k][0].abs() - tangents[k][1].abs()).abs();
+                off(a).total_cmp(&off(b))
+            })
+            .unwrap();
+        let (p, t) = (points[k45], tangents[k45]);
+        let n = [-t[1], t[0]];
+        // i a little off the wall on one side, j beside it.
+        let off = 0.3 * radius;
+        let xi = [p[0] + off * n[0], p[1] + off * n[1]];
+        let xj = [xi[0] + 0.2 * radius * t[0], xi[1] + 0.2 * radius * t[1]];
+        let pos = vec![xi, xj];
+        let u = [0.7, -0.4];
+        let vel = vec![u, [0.1, 0.2]];
+        let mirror = Mirror {
+            rule: Rule::Ferrari,
+            shape,
+            radius,
+        };
+        let nl = find_neighbours(&domain, radius, &pos).unwrap();
+        let (mut out, mut tmp) = (Vec::new(), Vec::new());
+        mirror.images(0, &pos, &vel, &nl, pos.len(), &mut out, &mut tmp);
+        // The sample nearest to i, by brute force.
+        let k = (0..points.len())
+            .min_by(|&a, &b| {
+                let d = |k: usize| (xi[0] - points[k][0]).hypot(xi[1] - points[k][1]);
+                d(a).total_cmp(&d(b))
+            })
+            .unwrap();
+        let (p, t) = (points[k], tangents[k]);
+        let n = [-t[1], t[0]];
+        let dot = |a: [f64; 2], b: [f64; 2]| a[0] * b[0] + a[1] * b[1];
+        println!("tangent {t:?} at sample {k}; {} images: {out:?}", out.len());
+        assert!(
+            t[0].abs() > 0.5 && t[1].abs() > 0.5,
+            "a steep sample: {t:?}"
+        );
+        assert!(out.iter().any(|im| im.j == 1), "j is mirrored: {out:?}");
+        for im in &out {
+            let src = pos[im.j];
+            let d = |x: [f64; 2]| [x[0] - p[0], x[1] - p[1]];
+            assert!((dot(d(im.x), t) - dot(d(src), t)).abs() < 1e-12, "{im:?}");
+            assert!((dot(d(im.x), n) + dot(d(src), n)).abs() < 1e-12, "{im:?}");
+            assert!((dot(im.v, t) - dot(u, t)).abs() < 1e-12, "{im:?}");
+            assert!((dot(im.v, n) + dot(u, n)).abs() < 1e-12, "{im:?}");
+            assert_eq!(im.vw, [-u[0], -u[1]]);
+        }
+    }
 }

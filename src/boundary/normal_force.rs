@@ -204,4 +204,35 @@ mod tests {
             assert!((a[k] - m * n[k]).abs() <= 1e-12 * m, "{a:?} against {m} n");
         }
     }
+
+    /// Each law's reach is where its force ends: positive just inside (y = reach (1 − 10⁻⁶),
+    /// on the wall point's normal, at rest) and zero just beyond (y = reach (1 + 10⁻⁹)). The
+    /// search radius comes from the reach, so a reach too short loses force (the brute-force
+    /// test above) and one too long only searches more: this bounds it from above. (Shard 8/10
+    /// of src/boundary missed Monaghan 2005's printed reach 2h → 1.0.)
+    #[test]
+    fn each_laws_reach_is_where_its_force_ends() {
+        fn tight<L: NormalLaw + Default>() {
+            let s = Scales {
+                p0: 0.01,
+                h: 0.026,
+                c: 20.0,
+                beta: 1.0,
+            };
+            let r = L::reach(&s);
+            let (inside, beyond) = (
+                L::default().magnitude(&s, r * (1.0 - 1e-6), 0.0, 0.0),
+                L::default().magnitude(&s, r * (1.0 + 1e-9), 0.0, 0.0),
+            );
+            println!(
+                "{}: reach {r}, just inside {inside:e}, just beyond {beyond:e}",
+                L::NAME
+            );
+            assert!(inside > 0.0, "{}: {inside}", L::NAME);
+            assert_eq!(beyond, 0.0, "{}", L::NAME);
+        }
+        tight::<Monaghan2005>();
+        tight::<Monaghan2005Printed>();
+        tight::<MonaghanKos>();
+    }
 }

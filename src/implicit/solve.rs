@@ -957,4 +957,28 @@ mod tests {
             }
         }
     }
+
+    /// `accept` counts a solve whose true relative residual is within its limit (its
+    /// iterations, the worst residual, one more solve) and refuses one above it or NaN, naming
+    /// both figures, without counting it. (Shard 8/10 of src/implicit missed `is_nan() || r >
+    /// limit` → `&&`: no case's solve fails.)
+    #[test]
+    fn accept_counts_a_solve_within_its_limit_and_refuses_others() {
+        let mut st = IsphState::with(crate::scene::IsphSpec::default(), None);
+        let fail = |kind| SolverFailure::error("lu", 3, kind);
+        accept(&mut st, &fail, 4e-9, 1e-8, 7).unwrap();
+        assert_eq!((st.stats.solves, st.stats.iterations), (1, 7));
+        assert_eq!(st.stats.max_residual, 4e-9);
+        for r in [2e-8, f64::NAN] {
+            let e = accept(&mut st, &fail, r, 1e-8, 5).unwrap_err().to_string();
+            println!("residual {r}: {e}");
+            assert!(e.contains("1e-8") || e.contains("1.0e-8"), "{e}");
+        }
+        assert_eq!(
+            (st.stats.solves, st.stats.iterations),
+            (1, 7),
+            "refused solves not counted"
+        );
+        assert_eq!(st.stats.max_residual, 4e-9);
+    }
 }
