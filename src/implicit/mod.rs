@@ -885,4 +885,91 @@ mod tests {
         assert!(drag < -1.0, "{drag:e}");
         assert_eq!(worst, 0.0);
     }
+
+    /// Shifting at a free surface keeps only the tangential part of the shift (Lind et al.
+    /// 2012): the concentration gradient's component along the surface normal, estimated from
+    /// the neighbours' gradients, is removed. On a periodic strip of lattice whose two surfaces
+    /// run at 45° (lattice rows i − j = const), each surface particle's neighbourhood is
+    /// symmetric under the reflection across its normal, so its gradient is along the normal and
+    /// its projected shift vanishes to round-off; unprojected (every particle flagged inner) the
+    /// same particles are shifted along the normal. The 45° matters: with a horizontal surface
+    /// a normal estimate reflected in one component is still the normal. (Shard 8/10 of
+    /// src/implicit missed n_y += w ∇C_y → −=.)
+    #[test]
+    fn shifting_at_a_slanted_free_surface_is_tangential() {
+        let sets = ["integrator.scheme=\"isph\"".to_string()];
+        let (scene, _) = Scene::load("taylor-green", &sets).unwrap();
+        let mut s = Simulation::new(scene).unwrap();
+        let dx = s.params.dx;
+        let n = (1.0 / dx).round() as i64;
+        let (m, rho0) = (s.parts.mass[0], s.eos.rho0);
+        let mut parts = crate::particles::Particles::<2>::default();
+        let mut row = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                let band = (i - j).rem_euclid(n);
+                if band < n / 2 {
+                    let x = [(i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx];
+                    parts.push(crate::particles::Kind::Fluid, x, [1.0, 0.0], rho0, m);
+                    row.push(band);
+                }
+            }
+        }
+        s.parts = parts;
+        assert_eq!(
+            s.scene.particles.kernel,
+            crate::kernel::KernelName::WendlandC2
+        );
+        let radius = Kernel::<2>::support_radius(&crate::kernel::WendlandC2, s.prm.h);
+        s.nl = crate::neighbours::find_neighbours(&s.domain, radius, &s.parts.position).unwrap();
+        let mut st = s.isph.take().unwrap();
+        let start = s.parts.position.clone();
+        // Inner: more than a support radius (in rows, each dx/√2 apart) from both surfaces.
+        let rows_in = (radius / (dx / 2f64.sqrt())).ceil() as i64;
+        let inner: Vec<bool> = row
+            .iter()
+            .map(|&b| b >= rows_in && b < n / 2 - rows_in)
+            .collect();
+        assert!(inner.iter().any(|&x| x) && inner.iter().any(|&x| !x));
+        let moved = |s: &mut Simulation, st: &mut IsphState, inner: &[bool]| {
+            s.parts.position.clone_from(&start);
+            shift::<crate::kernel::WendlandC2>(s, st, 1e-3, inner);
+            let d: Vec<[f64; 2]> = s
+                .parts
+                .position
+                .iter()
+                .zip(&start)
+                .map(|(a, b)| [a[0] - b[0], a[1] - b[1]])
+                .collect();
+            d
+        };
+        let free = moved(&mut s, &mut st, &vec![true; row.len()]);
+        let kept = moved(&mut s, &mut st, &inner);
+        let surface: Vec<usize> = (0..row.len())
+            .filter(|&i| row[i] == 0 || row[i] == n / 2 - 1)
+            .collect();
+        let len = |d: [f64; 2]| d[0].hypot(d[1]);
+        let unprojected = surface
+            .iter()
+            .map(|&i| len(free[i]))
+            .fold(f64::INFINITY, f64::min);
+        let projected = surface.iter().map(|&i| len(kept[i])).fold(0.0, f64::max);
+        let normal = [0.5f64.sqrt(), -(0.5f64.sqrt())];
+        let along = surface
+            .iter()
+            .map(|&i| (free[i][0] * normal[0] + free[i][1] * normal[1]).abs() / len(free[i]))
+            .fold(f64::INFINITY, f64::min);
+        println!(
+            "{} surface particles: unprojected shift ≥ {unprojected:.3e} m (|cos| to the normal ≥ {along:.12}), projected ≤ {projected:.3e} m",
+            surface.len()
+        );
+        assert!(
+            unprojected > 0.0 && along > 1.0 - 1e-9,
+            "the gradient is along the normal"
+        );
+        assert!(
+            projected <= 1e-9 * unprojected,
+            "{projected:e} of {unprojected:e}"
+        );
+    }
 }
