@@ -883,4 +883,45 @@ mod tests {
             assert_eq!(im.vw, [-u[0], -u[1]]);
         }
     }
+
+    /// The images' continuity term Σ m_j (u_i − u_g)·∇W on the floor of the box, for a block far
+    /// from the side walls: ghost images carry the reflected velocity (normal part reversed), so
+    /// a block sliding along the floor gets exactly nothing from them (u_i − u_g = 0 for the
+    /// same velocity), and a block falling onto it is compressed (dρ/dt > 0 in the rows at the
+    /// floor). (Shard 8/10 of src/boundary missed u_i − u_g → u_i / u_g in the x component.)
+    #[test]
+    fn ghost_images_feed_continuity_with_the_normal_velocity_only() {
+        let dx = 0.1;
+        let h = 1.3 * dx;
+        let (lo, hi) = ([0.0, 0.0], [4.0, 2.0]);
+        let mut parts = Particles::<2>::default();
+        for j in 0..6 {
+            for i in 0..6 {
+                let x = [1.7 + (i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx];
+                parts.push(Kind::Fluid, x, [0.0; 2], 1.0, dx * dx);
+            }
+        }
+        let domain = Domain::bounded([-1.0, -1.0], [5.0, 3.0]);
+        let k = CubicSpline;
+        let nl =
+            find_neighbours(&domain, Kernel::<2>::support_radius(&k, h), &parts.position).unwrap();
+        let w = MirrorWall::<CubicSpline, false, false>::new(
+            Rule::Ghost { free_slip: false },
+            Shape::Box { lo, hi },
+            av_params(h, 0.0),
+        );
+        let rate = |u: [f64; 2]| {
+            let mut p = parts.clone();
+            p.velocity.iter_mut().for_each(|v| *v = u);
+            let mut drho = vec![0.0; p.len()];
+            w.add_continuity(&p.position, &p, &nl, &mut drho);
+            drho
+        };
+        let (slide, fall) = (rate([1.0, 0.0]), rate([0.0, -1.0]));
+        let slide_max = slide.iter().fold(0.0f64, |m, d| m.max(d.abs()));
+        let floor_min = (0..6).map(|i| fall[i]).fold(f64::INFINITY, f64::min);
+        println!("images' dρ/dt: sliding max |{slide_max:e}|, falling floor row ≥ {floor_min:.4e}");
+        assert_eq!(slide_max, 0.0, "a tangential motion feeds no continuity");
+        assert!(floor_min > 0.0, "an approach compresses the floor row");
+    }
 }

@@ -181,3 +181,53 @@ impl<K: Kernel<D>, const D: usize> Sph<'_, K, D> {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::CubicSpline;
+    use crate::neighbours::find_neighbours;
+
+    /// Function approximation (4.19), f_i = Σ_j V_j f_j W_ij, of a linear f = 2 + 3x − 5y on a
+    /// regular lattice: at a particle whose support is whole, the lattice is symmetric about it,
+    /// so Σ_j V_j (x_j − x_i) W_ij = 0 and f_i = f(x_i) Σ_j V_j W_ij (its Shepard sum), to
+    /// round-off (1e-12 of |f|). (Shard 8/10 of src/ops missed V_j f_j → V_j + f_j: no case
+    /// interpolated a field other than ρ.)
+    #[test]
+    fn interpolation_of_a_linear_field_is_its_value_times_the_shepard_sum() {
+        let (dx, h) = (0.1, 0.13);
+        let mut pos = Vec::new();
+        for j in 0..16 {
+            for i in 0..16 {
+                pos.push([i as f64 * dx, j as f64 * dx]);
+            }
+        }
+        let domain = Domain::bounded([-0.5, -0.5], [2.0, 2.0]);
+        let k = CubicSpline;
+        let nl = find_neighbours(&domain, Kernel::<2>::support_radius(&k, h), &pos).unwrap();
+        let sph = Sph {
+            kernel: k,
+            h,
+            domain: &domain,
+            positions: &pos,
+            neighbours: &nl,
+        };
+        let f = |x: &[f64; 2]| 2.0 + 3.0 * x[0] - 5.0 * x[1];
+        let vol = vec![dx * dx; pos.len()];
+        let fi = sph.interpolate(&pos.iter().map(f).collect::<Vec<_>>(), &vol);
+        let shepard = sph.shepard(&vol);
+        let (mut worst, mut count) = (0.0f64, 0);
+        for (i, x) in pos.iter().enumerate() {
+            let whole = x.iter().all(|&c| (0.3..=1.2).contains(&c));
+            if whole {
+                count += 1;
+                worst = worst.max((fi[i] - f(x) * shepard[i]).abs() / f(x).abs().max(1.0));
+            }
+        }
+        println!(
+            "{count} particles with a whole support: max |f_i − f(x_i) S_i| / |f| = {worst:.2e}"
+        );
+        assert!(count > 50);
+        assert!(worst <= 1e-12, "{worst:e}");
+    }
+}
