@@ -362,43 +362,7 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
     // splash or a drop with no particle flagged by ∇·r gets its lowest-∇·r particle pinned to
     // P = 0. (Wall rows extrapolate from the fluid, so fluid connectivity decides.)
     if !extended {
-        let mut reached: Vec<bool> = surface.clone();
-        let mut queue: std::collections::VecDeque<usize> =
-            (0..nf).filter(|&i| surface[i]).collect();
-        loop {
-            while let Some(i) = queue.pop_front() {
-                for &j in nl.of(i) {
-                    let j = j as usize;
-                    if j < nf && !reached[j] {
-                        reached[j] = true;
-                        queue.push_back(j);
-                    }
-                }
-            }
-            let Some(seed) = (0..nf).find(|&i| !reached[i]) else {
-                break;
-            };
-            // The unreached group of `seed`: pin its particle of lowest ∇·r.
-            let mut group = vec![seed];
-            let mut seen = vec![seed];
-            reached[seed] = true;
-            while let Some(i) = seen.pop() {
-                for &j in nl.of(i) {
-                    let j = j as usize;
-                    if j < nf && !reached[j] {
-                        reached[j] = true;
-                        group.push(j);
-                        seen.push(j);
-                    }
-                }
-            }
-            let pin = *group
-                .iter()
-                .min_by(|&&a, &&b| per[a].divr.total_cmp(&per[b].divr).then(a.cmp(&b)))
-                .unwrap_or(&seed);
-            surface[pin] = true;
-            st.stats.pinned += 1;
-        }
+        st.stats.pinned += pin_unreached_groups(nl, nf, |i| per[i].divr, &mut surface);
     }
     st.rho_sum = per.iter().map(|p| p.rho).collect();
     // A complete support: not a surface particle and no surface particle among the fluid
@@ -771,6 +735,56 @@ fn shift<K: RadialKernel>(sim: &mut Simulation, st: &mut IsphState, dt: f64, inn
     st.stats.max_shift = st.stats.max_shift.max(worst);
 }
 
+/// Every group of fluid particles that no free-surface particle reaches through the fluid
+/// neighbour graph (`nl` restricted to the fluid, indices below `nf`: walls do not connect) gets
+/// its particle of lowest `divr` flagged as surface (P = 0), ties to the lower index; the number
+/// pinned. Without it the pressure of such a group is defined up to a constant.
+fn pin_unreached_groups(
+    nl: &crate::neighbours::NeighbourList,
+    nf: usize,
+    divr: impl Fn(usize) -> f64,
+    surface: &mut [bool],
+) -> u64 {
+    let mut pinned = 0;
+    let mut reached: Vec<bool> = surface.to_vec();
+    let mut queue: std::collections::VecDeque<usize> = (0..nf).filter(|&i| surface[i]).collect();
+    loop {
+        while let Some(i) = queue.pop_front() {
+            for &j in nl.of(i) {
+                let j = j as usize;
+                if j < nf && !reached[j] {
+                    reached[j] = true;
+                    queue.push_back(j);
+                }
+            }
+        }
+        let Some(seed) = (0..nf).find(|&i| !reached[i]) else {
+            break;
+        };
+        // The unreached group of `seed`: pin its particle of lowest ∇·r.
+        let mut group = vec![seed];
+        let mut seen = vec![seed];
+        reached[seed] = true;
+        while let Some(i) = seen.pop() {
+            for &j in nl.of(i) {
+                let j = j as usize;
+                if j < nf && !reached[j] {
+                    reached[j] = true;
+                    group.push(j);
+                    seen.push(j);
+                }
+            }
+        }
+        let pin = *group
+            .iter()
+            .min_by(|&&a, &&b| divr(a).total_cmp(&divr(b)).then(a.cmp(&b)))
+            .unwrap_or(&seed);
+        surface[pin] = true;
+        pinned += 1;
+    }
+    pinned
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -971,5 +985,34 @@ mod tests {
             projected <= 1e-9 * unprojected,
             "{projected:e} of {unprojected:e}"
         );
+    }
+
+    /// Groups of fluid particles that no surface particle reaches get one pin each, at their
+    /// lowest ∇·r, and a wall particle does not connect two groups. On a line at spacing 0.1:
+    /// fluid 0–2 (0 on the surface), fluid 3–4 (∇·r 1.9 and 1.7), fluid 5 alone far away, and
+    /// wall particle 6 (index n_fluid, the first wall) between 2 and 3, within the radius of
+    /// both. So 4 and 5 are pinned. (Shard 8/10 of src/implicit missed `j < nf` → `j <= nf`: in
+    /// the scenes the first wall particle is a corner of the outer layer, never a fluid
+    /// neighbour.)
+    #[test]
+    fn each_unreached_group_is_pinned_once_and_walls_do_not_connect() {
+        use crate::neighbours::{find_neighbours, Domain};
+        let pos: Vec<[f64; 2]> = [0.0, 0.1, 0.2, 0.5, 0.6, 2.0, 0.35]
+            .iter()
+            .map(|&x| [x, 0.0])
+            .collect();
+        let nf = 6;
+        let domain = Domain::bounded([-1.0, -1.0], [3.0, 1.0]);
+        let nl = find_neighbours(&domain, 0.16, &pos).unwrap();
+        assert!(
+            nl.of(2).contains(&6) && nl.of(3).contains(&6),
+            "the wall neighbours both"
+        );
+        let divr = [3.0, 2.0, 2.0, 1.9, 1.7, 1.95];
+        let mut surface = vec![true, false, false, false, false, false];
+        let pinned = pin_unreached_groups(&nl, nf, |i| divr[i], &mut surface);
+        println!("pinned {pinned}: surface {surface:?}");
+        assert_eq!(pinned, 2);
+        assert_eq!(surface, [true, false, false, false, true, true]);
     }
 }
