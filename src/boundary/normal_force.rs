@@ -235,4 +235,44 @@ mod tests {
         tight::<Monaghan2005Printed>();
         tight::<MonaghanKos>();
     }
+
+    /// Monaghan & Kos' law as printed (5.1–5.2) has no range: past y = 2p0 its factor 1 − q
+    /// turns it into an attraction that never ends. The wall evaluates it within the published
+    /// law's reach only (wall points within √((2p0)² + p0²) of the particle), so that it differs
+    /// from the published law only in what was misprinted: a particle approaching a straight
+    /// wall at y = 1.5 p0 feels it, one at 2.5 p0 feels nothing although the printed formula
+    /// is not zero there. (Shard 8/10 of src/boundary missed the printed reach 2p0 → −1: the
+    /// search radius is √(reach² + p0²), so a negative reach widens it.)
+    #[test]
+    fn the_printed_monaghan_kos_law_acts_within_the_published_reach() {
+        use crate::boundary::monaghan_kos::MonaghanKosPrinted;
+        let (p0, h, c) = (0.01, 0.026, 20.0);
+        let walls: Vec<[f64; 2]> = (0..=100).map(|k| [-0.5 + p0 * k as f64, 0.0]).collect();
+        let normals = vec![[0.0, 1.0]; walls.len()];
+        let domain = Domain::bounded([-0.6, -0.1], [0.6, 0.3]);
+        let wall = NormalForceWall::new(
+            MonaghanKosPrinted::default(),
+            walls,
+            normals,
+            &domain,
+            p0,
+            h,
+            c,
+        )
+        .unwrap();
+        let mut parts = Particles::<2>::default();
+        for y in [1.5 * p0, 2.5 * p0] {
+            parts.push(Kind::Fluid, [0.0, y], [0.0, -0.5], 1000.0, 0.1);
+        }
+        let mut accel = vec![[0.0; 2]; 2];
+        wall.add_forces(&parts, &mut accel);
+        let printed = wall.magnitude(2.5 * p0, 0.0, -0.5);
+        println!(
+            "a at 1.5 p0: {:?}, at 2.5 p0: {:?}; the printed formula at 2.5 p0: {printed:e}",
+            accel[0], accel[1]
+        );
+        assert!(accel[0][1] != 0.0, "acted on within the reach");
+        assert!(printed != 0.0, "the printed formula does not end at 2 p0");
+        assert_eq!(accel[1], [0.0, 0.0], "nothing beyond the published reach");
+    }
 }
