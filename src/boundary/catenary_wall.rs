@@ -234,29 +234,35 @@ mod tests {
         );
     }
 
-    /// The foot point of the conservative wall is the curve's nearest point, at either end of
-    /// the well as in its middle: the distance `foot` returns equals the minimum over 2·10⁵
-    /// points of the curve (an independent path, exact to the sampling's O(spacing²)), for
-    /// points within r0 of the first, the last and a middle wall point.
-    #[test]
-    fn the_foot_is_the_nearest_point_of_the_curve_at_both_ends() {
+    /// The n = 4 well's curve, `n` wall points evenly spaced in x, and the conservative wall on
+    /// them (Lennard-Jones r0, D = 1, p1 = 4, p2 = 2).
+    fn n4_wall(n: usize, r0: f64) -> (Catenary, Vec<[f64; 2]>, CatenaryDistance) {
         let (scene, _) = crate::scene::Scene::load("catenary-n4", &[]).unwrap();
         let c = scene.boundary.catenary.as_ref().unwrap().curve();
         let (lo, hi) = (&scene.domain.lo, &scene.domain.hi);
         let domain = Domain::bounded([lo[0], lo[1]], [hi[0], hi[1]]);
         let hw = c.half_width();
-        let n = 201;
         let walls: Vec<[f64; 2]> = (0..n)
             .map(|k| {
                 let x = -hw + 2.0 * hw * k as f64 / (n - 1) as f64;
                 [x, c.f(x)]
             })
             .collect();
-        let r0 = 0.03;
         let lj =
             LennardJones::new(walls.clone(), &domain, r0, 1.0, 4.0, 2.0, LjForm::RSquared).unwrap();
         let grid = CellGrid::build(&domain, 1.5 * r0, &walls).unwrap();
-        let wall = CatenaryDistance { curve: c, lj, grid };
+        (c, walls.clone(), CatenaryDistance { curve: c, lj, grid })
+    }
+
+    /// The foot point of the conservative wall is the curve's nearest point, at either end of
+    /// the well as in its middle: the distance `foot` returns equals the minimum over 2·10⁵
+    /// points of the curve (an independent path, exact to the sampling's O(spacing²)), for
+    /// points within r0 of the first, the last and a middle wall point.
+    #[test]
+    fn the_foot_is_the_nearest_point_of_the_curve_at_both_ends() {
+        let r0 = 0.03;
+        let (c, walls, wall) = n4_wall(201, r0);
+        let (n, hw) = (walls.len(), c.half_width());
         let fine = 200_000;
         let nearest = |p: [f64; 2]| {
             (0..=fine)
@@ -294,23 +300,8 @@ mod tests {
     /// own that repeated the law's range: equivalent, and the guard is gone.)
     #[test]
     fn a_particle_on_the_curve_takes_no_singular_force() {
-        let (scene, _) = crate::scene::Scene::load("catenary-n4", &[]).unwrap();
-        let c = scene.boundary.catenary.as_ref().unwrap().curve();
-        let (lo, hi) = (&scene.domain.lo, &scene.domain.hi);
-        let domain = Domain::bounded([lo[0], lo[1]], [hi[0], hi[1]]);
-        let hw = c.half_width();
-        let n = 101;
-        let walls: Vec<[f64; 2]> = (0..n)
-            .map(|k| {
-                let x = -hw + 2.0 * hw * k as f64 / (n - 1) as f64;
-                [x, c.f(x)]
-            })
-            .collect();
         let r0 = 0.03;
-        let lj =
-            LennardJones::new(walls.clone(), &domain, r0, 1.0, 4.0, 2.0, LjForm::RSquared).unwrap();
-        let grid = CellGrid::build(&domain, 1.5 * r0, &walls).unwrap();
-        let wall = CatenaryDistance { curve: c, lj, grid };
+        let (c, walls, wall) = n4_wall(101, r0);
         let w = 30;
         let (_, eta) = c.frame(walls[w][0]);
         let mut parts = Particles::<2>::default();

@@ -480,6 +480,27 @@ mod tests {
         );
     }
 
+    /// An n × n cell-centred lattice of spacing dx from `origin`, unit density, volume dx²,
+    /// velocity `u(x)`.
+    fn lattice(
+        n: usize,
+        dx: f64,
+        origin: [f64; 2],
+        u: impl Fn(&[f64; 2]) -> [f64; 2],
+    ) -> Particles<2> {
+        let mut parts = Particles::<2>::default();
+        for j in 0..n {
+            for i in 0..n {
+                let x = [
+                    origin[0] + (i as f64 + 0.5) * dx,
+                    origin[1] + (j as f64 + 0.5) * dx,
+                ];
+                parts.push(Kind::Fluid, x, u(&x), 1.0, dx * dx);
+            }
+        }
+        parts
+    }
+
     /// A half-filled lattice beside a ghost wall sums to the density of a full lattice: the
     /// images restore the kernel support exactly (same lattice behind the wall).
     #[test]
@@ -489,13 +510,7 @@ mod tests {
         // A box off the origin, so that a face's distance x − lo and hi − x are not x ± 0.
         let lo = [0.25, -0.5];
         let hi = [2.25, 1.5];
-        let mut parts = Particles::<2>::default();
-        for j in 0..20 {
-            for i in 0..20 {
-                let x = [lo[0] + (i as f64 + 0.5) * dx, lo[1] + (j as f64 + 0.5) * dx];
-                parts.push(Kind::Fluid, x, [0.0; 2], 1.0, dx * dx);
-            }
-        }
+        let parts = lattice(20, dx, lo, |_| [0.0; 2]);
         let domain = Domain::bounded([-1.0, -1.5], [3.5, 2.5]);
         let k = CubicSpline;
         let nl =
@@ -539,13 +554,7 @@ mod tests {
         let dx = 0.1;
         let h = 1.3 * dx;
         let (lo, hi) = ([0.0, 0.0], [2.0, 2.0]);
-        let mut parts = Particles::<2>::default();
-        for j in 0..20 {
-            for i in 0..20 {
-                let x = [(i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx];
-                parts.push(Kind::Fluid, x, [0.0; 2], 1.0, dx * dx);
-            }
-        }
+        let mut parts = lattice(20, dx, [0.0, 0.0], |_| [0.0; 2]);
         parts.pressure.iter_mut().for_each(|p| *p = 1.0);
         let domain = Domain::bounded([-1.0, -1.0], [3.0, 3.0]);
         let k = CubicSpline;
@@ -603,13 +612,7 @@ mod tests {
         let h = 1.3 * dx;
         let gamma = 3.0;
         let (lo, hi) = ([0.0, 0.0], [2.0, 2.0]);
-        let mut parts = Particles::<2>::default();
-        for j in 0..20 {
-            for i in 0..20 {
-                let x = [(i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx];
-                parts.push(Kind::Fluid, x, [gamma * x[1], 0.0], 1.0, dx * dx);
-            }
-        }
+        let parts = lattice(20, dx, [0.0, 0.0], |x| [gamma * x[1], 0.0]);
         let domain = Domain::bounded([-1.0, -1.0], [3.0, 3.0]);
         let k = CubicSpline;
         let radius = Kernel::<2>::support_radius(&k, h);
@@ -770,13 +773,7 @@ mod tests {
         let dx = 0.1;
         let h = 1.3 * dx;
         let (lo, hi) = ([0.0, 0.0], [2.0, 2.0]);
-        let mut parts = Particles::<2>::default();
-        for j in 0..20 {
-            for i in 0..20 {
-                let x = [(i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx];
-                parts.push(Kind::Fluid, x, [0.0, -1.0], 1.0, dx * dx);
-            }
-        }
+        let parts = lattice(20, dx, [0.0, 0.0], |_| [0.0, -1.0]);
         let domain = Domain::bounded([-1.0, -1.0], [3.0, 3.0]);
         let k = CubicSpline;
         let nl =
@@ -894,13 +891,7 @@ mod tests {
         let dx = 0.1;
         let h = 1.3 * dx;
         let (lo, hi) = ([0.0, 0.0], [4.0, 2.0]);
-        let mut parts = Particles::<2>::default();
-        for j in 0..6 {
-            for i in 0..6 {
-                let x = [1.7 + (i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx];
-                parts.push(Kind::Fluid, x, [0.0; 2], 1.0, dx * dx);
-            }
-        }
+        let parts = lattice(6, dx, [1.7, 0.0], |_| [0.0; 2]);
         let domain = Domain::bounded([-1.0, -1.0], [5.0, 3.0]);
         let k = CubicSpline;
         let nl =
