@@ -670,11 +670,9 @@ mod tests {
         );
     }
 
-    /// Ferrari images on the catenary carry the particle's velocity reflected across the wall's
-    /// tangent: near the bottom of the n = 4 well the tangent is horizontal (f′ ≈ 8x⁷ sinh x⁸),
-    /// so u = (u_x, u_y) becomes (u_x, −u_y), and the viscous velocity is −u.
-    #[test]
-    fn ferrari_images_on_the_curve_reflect_across_the_tangent() {
+    /// The n = 4 well sampled at 0.01 for the nearest-point search, with the support radius
+    /// 0.052 and a domain around it.
+    fn n4_curve() -> (f64, Domain<2>, Shape) {
         let curve = crate::geometry::catenary::Catenary {
             alpha: 1.0,
             beta: 1.0,
@@ -684,6 +682,15 @@ mod tests {
         let radius = 0.052;
         let domain = Domain::bounded([-1.5, -0.5], [1.5, 1.5]);
         let shape = Shape::curve(curve, 0.01, &domain, radius).unwrap();
+        (radius, domain, shape)
+    }
+
+    /// Ferrari images on the catenary carry the particle's velocity reflected across the wall's
+    /// tangent: near the bottom of the n = 4 well the tangent is horizontal (f′ ≈ 8x⁷ sinh x⁸),
+    /// so u = (u_x, u_y) becomes (u_x, −u_y), and the viscous velocity is −u.
+    #[test]
+    fn ferrari_images_on_the_curve_reflect_across_the_tangent() {
+        let (radius, domain, shape) = n4_curve();
         let mirror = Mirror {
             rule: Rule::Ferrari,
             shape,
@@ -815,15 +822,7 @@ mod tests {
     /// src/boundary missed u − 2(u·n) n_y → u − 2(u·n)/n_y: the test above has n = (0, 1).)
     #[test]
     fn ferrari_images_on_a_steep_wall_reflect_across_its_tangent() {
-        let curve = crate::geometry::catenary::Catenary {
-            alpha: 1.0,
-            beta: 1.0,
-            n: 4,
-            height: 1.2818,
-        };
-        let radius = 0.052;
-        let domain = Domain::bounded([-1.5, -0.5], [1.5, 1.5]);
-        let shape = Shape::curve(curve, 0.01, &domain, radius).unwrap();
+        let (radius, domain, shape) = n4_curve();
         let (points, tangents) = match &shape {
             Shape::Curve {
                 points, tangents, ..
