@@ -1015,4 +1015,21 @@ mod tests {
         assert_eq!(pinned, 2);
         assert_eq!(surface, [true, false, false, false, true, true]);
     }
+
+    /// The periodic Taylor–Green box has no free surface, so its whole fluid is one group that no
+    /// surface particle reaches: each projection pins one particle (P = 0 there; the pressure is
+    /// otherwise defined up to a constant), and the run's statistics count it.
+    #[test]
+    fn a_periodic_box_pins_one_particle_per_projection() {
+        let mut s = crate::sim::state::scene_sim("taylor-green", &["integrator.scheme=\"isph\""]);
+        for _ in 0..3 {
+            s.step(1.0).unwrap();
+        }
+        let st = s.isph.as_ref().unwrap();
+        println!(
+            "3 steps: {} solves, {} pinned",
+            st.stats.solves, st.stats.pinned
+        );
+        assert_eq!(st.stats.pinned, 3);
+    }
 }
