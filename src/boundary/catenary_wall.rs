@@ -251,7 +251,7 @@ mod tests {
         let lj =
             LennardJones::new(walls.clone(), &domain, r0, 1.0, 4.0, 2.0, LjForm::RSquared).unwrap();
         let grid = CellGrid::build(&domain, 1.5 * r0, &walls).unwrap();
-        (c, walls.clone(), CatenaryDistance { curve: c, lj, grid })
+        (c, walls, CatenaryDistance { curve: c, lj, grid })
     }
 
     /// The foot point of the conservative wall is the curve's nearest point, at either end of
