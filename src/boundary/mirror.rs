@@ -773,44 +773,53 @@ mod tests {
     /// c̄_ij the mean of the two sound speeds: linear in c̄, so doubling c0 (at ρ = ρ0, where
     /// c = c0 for both) doubles the image accelerations to round-off. The lattice falls onto the
     /// floor at 1 m/s (P = 0, so only the viscosity acts); the no-slip images (u_g = −u_f)
-    /// approach, and the floor rows are pushed up. (Shard 8/10 of src/boundary missed
-    /// c̄ = 0.5 (c_i + c_j) → 0.5 + (c_i + c_j): the cases run one c0.)
+    /// approach, and the floor rows are pushed up. With β = 0 it is linear in the approach
+    /// speed too (μ_ij ∝ v_ij·x_ij, and v_ij = u_f − u_g = 2u_f): a fall at 2 m/s doubles it.
+    /// (Shard 8/10 of src/boundary missed c̄ = 0.5 (c_i + c_j) → 0.5 + (c_i + c_j): the cases
+    /// run one c0; shard 9/10 missed v_ij,y = u_y − u_g,y → u_y / u_g,y, which is −1 at any
+    /// fall speed.)
     #[test]
     fn ghost_images_viscosity_is_linear_in_the_mean_sound_speed() {
         let dx = 0.1;
         let h = 1.3 * dx;
         let (lo, hi) = ([0.0, 0.0], [2.0, 2.0]);
-        let parts = lattice(20, dx, [0.0, 0.0], |_| [0.0, -1.0]);
         let domain = Domain::bounded([-1.0, -1.0], [3.0, 3.0]);
         let k = CubicSpline;
-        let nl =
-            find_neighbours(&domain, Kernel::<2>::support_radius(&k, h), &parts.position).unwrap();
         let w = MirrorWall::<CubicSpline, true, false>::new(
             Rule::Ghost { free_slip: false },
             Shape::Box { lo, hi },
             av_params(h, 1.0),
         );
-        let accel = |c0: f64| {
+        let accel = |fall: f64, c0: f64| {
+            let parts = lattice(20, dx, [0.0, 0.0], |_| [0.0, -fall]);
+            let nl = find_neighbours(&domain, Kernel::<2>::support_radius(&k, h), &parts.position)
+                .unwrap();
             let eos = Tait::new(1.0, c0, 7.0);
             let mut rates = Rates::<2>::default();
             rates.resize(parts.len());
             w.add_rates(&parts, &nl, &eos, &mut rates);
             rates.accel
         };
-        let (a1, a2) = (accel(10.0), accel(20.0));
+        let (a1, a2, a3) = (accel(1.0, 10.0), accel(1.0, 20.0), accel(2.0, 10.0));
         let big = a1.iter().map(|a| a[0].hypot(a[1])).fold(0.0, f64::max);
-        let worst = a1
-            .iter()
-            .zip(&a2)
-            .map(|(a, b)| (b[0] - 2.0 * a[0]).hypot(b[1] - 2.0 * a[1]))
-            .fold(0.0, f64::max);
+        let off_double = |b: &[[f64; 2]]| {
+            a1.iter()
+                .zip(b)
+                .map(|(a, b)| (b[0] - 2.0 * a[0]).hypot(b[1] - 2.0 * a[1]))
+                .fold(0.0, f64::max)
+        };
+        let (worst_c, worst_u) = (off_double(&a2), off_double(&a3));
         let floor_up = (0..20).map(|i| a1[i][1]).fold(f64::INFINITY, f64::min);
-        println!("image viscosity: max |a| {big:.4e} at c0 = 10, max |a(20) − 2 a(10)| {worst:.2e}, floor row a_y ≥ {floor_up:.4e}");
+        println!("image viscosity: max |a| {big:.4e} at c0 = 10 and 1 m/s, max |a(2c0) − 2 a| {worst_c:.2e}, max |a(2u) − 2 a| {worst_u:.2e}, floor row a_y ≥ {floor_up:.4e}");
         assert!(big > 1.0, "the images' viscosity acts: {big:e}");
         assert!(floor_up > 0.0, "the floor row is pushed up: {floor_up:e}");
         assert!(
-            worst <= 1e-12 * big,
-            "not linear in c̄: {worst:e} of {big:e}"
+            worst_c <= 1e-12 * big,
+            "not linear in c̄: {worst_c:e} of {big:e}"
+        );
+        assert!(
+            worst_u <= 1e-12 * big,
+            "not linear in the approach speed: {worst_u:e} of {big:e}"
         );
     }
 

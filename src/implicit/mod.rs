@@ -945,9 +945,9 @@ mod tests {
             .map(|&b| b >= rows_in && b < n / 2 - rows_in)
             .collect();
         assert!(inner.iter().any(|&x| x) && inner.iter().any(|&x| !x));
-        let moved = |s: &mut Simulation, st: &mut IsphState, inner: &[bool]| {
+        let moved = |s: &mut Simulation, st: &mut IsphState, inner: &[bool], dt: f64| {
             s.parts.position.clone_from(&start);
-            shift::<crate::kernel::WendlandC2>(s, st, 1e-3, inner);
+            shift::<crate::kernel::WendlandC2>(s, st, dt, inner);
             let d: Vec<[f64; 2]> = s
                 .parts
                 .position
@@ -957,8 +957,9 @@ mod tests {
                 .collect();
             d
         };
-        let free = moved(&mut s, &mut st, &vec![true; row.len()]);
-        let kept = moved(&mut s, &mut st, &inner);
+        let all_inner = vec![true; row.len()];
+        let free = moved(&mut s, &mut st, &all_inner, 1e-3);
+        let kept = moved(&mut s, &mut st, &inner, 1e-3);
         let surface: Vec<usize> = (0..row.len())
             .filter(|&i| row[i] == 0 || row[i] == n / 2 - 1)
             .collect();
@@ -985,6 +986,38 @@ mod tests {
             projected <= 1e-9 * unprojected,
             "{projected:e} of {unprojected:e}"
         );
+        // With Δt 10⁴ times longer the unprojected surface shifts (≥ 10⁴ × the figure above)
+        // exceed the cap 0.1 h: each is cut to 0.1 h exactly, along the same direction, and
+        // counted. (Shard 9/10 of src/implicit missed CAP · h → CAP + h: no case's shift
+        // reaches the cap.)
+        st.stats.shift_capped = 0;
+        st.stats.max_shift = 0.0;
+        let long = moved(&mut s, &mut st, &all_inner, 10.0);
+        let h = s.prm.h;
+        let capped: Vec<usize> = surface
+            .iter()
+            .copied()
+            .filter(|&i| len(free[i]) * 1e4 > 0.1 * h)
+            .collect();
+        let worst = capped
+            .iter()
+            .map(|&i| (len(long[i]) / (0.1 * h) - 1.0).abs())
+            .fold(0.0, f64::max);
+        println!(
+            "Δt = 10 s: {} surface shifts over the cap, each |δr|/(0.1 h) − 1 within {worst:.1e}; {} capped in all, max shift {} h",
+            capped.len(),
+            st.stats.shift_capped,
+            st.stats.max_shift
+        );
+        assert_eq!(capped.len(), surface.len());
+        assert!(worst < 1e-12, "{worst:e}");
+        for &i in &capped {
+            let c =
+                (long[i][0] * free[i][0] + long[i][1] * free[i][1]) / len(long[i]) / len(free[i]);
+            assert!(c > 1.0 - 1e-12, "particle {i} turned: cos {c}");
+        }
+        assert!(st.stats.shift_capped >= capped.len() as u64);
+        assert!((st.stats.max_shift - 0.1).abs() < 1e-12);
     }
 
     /// Groups of fluid particles that no surface particle reaches get one pin each, at their

@@ -380,6 +380,46 @@ mod tests {
         (pos, dx, 1.3 * dx)
     }
 
+    /// Each source form at Δt = 0.5 s (not 1, where s/Δt = sΔt): with ∇·u* = 3, ρ_i = 990,
+    /// ρ_ref = 1000, so err = 0.01, and α = 0.2, the correct source is ∇·u*/Δt + α err/Δt² =
+    /// 6 + 0.008; the printed one is ∇·u*/Δt alone (its divergence form is chosen by
+    /// [`source_divergence`]); Shao & Lo's density-invariant one is (ρ_ref − ρ_i(1 − Δt∇·u*))
+    /// /(ρ_ref Δt²) = 0.04 + 5.94 on a complete support and ∇·u*/Δt on an incomplete one.
+    /// (Shard 9/10 of src/implicit missed the printed ∇·u*/Δt → ∇·u*·Δt: the lattice case of
+    /// `verify::isph` calls it at Δt = 1.)
+    #[test]
+    fn each_source_form_at_a_step_other_than_one() {
+        let mom = Moments {
+            divr: 2.0,
+            divu: 3.0,
+            rho: 990.0,
+            l: [[1.0, 0.0], [0.0, 1.0]],
+            m: [0.0; 2],
+        };
+        let (dt, alpha, rho_ref) = (0.5, 0.2, 1000.0);
+        let err = (rho_ref - mom.rho) / rho_ref;
+        let got =
+            |src: PpeSource, inner: bool| source_term(src, &mom, dt, alpha, err, inner, rho_ref);
+        let cases = [
+            (PpeSource::Divergence, true, 6.0 + 0.2 * 0.01 / 0.25),
+            (PpeSource::DivergencePrinted, true, 6.0),
+            (
+                PpeSource::DensityInvariant,
+                true,
+                (1000.0 - 990.0 * (1.0 - 1.5)) / 250.0,
+            ),
+            (PpeSource::DensityInvariant, false, 6.0),
+        ];
+        for (src, inner, want) in cases {
+            let s = got(src, inner);
+            println!("{src:?} (inner {inner}): {s} against {want}");
+            assert!(
+                (s - want).abs() <= 1e-13 * want.abs(),
+                "{src:?}: {s} ≠ {want}"
+            );
+        }
+    }
+
     #[test]
     fn the_full_support_diagonal_is_an_interior_rows_and_a_surface_row_gets_it() {
         let (pos, dx, h) = lattice();
