@@ -280,7 +280,25 @@ mod tests {
         let domain = Domain::bounded([-1.0, -1.0], [1.0, 1.0]);
         let nl =
             find_neighbours(&domain, Kernel::<2>::support_radius(&k, h), &parts.position).unwrap();
-        extrapolate_wall_pressure(&k, h, g, &mut parts, &nl, &domain, &eos);
+        // Through the wall model's `prepare`, as the solver calls it: the default wall
+        // (continuity) leaves the wall particles' pressure and density alone, the extrapolated
+        // one writes them. (Shard 9/10 of src/boundary missed `==` → `!=` in `prepare`: no unit
+        // test went through it.)
+        let wall = |pressure: WallPressure| DynamicParticles {
+            layers: 1,
+            pressure,
+            kernel: crate::kernel::KernelName::CubicSpline,
+            h,
+            gravity: g,
+            tank: ([-1.0, -1.0], [1.0, 1.0]),
+            curve: None,
+        };
+        let n = fluid.len();
+        parts.pressure[n..].iter_mut().for_each(|p| *p = 7.0);
+        wall(WallPressure::Continuity).prepare(&mut parts, &nl, &domain, &eos);
+        assert!(parts.pressure[n..].iter().all(|&p| p == 7.0));
+        assert!(parts.density[n..].iter().all(|&r| r == 1000.0));
+        wall(WallPressure::Extrapolated).prepare(&mut parts, &nl, &domain, &eos);
         let (mut sw, mut sp) = (0.0, 0.0);
         for (x, rho, p) in &fluid[..3] {
             let d = [walls[0][0] - x[0], walls[0][1] - x[1]];
@@ -289,7 +307,6 @@ mod tests {
             sp += (p + rho * (g[0] * d[0] + g[1] * d[1])) * w;
         }
         let want = sp / sw;
-        let n = fluid.len();
         println!(
             "P_w = {:.9} Pa by hand {want:.9} Pa; far: {} Pa, ρ {}; under negative fluid: {} Pa",
             parts.pressure[n],

@@ -209,6 +209,46 @@ pub fn describe() -> String {
 mod tests {
     use super::*;
 
+    /// Every model on both geometries, through the scene validation: a scene of the geometry
+    /// with its model switched as `compare-boundaries` switches it is valid where the registry says the model applies and is refused,
+    /// naming the reason, where it does not (the catenary well with no walls, the ghost images
+    /// on the curve). (Shard 9/10 of src/boundary missed the deletion of `none`'s catenary
+    /// refusal: no test loaded the well without walls.)
+    #[test]
+    fn each_model_loads_or_is_refused_on_each_geometry_as_the_registry_says() {
+        let mut refused = Vec::new();
+        for m in MODELS {
+            for (scene, geometry) in [
+                ("dam-break", WallGeometry::Box),
+                ("catenary-n4", WallGeometry::Catenary),
+            ] {
+                let (mut sc, src) = crate::scene::Scene::load(scene, &[]).unwrap();
+                sc.boundary.choice = sc.boundary.choice.switched(m.model);
+                match (m.refusal(geometry), sc.validate(&src)) {
+                    (None, Ok(_)) => {}
+                    (Some(why), Err(e)) => {
+                        let e = e.to_string();
+                        println!("{} on {scene}: {e}", m.name);
+                        assert!(e.contains(why), "{}: {e}", m.name);
+                        refused.push((m.name, scene));
+                    }
+                    (None, Err(e)) => panic!("{} on {scene} refused: {e}", m.name),
+                    (Some(why), Ok(_)) => panic!("{} on {scene} loaded ({why})", m.name),
+                }
+            }
+        }
+        // Independently of the registry: the catenary's own force needs its curve, the ghost
+        // images need straight walls, and the well needs walls; everything else applies to both.
+        assert_eq!(
+            refused,
+            [
+                ("catenary", "dam-break"),
+                ("ghost", "catenary-n4"),
+                ("none", "catenary-n4")
+            ]
+        );
+    }
+
     /// `verisph boundaries` lists every model with its reference and how it acts (each model
     /// states both), and the geometries each applies to.
     #[test]

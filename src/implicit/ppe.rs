@@ -380,6 +380,64 @@ mod tests {
         (pos, dx, 1.3 * dx)
     }
 
+    /// The wall row of Adami, Hu & Adams 2012 by hand, under a gravity with both components
+    /// (a tilted tank): P_w Σ_f W_wf − Σ_f W_wf P_f = Σ_f W_wf ρ0 g·(x_w − x_f). Three fluid
+    /// particles (unknowns 0 and 2; 1 is on the surface, no column) and the wall particle w = 3;
+    /// the diagonal is Σ_f W_wf and each fluid unknown's entry −W_wf. (Shard 9/10 of
+    /// src/implicit missed −x_ij,x → x_ij,x in g·(x_w − x_f): the scenes' gravity is vertical.)
+    #[test]
+    fn the_wall_row_is_adamis_under_a_tilted_gravity() {
+        let k = CubicSpline;
+        let h = 0.13;
+        let pos = vec![[0.05, 0.08], [-0.07, 0.11], [0.12, 0.02], [0.0, 0.0]];
+        let domain = Domain::bounded([-1.0, -1.0], [1.0, 1.0]);
+        let nl = find_neighbours(&domain, Kernel::<2>::support_radius(&k, h), &pos).unwrap();
+        let rho0 = 1000.0;
+        let g = [4.9, -8.5];
+        let mass = vec![10.0; pos.len()];
+        let ppe = Ppe {
+            kernel: k,
+            h,
+            eta2: crate::pairs::ETA2_FACTOR * h * h,
+            rho0,
+            gravity: g,
+            domain: &domain,
+            positions: &pos,
+            mass: &mass,
+            list: &nl,
+            n_fluid: 3,
+            images: &NO_IMAGES,
+        };
+        let idx = vec![0, usize::MAX, 1, 2];
+        let mut t = Vec::new();
+        let rhs = ppe.wall_row(3, 2, &idx, &mut t);
+        let (mut diag, mut want) = (0.0, 0.0);
+        let mut cols = Vec::new();
+        for f in 0..3 {
+            let d = [pos[3][0] - pos[f][0], pos[3][1] - pos[f][1]];
+            let w = Kernel::<2>::value(&k, &d, d[0].hypot(d[1]), h);
+            assert!(w > 0.0, "fluid {f} is a neighbour of the wall particle");
+            diag += w;
+            want += w * rho0 * (g[0] * d[0] + g[1] * d[1]);
+            if idx[f] != usize::MAX {
+                cols.push((idx[f], -w));
+            }
+        }
+        println!("wall row: rhs {rhs:.12e} by hand {want:.12e}, diagonal {diag:.6e}, {t:?}");
+        assert!((rhs - want).abs() <= 1e-12 * want.abs(), "{rhs} ≠ {want}");
+        let d = t.last().unwrap();
+        assert_eq!((d.row, d.col), (2, 2));
+        assert!((d.val - diag).abs() <= 1e-12 * diag);
+        let mut off: Vec<(usize, f64)> = t[..t.len() - 1].iter().map(|e| (e.col, e.val)).collect();
+        off.sort_by_key(|e| e.0);
+        assert_eq!(off.len(), cols.len());
+        for ((c, v), (cw, vw)) in off.iter().zip(&cols) {
+            assert_eq!(c, cw);
+            assert!((v - vw).abs() <= 1e-12 * vw.abs());
+        }
+        assert!(t.iter().all(|e| e.row == 2));
+    }
+
     /// Each source form at Δt = 0.5 s (not 1, where s/Δt = sΔt): with ∇·u* = 3, ρ_i = 990,
     /// ρ_ref = 1000, so err = 0.01, and α = 0.2, the correct source is ∇·u*/Δt + α err/Δt² =
     /// 6 + 0.008; the printed one is ∇·u*/Δt alone (its divergence form is chosen by
