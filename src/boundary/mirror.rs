@@ -823,6 +823,57 @@ mod tests {
         );
     }
 
+    /// A lattice sliding along the floor at U between no-slip ghost images (u_g = −U) is
+    /// dragged: with β = 0 only the images ahead of a particle approach it (v_ij·x_ij =
+    /// 2U(x_i − x_j) < 0), and their Π_ij > 0 pushes it along x_ij, back and up, so the floor
+    /// row away from the side walls gets a_x < 0 and a_y > 0, both linear in U. (Shard 9/10 of src/boundary missed `dvis_x += Π_x` → `*=`, which
+    /// drops the images' x viscosity: the falling lattice above has none.)
+    #[test]
+    fn no_slip_images_drag_a_lattice_sliding_along_the_floor() {
+        let dx = 0.1;
+        let h = 1.3 * dx;
+        let (lo, hi) = ([0.0, 0.0], [2.0, 2.0]);
+        let domain = Domain::bounded([-1.0, -1.0], [3.0, 3.0]);
+        let k = CubicSpline;
+        let radius = Kernel::<2>::support_radius(&k, h);
+        let w = MirrorWall::<CubicSpline, true, false>::new(
+            Rule::Ghost { free_slip: false },
+            Shape::Box { lo, hi },
+            av_params(h, 1.0),
+        );
+        let eos = Tait::new(1.0, 10.0, 7.0);
+        let accel = |u: f64| {
+            let parts = lattice(20, dx, [0.0, 0.0], |_| [u, 0.0]);
+            let nl = find_neighbours(&domain, radius, &parts.position).unwrap();
+            let mut rates = Rates::<2>::default();
+            rates.resize(parts.len());
+            w.add_rates(&parts, &nl, &eos, &mut rates);
+            (parts.position, rates.accel)
+        };
+        let (pos, a1) = accel(1.0);
+        let (_, a2) = accel(2.0);
+        let row: Vec<usize> = (0..pos.len())
+            .filter(|&i| pos[i][1] < dx && pos[i][0] > radius && pos[i][0] < hi[0] - radius)
+            .collect();
+        let drag = row
+            .iter()
+            .map(|&i| a1[i][0])
+            .fold(f64::NEG_INFINITY, f64::max);
+        let lift = row.iter().map(|&i| a1[i][1]).fold(f64::INFINITY, f64::min);
+        let off = row
+            .iter()
+            .map(|&i| (a2[i][0] - 2.0 * a1[i][0]).hypot(a2[i][1] - 2.0 * a1[i][1]))
+            .fold(0.0, f64::max);
+        println!(
+            "{} floor particles: a_x ≤ {drag:.4e}, a_y ≥ {lift:.4e} at U = 1, |a(2U) − 2a(U)| ≤ {off:.1e}",
+            row.len()
+        );
+        assert!(row.len() >= 12);
+        assert!(drag < -1.0, "dragged back: {drag:e}");
+        assert!(lift > 0.0, "pushed up: {lift:e}");
+        assert!(off <= 1e-12 * drag.abs(), "{off:e}");
+    }
+
     /// Ferrari images on a steep part of the catenary (tangent at about 45°, where neither of
     /// the normal's components is 0 or 1): the image of neighbour j is its reflection across the
     /// tangent line at the wall sample nearest to i, and it carries u_i reflected across that

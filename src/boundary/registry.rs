@@ -366,11 +366,26 @@ mod build {
 
     /// The table each model's capabilities name is the one its scene section accepts, and the
     /// tables of the other models are refused: the load error's "belongs to" list is read
-    /// from `Capabilities::table`.
+    /// from `Capabilities::table`. The tables are listed here, not read from the registry (the
+    /// scene format's sections: the Lennard-Jones law of `lennard-jones` and `catenary`, the
+    /// dynamic wall's layers and pressure, the ghost wall's slip), so a model whose declared
+    /// table went missing fails. (Shard 9/10 of src/boundary missed the deletion of ghost's
+    /// `table`: the list came from the registry itself.)
     #[test]
     fn each_model_accepts_exactly_the_table_it_declares() {
-        let tables: Vec<&str> = MODELS.iter().filter_map(|m| m.caps.table).collect();
-        assert!(tables.contains(&"lennard-jones") && tables.contains(&"dynamic"));
+        let owners = [
+            ("lennard-jones", &["lennard-jones", "catenary"][..]),
+            ("dynamic", &["dynamic"][..]),
+            ("ghost", &["ghost"][..]),
+        ];
+        let tables: Vec<&str> = owners.iter().map(|o| o.0).collect();
+        for m in MODELS {
+            let want = owners
+                .iter()
+                .find(|(_, who)| who.contains(&m.name))
+                .map(|o| o.0);
+            assert_eq!(m.caps.table, want, "{}", m.name);
+        }
         for m in MODELS {
             for t in &tables {
                 let text = format!("model = \"{}\"\n[{t}]\n", m.name);

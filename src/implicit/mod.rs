@@ -859,6 +859,15 @@ mod tests {
             "the active set never engaged"
         );
         assert_eq!(st.stats.active_set_unfinished, 0);
+        // The phase times `verisph run` reports, summed over the passes: each is a sum of
+        // elapsed times, so positive. (Shard 9/10 of src/implicit missed `asm += …` → `-=` in
+        // the pass loop: nothing read the figure.)
+        println!(
+            "assembly {:.3} s, solve {:.3} s, other {:.3} s",
+            st.stats.assembly_seconds, st.stats.solve_seconds, st.stats.other_seconds
+        );
+        assert!(st.stats.assembly_seconds > 0.0 && st.stats.solve_seconds > 0.0);
+        assert!(st.stats.other_seconds > 0.0);
     }
 
     /// The implicit mode's prediction with free-slip dynamic walls: fluid moving as a whole

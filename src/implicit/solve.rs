@@ -956,6 +956,43 @@ mod tests {
                 panic!("accepted x = {x:?} with residual {r:?}");
             }
         }
+        // The limit is on the residual relative to |b|: a well-conditioned system with a right
+        // side of order 10¹² (pressures in Pa of a deep tank, squared spacings) solves to a
+        // round-off residual far above 1e-8 in absolute terms, and is accepted. (Shard 9/10 of
+        // src/implicit missed r/|b| → r % |b|, which is the absolute r here.)
+        let m = 40;
+        let mut trips = Vec::new();
+        for i in 0..m {
+            trips.push(Triplet::new(i, i, 4.0 + (i as f64).sqrt()));
+            if i + 1 < m {
+                trips.push(Triplet::new(i, i + 1, -1.0 / 3.0));
+                trips.push(Triplet::new(i + 1, i, -std::f64::consts::PI / 7.0));
+            }
+        }
+        let b: Vec<f64> = (0..m)
+            .map(|i| 1e12 * (1.0 + (i as f64 * 0.7).sin()))
+            .collect();
+        let x = lu_solve(m, &trips, &b).expect("a well-conditioned system is accepted");
+        let mut r = vec![0.0; m];
+        for e in &trips {
+            r[e.row] += e.val * x[e.col];
+        }
+        let abs = r
+            .iter()
+            .zip(&b)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let bn = b.iter().map(|v| v * v).sum::<f64>().sqrt();
+        println!(
+            "|b| = {bn:.3e}: absolute residual {abs:.3e}, relative {:.3e}",
+            abs / bn
+        );
+        assert!(
+            abs > 1e-8,
+            "the absolute residual is above the limit: {abs:e}"
+        );
+        assert!(abs / bn < 1e-14, "{:e}", abs / bn);
     }
 
     /// `accept` counts a solve whose true relative residual is within its limit (its
