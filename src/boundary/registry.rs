@@ -212,8 +212,8 @@ mod tests {
     /// Every model on both geometries, through the scene validation: a scene of the geometry
     /// with its model switched as `compare-boundaries` switches it is valid where the registry says the model applies and is refused,
     /// naming the reason, where it does not (the catenary well with no walls, the ghost images
-    /// on the curve). (Shard 9/10 of src/boundary missed the deletion of `none`'s catenary
-    /// refusal: no test loaded the well without walls.)
+    /// on the curve); and the printed pressure forms with each. (Shard 9/10 of src/boundary
+    /// missed the deletion of `none`'s catenary refusal: no test loaded the well without walls.)
     #[test]
     fn each_model_loads_or_is_refused_on_each_geometry_as_the_registry_says() {
         let mut refused = Vec::new();
@@ -247,6 +247,28 @@ mod tests {
                 ("none", "catenary-n4")
             ]
         );
+        // The printed pressure form (2.42) is refused with the mirror images (they are summed
+        // with the symmetric form only) and accepted with every other model on the box.
+        // (Shard 9/10 of src/boundary missed the deletion of Ferrari's
+        // `printed_pressure_forms: false`.)
+        let mut printed_refused = Vec::new();
+        for m in MODELS
+            .iter()
+            .filter(|m| m.refusal(WallGeometry::Box).is_none())
+        {
+            let (mut sc, src) = crate::scene::Scene::load("dam-break", &[]).unwrap();
+            sc.boundary.choice = sc.boundary.choice.switched(m.model);
+            sc.physics.pressure = crate::physics::PressureFormName::Printed242;
+            if let Err(e) = sc.validate(&src) {
+                assert!(
+                    e.to_string().contains("symmetric pressure form"),
+                    "{}: {e}",
+                    m.name
+                );
+                printed_refused.push(m.name);
+            }
+        }
+        assert_eq!(printed_refused, ["ghost", "ferrari"]);
     }
 
     /// `verisph boundaries` lists every model with its reference and how it acts (each model
