@@ -484,6 +484,20 @@ mod build {
                 d.lo,
                 d.hi
             );
+            // And not much more: the grid covers the tank, the wall particles' layers (at most
+            // ⌈R/dx⌉ dx ≤ R + dx by default) and two support radii beyond, so that a particle
+            // pushed through a wall is still searched until the guard reports it, and a
+            // particle that leaves that margin stops the run. (Shard 9/10 of src/boundary
+            // missed 2R → 2 + R in the normal-force walls' margin: only containment was checked.)
+            let margin = (0..2)
+                .map(|a| (lo[a] - d.lo[a]).max(d.hi[a] - hi[a]))
+                .fold(0.0, f64::max);
+            println!("{}: search margin {margin:.3} m", m.name);
+            assert!(
+                margin <= 3.0 * ctx.support + ctx.dx + 1e-12,
+                "{}: margin {margin} m",
+                m.name
+            );
             // Only the dynamic model adds wall particles.
             assert_eq!(
                 !parts.is_empty(),
