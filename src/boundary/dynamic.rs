@@ -325,6 +325,39 @@ mod tests {
         assert_eq!(parts.pressure[n + 2], 0.0, "negative extrapolation clamped");
     }
 
+    /// In the box the dynamic wall's particles are the shell of the fluid's cell-centred
+    /// lattice: (n_x + 2l)(n_y + 2l) − n_x n_y nodes, none inside the tank, each within l dx of
+    /// it, on the lattice's own offsets (half-integer multiples of dx from lo). (Shard 9/10 of
+    /// src/boundary missed `j < n_y` → `j == n_y` in the inside test, which fills the tank
+    /// with wall particles: the lib tests only asked for some wall particles.)
+    #[test]
+    fn the_box_wall_shell_is_the_lattice_around_the_tank() {
+        let (lo, hi, dx) = ([0.1, -0.2], [0.9, 0.4], 0.05);
+        let (nx, ny) = (16i64, 12i64);
+        for l in [1usize, 3] {
+            let pts = wall_shell(lo, hi, dx, l);
+            let li = l as i64;
+            let want = (nx + 2 * li) * (ny + 2 * li) - nx * ny;
+            let reach = l as f64 * dx + 1e-12;
+            let mut bad = 0;
+            for x in &pts {
+                let inside = x[0] > lo[0] && x[0] < hi[0] && x[1] > lo[1] && x[1] < hi[1];
+                let near = (0..2).all(|a| x[a] > lo[a] - reach && x[a] < hi[a] + reach);
+                let on_lattice = (0..2).all(|a| {
+                    let k = (x[a] - lo[a]) / dx - 0.5;
+                    (k - k.round()).abs() < 1e-9
+                });
+                bad += (inside || !near || !on_lattice) as usize;
+            }
+            println!(
+                "{l} layers: {} nodes (want {want}), {bad} misplaced",
+                pts.len()
+            );
+            assert_eq!(pts.len() as i64, want);
+            assert_eq!(bad, 0);
+        }
+    }
+
     /// On the catenary the dynamic wall's layers are offsets of the curve's arc-length sampling
     /// along the outward normal −η, layer l at (l + ½) dx: every wall particle is outside the
     /// well, at one of the distances (l + ½) dx from the curve (brute force over 2·10⁴ points of
