@@ -846,9 +846,11 @@ mod tests {
                 "particles.dx=0.02",
             ],
         );
+        let wall = std::time::Instant::now();
         for _ in 0..400 {
             s.step(1.0).unwrap();
         }
+        let wall = wall.elapsed().as_secs_f64();
         let st = s.isph.as_ref().unwrap();
         println!(
             "400 steps: {} solves, {} active-set passes, {} unfinished",
@@ -861,13 +863,18 @@ mod tests {
         assert_eq!(st.stats.active_set_unfinished, 0);
         // The phase times `verisph run` reports, summed over the passes: each is a sum of
         // elapsed times, so positive. (Shard 9/10 of src/implicit missed `asm += …` → `-=` in
-        // the pass loop: nothing read the figure.)
+        // the pass loop, and `+=` → `-=` and `+` → `-` where the step adds them to the
+        // totals: nothing read the figures.)
+        let phases = st.stats.assembly_seconds + st.stats.solve_seconds + st.stats.other_seconds;
         println!(
-            "assembly {:.3} s, solve {:.3} s, other {:.3} s",
+            "assembly {:.3} s, solve {:.3} s, other {:.3} s: {phases:.3} s of the steps' {wall:.3} s",
             st.stats.assembly_seconds, st.stats.solve_seconds, st.stats.other_seconds
         );
         assert!(st.stats.assembly_seconds > 0.0 && st.stats.solve_seconds > 0.0);
         assert!(st.stats.other_seconds > 0.0);
+        // Every interval lies inside a step (from the prediction to the end of the
+        // projection), so together they cannot exceed the steps' own wall time.
+        assert!(phases <= wall, "{phases} s of {wall} s");
     }
 
     /// The implicit mode's prediction with free-slip dynamic walls: fluid moving as a whole

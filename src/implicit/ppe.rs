@@ -438,6 +438,86 @@ mod tests {
         assert!(t.iter().all(|e| e.row == 2));
     }
 
+    /// An image's hydrostatic extension in the fluid row, under a gravity with both components:
+    /// the row's term −c (P_i − P_j − s) with s = ρ0 g·(x′ − x_j). Particle i's only partner is
+    /// one image, of a particle j far away with a known pressure (not an unknown), so the
+    /// diagonal is −c and the right side −source − c s = −source + diag ρ0 g·(x′ − x_j).
+    /// The corrected gradient's images carry the same extension. (Shard 9/10 of src/implicit
+    /// missed x′ − x_j → x′ + x_j in the row's x component: the scenes' gravity is vertical.)
+    #[test]
+    fn an_images_hydrostatic_shift_follows_a_tilted_gravity() {
+        let k = CubicSpline;
+        let h = 0.13;
+        let pos = vec![[0.0, 0.0], [5.0, 5.0]];
+        let domain = Domain::bounded([-1.0, -1.0], [6.0, 6.0]);
+        let nl = find_neighbours(&domain, Kernel::<2>::support_radius(&k, h), &pos).unwrap();
+        assert!(
+            nl.of(0).iter().all(|&j| j == 0),
+            "j is not a neighbour of i"
+        );
+        let (rho0, g) = (1000.0, [4.9, -8.5]);
+        let mass = vec![10.0; 2];
+        let image = Image {
+            j: 1,
+            x: [0.07, -0.04],
+            v: [0.0; 2],
+            vw: [0.0; 2],
+        };
+        let images = Images {
+            start: vec![0, 1, 1],
+            all: vec![image],
+        };
+        let ppe = Ppe {
+            kernel: k,
+            h,
+            eta2: crate::pairs::ETA2_FACTOR * h * h,
+            rho0,
+            gravity: g,
+            domain: &domain,
+            positions: &pos,
+            mass: &mass,
+            list: &nl,
+            n_fluid: 2,
+            images: &images,
+        };
+        let mom = ppe.moments(0, &[[0.0; 2]; 2], DivergenceForm::Correct);
+        let idx = [0, usize::MAX];
+        let mut t = Vec::new();
+        let source = 0.25;
+        let rhs = ppe.fluid_row(
+            0,
+            0,
+            &idx,
+            &mom,
+            Laplacian::ClearyMonaghan,
+            source,
+            None,
+            &mut t,
+        );
+        assert_eq!(t.len(), 1, "the diagonal only: {t:?}");
+        let diag = t[0].val;
+        let d = [image.x[0] - pos[1][0], image.x[1] - pos[1][1]];
+        let want = -source + diag * rho0 * (g[0] * d[0] + g[1] * d[1]);
+        println!("diagonal {diag:.6e}, right side {rhs:.9e} against {want:.9e}");
+        assert!(diag > 0.0);
+        assert!((rhs - want).abs() <= 1e-12 * want.abs(), "{rhs} ≠ {want}");
+        // The corrected pressure gradient sees the same extension: with P_j = 0 under g it
+        // equals the gradient without gravity and P_j = ρ0 g·(x′ − x_j) given.
+        let l = [[1.0, 0.0], [0.0, 1.0]];
+        let s = rho0 * (g[0] * d[0] + g[1] * d[1]);
+        let (under_g, _) = ppe.corrected_gradients(0, &l, &[0.0, 0.0], &[0.0, 0.0]);
+        let flat = Ppe {
+            gravity: [0.0; 2],
+            ..ppe
+        };
+        let (given, _) = flat.corrected_gradients(0, &l, &[0.0, s], &[0.0, 0.0]);
+        println!("∇P under g {under_g:?}, with the extension given {given:?}");
+        assert!(given[0].hypot(given[1]) > 0.0);
+        for a in 0..2 {
+            assert!((under_g[a] - given[a]).abs() <= 1e-12 * given[0].hypot(given[1]));
+        }
+    }
+
     /// Each source form at Δt = 0.5 s (not 1, where s/Δt = sΔt): with ∇·u* = 3, ρ_i = 990,
     /// ρ_ref = 1000, so err = 0.01, and α = 0.2, the correct source is ∇·u*/Δt + α err/Δt² =
     /// 6 + 0.008; the printed one is ∇·u*/Δt alone (its divergence form is chosen by

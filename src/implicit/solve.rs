@@ -705,6 +705,29 @@ mod tests {
         assert_eq!(st.stats.lagged_fallbacks, 0);
     }
 
+    /// `lagged-lu` renews its factors when the number of unknowns changes (a particle joined
+    /// or left the free-surface set), however few iterations the last solve took: the old
+    /// factors are of another size. The next matrix of the same size reuses them. (Shard 9/10
+    /// of src/implicit missed `no factors || count changed` → `&&`: the test above keeps n.)
+    #[test]
+    fn lagged_lu_renews_its_factors_when_the_unknowns_change() {
+        let mut st = after_first_matrix(lagged(2000), 40);
+        assert_eq!(st.stats.factorisations, 1);
+        let (unknowns, b, _, zero) = sides(41);
+        let a = tridiagonal(41, 2.5, 1.02);
+        let (x, _) = solve(&mut st, &a, &b, &zero, &unknowns, None).unwrap();
+        let renewed = st.stats.factorisations;
+        let a2 = tridiagonal(41, 2.5, 1.04);
+        solve(&mut st, &a2, &b, &x, &unknowns, None).unwrap();
+        println!(
+            "40 → 41 unknowns: {renewed} factorisations; the next 41: {}",
+            st.stats.factorisations
+        );
+        assert_eq!(renewed, 2, "not renewed for a new count");
+        assert_eq!(st.stats.factorisations, 2, "not reused at the same count");
+        assert!(relative_residual(&a, &x, &b) < 1e-14);
+    }
+
     /// LU factorises a smaller matrix after a larger one (the fluid leaving the surface set, a
     /// resumed run): each factorisation has storage of its own size (faer 0.24.4 only grows a
     /// reused one's column pointers, and its solve then fails a shape assertion).
