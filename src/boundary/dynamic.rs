@@ -258,7 +258,8 @@ mod tests {
     fn the_extrapolated_wall_pressure_is_adamis_shepard_sum_by_hand() {
         let h = 0.02;
         let k = CubicSpline;
-        let g = [0.0, -9.81];
+        // A tilted gravity, so that both components of g·(x_w − x_f) count.
+        let g = [2.0, -9.81];
         let eos = Tait::new(1000.0, 20.0, 7.0);
         let mut parts = Particles::<2>::default();
         let fluid = [
