@@ -501,6 +501,73 @@ mod tests {
         parts
     }
 
+    /// The images of particle i are exactly the reflections of the fluid particles across the
+    /// box's faces and corners that fall within the support radius of i (the contract of
+    /// `Mirror::images`), by brute force over every particle, face and corner: the same set,
+    /// each once, for every particle of a lattice in a box. (The sample of src/boundary at
+    /// shard 3/7 missed r² = x² + y² → x² − y² in the radius test: the extra images lie beyond
+    /// the support, where W and ∇W are 0, so no sum saw them.)
+    #[test]
+    fn the_box_images_are_the_reflections_within_the_support() {
+        let dx = 0.1;
+        let h = 1.3 * dx;
+        let (lo, hi) = ([0.0, 0.0], [1.0, 0.8]);
+        let parts = lattice(8, dx, [0.1, 0.0], |_| [0.0; 2]);
+        let pos = &parts.position;
+        let vel = &parts.velocity;
+        let domain = Domain::bounded([-1.0, -1.0], [2.0, 2.0]);
+        let radius = Kernel::<2>::support_radius(&CubicSpline, h);
+        let nl = find_neighbours(&domain, radius, pos).unwrap();
+        let mirror = Mirror {
+            rule: Rule::Ghost { free_slip: false },
+            shape: Shape::Box { lo, hi },
+            radius,
+        };
+        let reflect = |x: [f64; 2], faces: [Option<f64>; 2]| {
+            [0, 1].map(|a| faces[a].map_or(x[a], |w| 2.0 * w - x[a]))
+        };
+        let mut total = 0;
+        let (mut out, mut tmp) = (Vec::new(), Vec::new());
+        for i in 0..parts.len() {
+            mirror.images(i, pos, vel, &nl, parts.len(), &mut out, &mut tmp);
+            let mut got: Vec<(usize, [f64; 2])> = out.iter().map(|im| (im.j, im.x)).collect();
+            let mut want = Vec::new();
+            for (j, &xj) in pos.iter().enumerate() {
+                let mut cands = Vec::new();
+                for w in [lo[0], hi[0]] {
+                    cands.push(reflect(xj, [Some(w), None]));
+                }
+                for w in [lo[1], hi[1]] {
+                    cands.push(reflect(xj, [None, Some(w)]));
+                }
+                for wx in [lo[0], hi[0]] {
+                    for wy in [lo[1], hi[1]] {
+                        cands.push(reflect(xj, [Some(wx), Some(wy)]));
+                    }
+                }
+                for x in cands {
+                    if (pos[i][0] - x[0]).hypot(pos[i][1] - x[1]) < radius {
+                        want.push((j, x));
+                    }
+                }
+            }
+            let key = |a: &(usize, [f64; 2]), b: &(usize, [f64; 2])| {
+                a.0.cmp(&b.0)
+                    .then(a.1[0].total_cmp(&b.1[0]))
+                    .then(a.1[1].total_cmp(&b.1[1]))
+            };
+            got.sort_by(key);
+            want.sort_by(key);
+            assert_eq!(got, want, "particle {i} at {:?}", pos[i]);
+            total += got.len();
+        }
+        println!(
+            "{} particles: {total} images, each a reflection within the radius",
+            parts.len()
+        );
+        assert!(total > 100);
+    }
+
     /// A half-filled lattice beside a ghost wall sums to the density of a full lattice: the
     /// images restore the kernel support exactly (same lattice behind the wall).
     #[test]
