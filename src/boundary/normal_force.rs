@@ -236,6 +236,37 @@ mod tests {
         tight::<MonaghanKos>();
     }
 
+    /// The printed Monaghan–Kos law shares the published one's R(y) = A(1 − q)/√q and
+    /// P(x) = ½(1 + cos πx/p0) and differs in A only (SPEC §5): for an approaching particle
+    /// within the published range, printed/published = (0.01c + βc v·n)/(0.01c² + βc|v·n|)
+    /// at every y and x. (The boundary sample at shard 3/7 missed q = y/(2p0) → y·2p0 in the
+    /// printed law: its tests only asked for a force, not for its shape.)
+    #[test]
+    fn the_printed_monaghan_kos_law_differs_from_the_published_in_a_only() {
+        use crate::boundary::monaghan_kos::{MonaghanKos, MonaghanKosPrinted};
+        let s = Scales {
+            p0: 0.01,
+            h: 0.026,
+            c: 20.0,
+            beta: 1.0,
+        };
+        let vn = -0.5;
+        let want = (0.01 * s.c + s.beta * s.c * vn) / (0.01 * s.c * s.c + s.beta * s.c * vn.abs());
+        let mut worst: f64 = 0.0;
+        for y in [0.1, 0.5, 1.0, 1.7].map(|f| f * s.p0) {
+            for x in [0.0, 0.3 * s.p0, -0.8 * s.p0] {
+                let (pr, pu) = (
+                    MonaghanKosPrinted::default().magnitude(&s, y, x, vn),
+                    MonaghanKos::default().magnitude(&s, y, x, vn),
+                );
+                assert!(pu > 0.0, "published at y {y}, x {x}: {pu}");
+                worst = worst.max((pr / pu - want).abs() / want.abs());
+            }
+        }
+        println!("printed/published: want {want:.6}, worst relative deviation {worst:.1e}");
+        assert!(worst < 1e-12, "{worst:e}");
+    }
+
     /// Monaghan & Kos' law as printed (5.1–5.2) has no range: past y = 2p0 its factor 1 − q
     /// turns it into an attraction that never ends. The wall evaluates it within the published
     /// law's reach only (wall points within √((2p0)² + p0²) of the particle), so that it differs

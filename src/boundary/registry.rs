@@ -498,6 +498,30 @@ mod build {
                 "{}: margin {margin} m",
                 m.name
             );
+            // The dynamic wall's particles start in hydrostatic balance with the fluid beside
+            // them: ρ = Tait⁻¹(ρ0 g (level − y)) below the level, ρ0 above. (The boundary sample
+            // at shard 3/7 missed ρ0 g → ρ0/g there: no test read the wall's densities.)
+            if m.model == BoundaryModel::Dynamic {
+                let mut below = 0;
+                for (x, &rho) in parts.position.iter().zip(&parts.density) {
+                    let want = if x[1] < ctx.hydrostatic_level {
+                        below += 1;
+                        ctx.eos
+                            .density(1000.0 * 9.81 * (ctx.hydrostatic_level - x[1]))
+                    } else {
+                        1000.0
+                    };
+                    assert!(
+                        (rho - want).abs() <= 1e-12 * want,
+                        "at {x:?}: ρ {rho}, want {want}"
+                    );
+                }
+                println!(
+                    "dynamic: {below} wall particles below the level, ρ up to {:.4}",
+                    parts.density.iter().fold(0.0f64, |a, &b| a.max(b))
+                );
+                assert!(below > 0);
+            }
             // Only the dynamic model adds wall particles.
             assert_eq!(
                 !parts.is_empty(),

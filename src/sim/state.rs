@@ -1423,6 +1423,28 @@ mod tests {
         let mut s = Simulation::new(scene).unwrap();
         let n = s.parts.n_fluid;
         assert!(s.parts.len() > n, "the tank has wall particles");
+        // The first wall particle (index n_fluid) is a corner of the outer layer, beside no
+        // fluid: put a wall particle of the floor's inner layer first instead, so that a
+        // `i < n_fluid` that let it in would show. (The sample of src/physics at shard 9/10
+        // missed `<` → `<=` there.)
+        let inner = (n..s.parts.len())
+            .min_by(|&a, &b| {
+                let d = |k: usize| {
+                    let x = s.parts.position[k];
+                    (0..n)
+                        .map(|f| {
+                            let y = s.parts.position[f];
+                            (x[0] - y[0]).hypot(x[1] - y[1])
+                        })
+                        .fold(f64::INFINITY, f64::min)
+                };
+                d(a).total_cmp(&d(b))
+            })
+            .unwrap();
+        let p = &mut s.parts;
+        p.position.swap(n, inner);
+        p.density.swap(n, inner);
+        p.pressure.swap(n, inner);
         for v in s.parts.velocity[..n].iter_mut() {
             *v = [0.5, 0.0];
         }
