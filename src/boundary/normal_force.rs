@@ -236,6 +236,30 @@ mod tests {
         tight::<MonaghanKos>();
     }
 
+    /// Monaghan 2005's law as the dissertation prints it: 0.01 c |∂W/∂r| (1 − |x|/p0) with the
+    /// 2D cubic spline, by hand at q = y/h = 0.5 and 1.5, where ∂W/∂r = −(10/7π h³)·0.9375 and
+    /// −(10/7π h³)·0.1875 (W = (10/7πh²)(1 − 1.5q² + 0.75q³), resp. 0.25(2 − q)³). (The boundary
+    /// sample at shard 3/7 missed 0.01 c → 0.01/c: the printed law's tests only asked for a
+    /// force and its reach.)
+    #[test]
+    fn the_printed_monaghan_2005_law_by_hand() {
+        use crate::boundary::monaghan_2005::Monaghan2005Printed;
+        let s = Scales {
+            p0: 0.01,
+            h: 0.026,
+            c: 20.0,
+            beta: 1.0,
+        };
+        let sigma = 10.0 / (7.0 * std::f64::consts::PI * s.h.powi(3));
+        let x = 0.25 * s.p0;
+        for (q, f) in [(0.5, 0.9375), (1.5, 0.1875)] {
+            let got = Monaghan2005Printed::default().magnitude(&s, q * s.h, x, -0.3);
+            let want = 0.01 * s.c * sigma * f * (1.0 - 0.25);
+            println!("q = {q}: {got:.9e} by hand {want:.9e}");
+            assert!((got - want).abs() <= 1e-12 * want, "{got} ≠ {want}");
+        }
+    }
+
     /// The printed Monaghan–Kos law shares the published one's R(y) = A(1 − q)/√q and
     /// P(x) = ½(1 + cos πx/p0) and differs in A only (SPEC §5): for an approaching particle
     /// within the published range, printed/published = (0.01c + βc v·n)/(0.01c² + βc|v·n|)
