@@ -679,62 +679,69 @@ mod tests {
         let h = 1.3 * dx;
         let gamma = 3.0;
         let (lo, hi) = ([0.0, 0.0], [2.0, 2.0]);
-        let parts = lattice(20, dx, [0.0, 0.0], |x| [gamma * x[1], 0.0]);
-        let domain = Domain::bounded([-1.0, -1.0], [3.0, 3.0]);
-        let k = CubicSpline;
-        let radius = Kernel::<2>::support_radius(&k, h);
-        let nl = find_neighbours(&domain, radius, &parts.position).unwrap();
-        let prm = PairParams {
-            h,
-            eta2: 0.01 * h * h,
-            av: crate::physics::ArtificialViscosity {
-                alpha: 0.0,
-                beta: 0.0,
-                sign: crate::physics::ViscositySign::Dissipative,
-            },
-            nu: 0.1,
-        };
-        let eos = Tait::new(1.0, 10.0, 7.0);
-        let mut rates = Rates::<2>::default();
-        rates.resize(parts.len());
-        momentum::<true>(&k, &parts, &nl, &domain, &eos, &prm, &mut rates);
-        // The particles within the support of the bottom wall only (x away from the side walls,
-        // y below the top wall's reach).
-        let near_bottom: Vec<usize> = (0..parts.len())
-            .filter(|&i| {
-                let x = parts.position[i];
-                x[1] < radius && x[0] > radius && x[0] < hi[0] - radius
-            })
-            .collect();
-        let worst = |a: &[[f64; 2]]| {
-            near_bottom
-                .iter()
-                .map(|&i| a[i][0].hypot(a[i][1]))
-                .fold(0.0, f64::max)
-        };
-        let bare = worst(&rates.accel);
-        let w = MirrorWall::<CubicSpline, false, true>::new(
-            Rule::Ghost { free_slip: false },
-            Shape::Box { lo, hi },
-            prm,
-        );
-        w.add_rates(&parts, &nl, &eos, &mut rates);
-        let with_images = worst(&rates.accel);
-        let visc = worst(&rates.visc);
-        assert!(
-            near_bottom.len() >= 2 * 14,
-            "{} particles tested",
-            near_bottom.len()
-        );
-        eprintln!("laminar shear at the wall: bare {bare:.3e}, with images {with_images:.3e}");
-        assert!(
-            bare > 1.0,
-            "the truncated shear is dragged at the wall: {bare:e}"
-        );
-        assert!(
-            with_images < 1e-12 * bare && visc < 1e-12 * bare,
-            "with images: {with_images:e} (viscous part {visc:e}, bare {bare:e})"
-        );
+        // Along the floor, u = (γy, 0), and, turned by 90°, along the left wall, u = (0, γx):
+        // so both components of the images' laminar term are at work. (The boundary sample at
+        // shard 3/7 missed `dvis_y += l_y` → `*=`: the floor's shear has no y component.)
+        for wall in [1usize, 0] {
+            let along = 1 - wall;
+            let parts = lattice(20, dx, [0.0, 0.0], |x| {
+                let mut u = [0.0; 2];
+                u[along] = gamma * x[wall];
+                u
+            });
+            let domain = Domain::bounded([-1.0, -1.0], [3.0, 3.0]);
+            let k = CubicSpline;
+            let radius = Kernel::<2>::support_radius(&k, h);
+            let nl = find_neighbours(&domain, radius, &parts.position).unwrap();
+            let prm = PairParams {
+                h,
+                eta2: 0.01 * h * h,
+                av: crate::physics::ArtificialViscosity {
+                    alpha: 0.0,
+                    beta: 0.0,
+                    sign: crate::physics::ViscositySign::Dissipative,
+                },
+                nu: 0.1,
+            };
+            let eos = Tait::new(1.0, 10.0, 7.0);
+            let mut rates = Rates::<2>::default();
+            rates.resize(parts.len());
+            momentum::<true>(&k, &parts, &nl, &domain, &eos, &prm, &mut rates);
+            // The particles within the support of that wall only (away from the walls across,
+            // and beyond the reach of the wall opposite).
+            let near: Vec<usize> = (0..parts.len())
+                .filter(|&i| {
+                    let x = parts.position[i];
+                    x[wall] < radius && x[along] > radius && x[along] < hi[along] - radius
+                })
+                .collect();
+            let worst = |a: &[[f64; 2]]| {
+                near.iter()
+                    .map(|&i| a[i][0].hypot(a[i][1]))
+                    .fold(0.0, f64::max)
+            };
+            let bare = worst(&rates.accel);
+            let w = MirrorWall::<CubicSpline, false, true>::new(
+                Rule::Ghost { free_slip: false },
+                Shape::Box { lo, hi },
+                prm,
+            );
+            w.add_rates(&parts, &nl, &eos, &mut rates);
+            let with_images = worst(&rates.accel);
+            let visc = worst(&rates.visc);
+            assert!(near.len() >= 2 * 14, "{} particles tested", near.len());
+            eprintln!(
+                "laminar shear at wall {wall}: bare {bare:.3e}, with images {with_images:.3e}"
+            );
+            assert!(
+                bare > 1.0,
+                "the truncated shear is dragged at the wall: {bare:e}"
+            );
+            assert!(
+                with_images < 1e-12 * bare && visc < 1e-12 * bare,
+                "with images: {with_images:e} (viscous part {visc:e}, bare {bare:e})"
+            );
+        }
     }
 
     /// The n = 4 well sampled at 0.01 for the nearest-point search, with the support radius

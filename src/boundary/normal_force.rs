@@ -230,6 +230,11 @@ mod tests {
             );
             assert!(inside > 0.0, "{}: {inside}", L::NAME);
             assert_eq!(beyond, 0.0, "{}", L::NAME);
+            // On the wall line itself (y = 0) the published laws are singular (∝ 1/y, 1/√q): a
+            // particle there takes no force, as at d = 0 on the catenary; the put-back handles
+            // it. (The boundary sample at shard 3/7 missed q > 0 → q ≥ 0 in Monaghan 2005.)
+            let at = L::default().magnitude(&s, 0.0, 0.0, -0.5);
+            assert_eq!(at, 0.0, "{} at y = 0", L::NAME);
         }
         tight::<Monaghan2005>();
         tight::<Monaghan2005Printed>();
