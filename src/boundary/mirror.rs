@@ -582,16 +582,7 @@ mod tests {
         let k = CubicSpline;
         let nl =
             find_neighbours(&domain, Kernel::<2>::support_radius(&k, h), &parts.position).unwrap();
-        let prm = PairParams {
-            h,
-            eta2: 0.01 * h * h,
-            av: crate::physics::ArtificialViscosity {
-                alpha: 0.0,
-                beta: 0.0,
-                sign: crate::physics::ViscositySign::Dissipative,
-            },
-            nu: 0.0,
-        };
+        let prm = av_params(h, 0.0);
         for rule in [Rule::Ghost { free_slip: false }, Rule::Ferrari] {
             let w = MirrorWall::<CubicSpline, false, false>::new(rule, Shape::Box { lo, hi }, prm);
             let mut rho = vec![0.0; parts.len()];
@@ -627,16 +618,7 @@ mod tests {
         let k = CubicSpline;
         let nl =
             find_neighbours(&domain, Kernel::<2>::support_radius(&k, h), &parts.position).unwrap();
-        let prm = PairParams {
-            h,
-            eta2: 0.01 * h * h,
-            av: crate::physics::ArtificialViscosity {
-                alpha: 0.0,
-                beta: 0.0,
-                sign: crate::physics::ViscositySign::Dissipative,
-            },
-            nu: 0.0,
-        };
+        let prm = av_params(h, 0.0);
         let eos = Tait::new(1.0, 10.0, 7.0);
         let mut rates = Rates::<2>::default();
         rates.resize(parts.len());
@@ -694,14 +676,8 @@ mod tests {
             let radius = Kernel::<2>::support_radius(&k, h);
             let nl = find_neighbours(&domain, radius, &parts.position).unwrap();
             let prm = PairParams {
-                h,
-                eta2: 0.01 * h * h,
-                av: crate::physics::ArtificialViscosity {
-                    alpha: 0.0,
-                    beta: 0.0,
-                    sign: crate::physics::ViscositySign::Dissipative,
-                },
                 nu: 0.1,
+                ..av_params(h, 0.0)
             };
             let eos = Tait::new(1.0, 10.0, 7.0);
             let mut rates = Rates::<2>::default();

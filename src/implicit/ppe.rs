@@ -380,6 +380,31 @@ mod tests {
         (pos, dx, 1.3 * dx)
     }
 
+    /// A PPE with the cubic spline at h = 0.13, ρ0 = 1000 and a tilted gravity (4.9, −8.5).
+    fn tilted<'a>(
+        pos: &'a [[f64; 2]],
+        domain: &'a Domain<2>,
+        nl: &'a NeighbourList,
+        mass: &'a [f64],
+        n_fluid: usize,
+        images: &'a Images,
+    ) -> Ppe<'a, CubicSpline> {
+        let h = 0.13;
+        Ppe {
+            kernel: CubicSpline,
+            h,
+            eta2: crate::pairs::ETA2_FACTOR * h * h,
+            rho0: 1000.0,
+            gravity: [4.9, -8.5],
+            domain,
+            positions: pos,
+            mass,
+            list: nl,
+            n_fluid,
+            images,
+        }
+    }
+
     /// The wall row of Adami, Hu & Adams 2012 by hand, under a gravity with both components
     /// (a tilted tank): P_w Σ_f W_wf − Σ_f W_wf P_f = Σ_f W_wf ρ0 g·(x_w − x_f). Three fluid
     /// particles (unknowns 0 and 2; 1 is on the surface, no column) and the wall particle w = 3;
@@ -392,22 +417,9 @@ mod tests {
         let pos = vec![[0.05, 0.08], [-0.07, 0.11], [0.12, 0.02], [0.0, 0.0]];
         let domain = Domain::bounded([-1.0, -1.0], [1.0, 1.0]);
         let nl = find_neighbours(&domain, Kernel::<2>::support_radius(&k, h), &pos).unwrap();
-        let rho0 = 1000.0;
-        let g = [4.9, -8.5];
         let mass = vec![10.0; pos.len()];
-        let ppe = Ppe {
-            kernel: k,
-            h,
-            eta2: crate::pairs::ETA2_FACTOR * h * h,
-            rho0,
-            gravity: g,
-            domain: &domain,
-            positions: &pos,
-            mass: &mass,
-            list: &nl,
-            n_fluid: 3,
-            images: &NO_IMAGES,
-        };
+        let ppe = tilted(&pos, &domain, &nl, &mass, 3, &NO_IMAGES);
+        let (rho0, g) = (ppe.rho0, ppe.gravity);
         let idx = vec![0, usize::MAX, 1, 2];
         let mut t = Vec::new();
         let rhs = ppe.wall_row(3, 2, &idx, &mut t);
@@ -455,7 +467,6 @@ mod tests {
             nl.of(0).iter().all(|&j| j == 0),
             "j is not a neighbour of i"
         );
-        let (rho0, g) = (1000.0, [4.9, -8.5]);
         let mass = vec![10.0; 2];
         let image = Image {
             j: 1,
@@ -467,19 +478,8 @@ mod tests {
             start: vec![0, 1, 1],
             all: vec![image],
         };
-        let ppe = Ppe {
-            kernel: k,
-            h,
-            eta2: crate::pairs::ETA2_FACTOR * h * h,
-            rho0,
-            gravity: g,
-            domain: &domain,
-            positions: &pos,
-            mass: &mass,
-            list: &nl,
-            n_fluid: 2,
-            images: &images,
-        };
+        let ppe = tilted(&pos, &domain, &nl, &mass, 2, &images);
+        let (rho0, g) = (ppe.rho0, ppe.gravity);
         let mom = ppe.moments(0, &[[0.0; 2]; 2], DivergenceForm::Correct);
         let idx = [0, usize::MAX];
         let mut t = Vec::new();
