@@ -819,6 +819,27 @@ mod tests {
         }
     }
 
+    /// The 20 × 20 lattice (dx = 0.1, h = 1.3 dx) filling the box [0, 2]², moving at `u`, and
+    /// the accelerations its no-slip ghost images alone give it through Monaghan's artificial
+    /// viscosity (α = 1, β = 0) at sound speed `c0`: positions and accelerations.
+    fn image_viscosity(u: [f64; 2], c0: f64) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
+        let (dx, h) = (0.1, 0.13);
+        let (lo, hi) = ([0.0, 0.0], [2.0, 2.0]);
+        let domain = Domain::bounded([-1.0, -1.0], [3.0, 3.0]);
+        let w = MirrorWall::<CubicSpline, true, false>::new(
+            Rule::Ghost { free_slip: false },
+            Shape::Box { lo, hi },
+            av_params(h, 1.0),
+        );
+        let parts = lattice(20, dx, lo, |_| u);
+        let radius = Kernel::<2>::support_radius(&CubicSpline, h);
+        let nl = find_neighbours(&domain, radius, &parts.position).unwrap();
+        let mut rates = Rates::<2>::default();
+        rates.resize(parts.len());
+        w.add_rates(&parts, &nl, &Tait::new(1.0, c0, 7.0), &mut rates);
+        (parts.position, rates.accel)
+    }
+
     /// The images' artificial viscosity is Monaghan's Π_ij = −α c̄_ij μ_ij / ρ̄_ij (β = 0), with
     /// c̄_ij the mean of the two sound speeds: linear in c̄, so doubling c0 (at ρ = ρ0, where
     /// c = c0 for both) doubles the image accelerations to round-off. The lattice falls onto the
@@ -830,26 +851,7 @@ mod tests {
     /// fall speed.)
     #[test]
     fn ghost_images_viscosity_is_linear_in_the_mean_sound_speed() {
-        let dx = 0.1;
-        let h = 1.3 * dx;
-        let (lo, hi) = ([0.0, 0.0], [2.0, 2.0]);
-        let domain = Domain::bounded([-1.0, -1.0], [3.0, 3.0]);
-        let k = CubicSpline;
-        let w = MirrorWall::<CubicSpline, true, false>::new(
-            Rule::Ghost { free_slip: false },
-            Shape::Box { lo, hi },
-            av_params(h, 1.0),
-        );
-        let accel = |fall: f64, c0: f64| {
-            let parts = lattice(20, dx, [0.0, 0.0], |_| [0.0, -fall]);
-            let nl = find_neighbours(&domain, Kernel::<2>::support_radius(&k, h), &parts.position)
-                .unwrap();
-            let eos = Tait::new(1.0, c0, 7.0);
-            let mut rates = Rates::<2>::default();
-            rates.resize(parts.len());
-            w.add_rates(&parts, &nl, &eos, &mut rates);
-            rates.accel
-        };
+        let accel = |fall: f64, c0: f64| image_viscosity([0.0, -fall], c0).1;
         let (a1, a2, a3) = (accel(1.0, 10.0), accel(1.0, 20.0), accel(2.0, 10.0));
         let big = a1.iter().map(|a| a[0].hypot(a[1])).fold(0.0, f64::max);
         let off_double = |b: &[[f64; 2]]| {
@@ -876,34 +878,17 @@ mod tests {
     /// A lattice sliding along the floor at U between no-slip ghost images (u_g = −U) is
     /// dragged: with β = 0 only the images ahead of a particle approach it (v_ij·x_ij =
     /// 2U(x_i − x_j) < 0), and their Π_ij > 0 pushes it along x_ij, back and up, so the floor
-    /// row away from the side walls gets a_x < 0 and a_y > 0, both linear in U. (Shard 9/10 of src/boundary missed `dvis_x += Π_x` → `*=`, which
-    /// drops the images' x viscosity: the falling lattice above has none.)
+    /// row away from the side walls gets a_x < 0 and a_y > 0, both linear in U. (Shard 9/10
+    /// of src/boundary missed `dvis_x += Π_x` → `*=`, which drops the images' x viscosity: the
+    /// falling lattice above has none.)
     #[test]
     fn no_slip_images_drag_a_lattice_sliding_along_the_floor() {
-        let dx = 0.1;
-        let h = 1.3 * dx;
-        let (lo, hi) = ([0.0, 0.0], [2.0, 2.0]);
-        let domain = Domain::bounded([-1.0, -1.0], [3.0, 3.0]);
-        let k = CubicSpline;
-        let radius = Kernel::<2>::support_radius(&k, h);
-        let w = MirrorWall::<CubicSpline, true, false>::new(
-            Rule::Ghost { free_slip: false },
-            Shape::Box { lo, hi },
-            av_params(h, 1.0),
-        );
-        let eos = Tait::new(1.0, 10.0, 7.0);
-        let accel = |u: f64| {
-            let parts = lattice(20, dx, [0.0, 0.0], |_| [u, 0.0]);
-            let nl = find_neighbours(&domain, radius, &parts.position).unwrap();
-            let mut rates = Rates::<2>::default();
-            rates.resize(parts.len());
-            w.add_rates(&parts, &nl, &eos, &mut rates);
-            (parts.position, rates.accel)
-        };
-        let (pos, a1) = accel(1.0);
-        let (_, a2) = accel(2.0);
+        let (pos, a1) = image_viscosity([1.0, 0.0], 10.0);
+        let (_, a2) = image_viscosity([2.0, 0.0], 10.0);
+        let (dx, width) = (0.1, 2.0);
+        let radius = Kernel::<2>::support_radius(&CubicSpline, 0.13);
         let row: Vec<usize> = (0..pos.len())
-            .filter(|&i| pos[i][1] < dx && pos[i][0] > radius && pos[i][0] < hi[0] - radius)
+            .filter(|&i| pos[i][1] < dx && pos[i][0] > radius && pos[i][0] < width - radius)
             .collect();
         let drag = row
             .iter()

@@ -745,44 +745,48 @@ fn pin_unreached_groups(
     divr: impl Fn(usize) -> f64,
     surface: &mut [bool],
 ) -> u64 {
-    let mut pinned = 0;
     let mut reached: Vec<bool> = surface.to_vec();
-    let mut queue: std::collections::VecDeque<usize> = (0..nf).filter(|&i| surface[i]).collect();
-    loop {
-        while let Some(i) = queue.pop_front() {
-            for &j in nl.of(i) {
-                let j = j as usize;
-                if j < nf && !reached[j] {
-                    reached[j] = true;
-                    queue.push_back(j);
-                }
-            }
-        }
-        let Some(seed) = (0..nf).find(|&i| !reached[i]) else {
-            break;
-        };
-        // The unreached group of `seed`: pin its particle of lowest ∇·r.
-        let mut group = vec![seed];
-        let mut seen = vec![seed];
+    let mut todo: Vec<usize> = (0..nf).filter(|&i| surface[i]).collect();
+    flood_fluid(nl, nf, &mut reached, &mut todo, |_| {});
+    // Every particle left unreached seeds a group; groups are found in index order, so the
+    // search for the next seed resumes after the last one.
+    let (mut pinned, mut next) = (0, 0);
+    while let Some(seed) = (next..nf).find(|&i| !reached[i]) {
+        next = seed + 1;
         reached[seed] = true;
-        while let Some(i) = seen.pop() {
-            for &j in nl.of(i) {
-                let j = j as usize;
-                if j < nf && !reached[j] {
-                    reached[j] = true;
-                    group.push(j);
-                    seen.push(j);
-                }
+        // The group's particle of lowest ∇·r, ties to the lower index.
+        let mut pin = seed;
+        todo.push(seed);
+        flood_fluid(nl, nf, &mut reached, &mut todo, |j| {
+            if divr(j).total_cmp(&divr(pin)).then(j.cmp(&pin)).is_lt() {
+                pin = j;
             }
-        }
-        let pin = *group
-            .iter()
-            .min_by(|&&a, &&b| divr(a).total_cmp(&divr(b)).then(a.cmp(&b)))
-            .unwrap_or(&seed);
+        });
         surface[pin] = true;
         pinned += 1;
     }
     pinned
+}
+
+/// Marks every fluid particle (index below `nf`) reachable through `nl` from those in `todo` as
+/// `reached`, calling `visit` on each newly reached one; `todo` is left empty.
+fn flood_fluid(
+    nl: &crate::neighbours::NeighbourList,
+    nf: usize,
+    reached: &mut [bool],
+    todo: &mut Vec<usize>,
+    mut visit: impl FnMut(usize),
+) {
+    while let Some(i) = todo.pop() {
+        for &j in nl.of(i) {
+            let j = j as usize;
+            if j < nf && !reached[j] {
+                reached[j] = true;
+                visit(j);
+                todo.push(j);
+            }
+        }
+    }
 }
 
 #[cfg(test)]
