@@ -328,6 +328,37 @@ mod tests {
         assert_eq!(super::ratio_pow(2.0, 7.0), 128.0);
     }
 
+    /// c(ρ) = √(dP/dρ) (Monaghan 1994; Batchelor's Tait form): checked against a central
+    /// difference of the pressure, an independent path through `pressure`, away from ρ0 where
+    /// the exponent (γ − 1)/2 matters. The difference's error is (δ²/6)·P‴/P′ = 5e-10 of c² at
+    /// δ = 1e-5 ρ0, its round-off ≈ 1e-11; the bound 1e-7 is far below the 3–24 % by which
+    /// the exponent 1/(2(γ − 1)) instead of (γ − 1)/2 moves c at ρ/ρ0 = 0.97 and 1.1.
+    #[test]
+    fn the_sound_speed_is_the_root_of_the_pressure_slope() {
+        for &gamma in &[7.0, 1.4] {
+            let eos = super::Tait::new(1000.0, 20.0, gamma);
+            for &r in &[0.97, 1.0, 1.03, 1.1] {
+                let rho = 1000.0 * r;
+                let d = 1e-5 * 1000.0;
+                let slope = (eos.pressure(rho + d) - eos.pressure(rho - d)) / (2.0 * d);
+                let c = eos.sound_speed(rho);
+                let err = (c * c - slope).abs() / slope;
+                println!(
+                    "γ = {gamma}, ρ/ρ0 = {r}: c = {c:.9} m/s, |c² − dP/dρ|/(dP/dρ) = {err:.1e}"
+                );
+                assert!(
+                    err < 1e-7,
+                    "γ = {gamma}, ρ/ρ0 = {r}: c² = {} vs dP/dρ = {slope}",
+                    c * c
+                );
+            }
+        }
+        // By hand at γ = 7: c0 (ρ/ρ0)³.
+        let eos = super::Tait::new(1000.0, 20.0, 7.0);
+        let c = eos.sound_speed(1100.0);
+        assert!((c - 20.0 * 1.1f64.powi(3)).abs() < 1e-12, "c(1.1 ρ0) = {c}");
+    }
+
     #[test]
     fn pow_m1_is_the_exact_polynomial_for_an_integer_exponent() {
         for &a in &[3e-4, -7e-4, 0.02, -0.3] {
