@@ -544,7 +544,7 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
             break;
         }
         passes += 1;
-        if passes >= state::ACTIVE_SET_PASSES {
+        if passes >= st.active_set_limit {
             st.stats.active_set_unfinished += 1;
             break;
         }
@@ -879,6 +879,32 @@ mod tests {
         // Every interval lies inside a step (from the prediction to the end of the
         // projection), so together they cannot exceed the steps' own wall time.
         assert!(phases <= wall, "{phases} s of {wall} s");
+        // The limit of passes: with one solve a step, a step whose set changes is counted
+        // unfinished and re-solves nothing. (Sample 5/7 of src/implicit missed `passes += 1` →
+        // `*= 1`: no step of the dam break reaches the default limit of 16.)
+        let mut s = crate::sim::state::scene_sim(
+            "dam-break",
+            &[
+                "integrator.scheme=\"isph\"",
+                "integrator.isph.surface=\"extended\"",
+                "boundary.model=\"ghost\"",
+                "boundary.lennard-jones=",
+                "particles.dx=0.02",
+            ],
+        );
+        s.isph.as_mut().unwrap().active_set_limit = 1;
+        let mut steps = 0;
+        while steps < 400 && s.isph.as_ref().unwrap().stats.active_set_unfinished == 0 {
+            s.step(1.0).unwrap();
+            steps += 1;
+        }
+        let st = s.isph.as_ref().unwrap();
+        println!(
+            "limit 1: first unfinished step {steps}, {} active-set passes",
+            st.stats.active_set_passes
+        );
+        assert_eq!(st.stats.active_set_unfinished, 1);
+        assert_eq!(st.stats.active_set_passes, 0);
     }
 
     /// The implicit mode's prediction with free-slip dynamic walls: fluid moving as a whole
@@ -1038,6 +1064,76 @@ mod tests {
         }
         assert!(st.stats.shift_capped >= capped.len() as u64);
         assert!((st.stats.max_shift - 0.1).abs() < 1e-12);
+    }
+
+    /// Shifting counts the mirror images in the concentration gradient (Lind et al. 2012 sum
+    /// over the wall's contribution too). In the hydrostatic tank with ghost walls the fluid
+    /// is a cell-centred lattice whose images across the floor and the side walls continue it,
+    /// so below the top's support every particle's support is a complete, symmetric lattice
+    /// and its gradient cancels pair by pair: the shift is round-off (bound 1e-12 h; measured
+    /// 0). Without the images the particles within R/2 of a wall are pushed off it, by at
+    /// least 3.9e-2 h at Δt = 1 ms and |u| = 1 m/s, as the top's layer is. (Sample 5/7 of src/implicit missed
+    /// x_i − x_image → x_i + x_image here: the slanted-surface test has no walls.)
+    #[test]
+    fn shifting_next_to_mirror_walls_counts_the_images() {
+        let mut s = crate::sim::state::scene_sim(
+            "hydrostatic-tank",
+            &[
+                "integrator.scheme=\"isph\"",
+                "boundary.model=\"ghost\"",
+                "particles.dx=0.025",
+            ],
+        );
+        let nf = s.parts.n_fluid;
+        for v in s.parts.velocity[..nf].iter_mut() {
+            *v = [1.0, 0.0];
+        }
+        let radius = Kernel::<2>::support_radius(&CubicSpline, s.prm.h);
+        s.nl = crate::neighbours::find_neighbours(&s.domain, radius, &s.parts.position).unwrap();
+        let mut st = s.isph.take().unwrap();
+        assert!(st.mirror.is_some(), "ghost walls make images");
+        let start = s.parts.position.clone();
+        let inner = vec![true; nf];
+        let h = s.prm.h;
+        let moved = |s: &mut Simulation, st: &mut IsphState| {
+            s.parts.position.clone_from(&start);
+            shift::<CubicSpline>(s, st, 1e-3, &inner);
+            (0..nf)
+                .map(|i| {
+                    let (a, b) = (s.parts.position[i], start[i]);
+                    (a[0] - b[0]).hypot(a[1] - b[1]) / h
+                })
+                .collect::<Vec<f64>>()
+        };
+        let with = moved(&mut s, &mut st);
+        st.mirror = None;
+        let without = moved(&mut s, &mut st);
+        // The fluid's top is at y = 0.5 m; its support is the layer within R of it.
+        let below = |i: usize| start[i][1] < 0.5 - radius;
+        // Within R/2 of a wall: the particle's own image is within its support.
+        let near_wall = |i: usize| {
+            let [x, y] = start[i];
+            let r = 0.5 * radius;
+            below(i) && (y < r || x < r || x > 0.5 - r)
+        };
+        let worst = (0..nf)
+            .filter(|&i| below(i))
+            .map(|i| with[i])
+            .fold(0.0, f64::max);
+        let top = (0..nf)
+            .filter(|&i| !below(i))
+            .map(|i| with[i])
+            .fold(0.0, f64::max);
+        let bare = (0..nf)
+            .filter(|&i| near_wall(i))
+            .map(|i| without[i])
+            .fold(f64::INFINITY, f64::min);
+        println!(
+            "shift / h: below the top's support ≤ {worst:.2e} with the images; next to the walls ≥ {bare:.2e} without them; at the top up to {top:.2e}"
+        );
+        assert!(top > 1e-6, "the shift is active at the top: {top:e}");
+        assert!(bare > 1e-6, "a wall's missing rows push: {bare:e}");
+        assert!(worst < 1e-12, "{worst:e}");
     }
 
     /// Groups of fluid particles that no surface particle reaches get one pin each, at their

@@ -143,6 +143,9 @@ pub struct IsphState {
     pub q: Vec<f64>,
     /// The step's reused buffers.
     pub(crate) work: super::Work,
+    /// The most solves of a step's active set: [`ACTIVE_SET_PASSES`] (a field so that a test
+    /// can reach the limit).
+    pub(crate) active_set_limit: u64,
 }
 
 impl IsphState {
@@ -196,6 +199,7 @@ impl IsphState {
             lagged_iterations: 0,
             q: Vec::new(),
             work: Default::default(),
+            active_set_limit: ACTIVE_SET_PASSES,
         }
     }
 }
