@@ -359,6 +359,36 @@ mod tests {
         assert!((c - 20.0 * 1.1f64.powi(3)).abs() < 1e-12, "c(1.1 ρ0) = {c}");
     }
 
+    /// The specific internal energy is the work of compression: u(ρ0) = 0 and du/dρ = P/ρ², so
+    /// that du/dt = (P/ρ²) dρ/dt (Monaghan 1992, the energy equation of the Tait fluid). Checked
+    /// with a background pressure and with the clamp (below ρ0 only p_b works), du/dρ by a
+    /// central difference (error (δ²/6)u‴/u′ ≈ 1e-9 at δ = 1e-5 ρ0, round-off ≈ 1e-9 of
+    /// P/ρ²; bound 1e-6). (Sample 5/7 of src/physics missed 1/ρ0 → 1 % ρ0 in the background's
+    /// term: no scene with a background pressure reads the energy.)
+    #[test]
+    fn the_internal_energy_is_the_work_of_compression() {
+        for &(background, clamp) in &[(0.0, false), (5e3, false), (5e3, true)] {
+            let mut eos = super::Tait::new(1000.0, 20.0, 7.0);
+            eos.background = background;
+            eos.clamp = clamp;
+            assert_eq!(
+                eos.internal_energy(1000.0),
+                0.0,
+                "p_b = {background}, clamp {clamp}"
+            );
+            for &r in &[0.97, 1.03] {
+                let rho = 1000.0 * r;
+                let d = 1e-5 * 1000.0;
+                let slope =
+                    (eos.internal_energy(rho + d) - eos.internal_energy(rho - d)) / (2.0 * d);
+                let want = eos.pressure(rho) / (rho * rho);
+                let err = (slope - want).abs() / want.abs();
+                println!("p_b = {background}, clamp {clamp}, ρ/ρ0 = {r}: du/dρ {slope:.9e}, P/ρ² {want:.9e}, relative {err:.1e}");
+                assert!(err < 1e-6, "p_b = {background}, clamp {clamp}, ρ/ρ0 = {r}");
+            }
+        }
+    }
+
     #[test]
     fn pow_m1_is_the_exact_polynomial_for_an_integer_exponent() {
         for &a in &[3e-4, -7e-4, 0.02, -0.3] {
