@@ -95,10 +95,21 @@ fn lagged_pair(
         return Ok(None);
     };
     let mut out = [Vec::new(), Vec::new()];
+    let mut r = [0.0; 2];
     for c in 0..2 {
         out[c] = (0..n).map(|i| x[(i, c)] * bn[c]).collect();
-        let r = residual(a, &out[c], b[c]) / bn[c];
-        accept(st, &fail, r, 10.0 * spec.tolerance, k)?;
+        r[c] = residual(a, &out[c], b[c]) / bn[c];
+    }
+    // BiCGSTAB's recursive residual can fall below the tolerance while the true one stays
+    // above it (the residual gap, near round-off with old factors): fresh factors then.
+    let limit = 10.0 * spec.tolerance;
+    if r.iter().any(|r| !(*r <= limit)) {
+        st.stats.lagged_fallbacks += 1;
+        factorise(st, a, unknowns, &fail)?;
+        return Ok(None);
+    }
+    for r in r {
+        accept(st, &fail, r, limit, k)?;
     }
     st.stats.last_history = history;
     st.stats.pair_solves += 1;
@@ -196,6 +207,16 @@ fn solve_one(
                 if let Some(lu) = factors(st) {
                     let pre = LaggedLu::new(lu, &st.lu_unknowns, unknowns, a);
                     let (xs, res, history) = krylov_one(&spec, a, b, guess, &pre, false);
+                    // Converged by its own (recursive) residual but not by the true one (the
+                    // residual gap): a fallback, as when it did not converge.
+                    let res = res.and_then(|k| {
+                        let r = residual(a, &xs, b) / bn;
+                        if r <= 10.0 * spec.tolerance {
+                            Ok(k)
+                        } else {
+                            Err(format!("true residual {r:.3e}"))
+                        }
+                    });
                     if let Ok(k) = res {
                         if refactor {
                             st.stats.last_history = history;
@@ -774,6 +795,59 @@ mod tests {
         );
         assert_eq!((st.stats.lagged_fallbacks, st.stats.factorisations), (2, 3));
         assert!(r[0] < 1e-14 && r[1] < 1e-14, "{r:?}");
+    }
+
+    /// The residual gap: with old factors that precondition the new matrix poorly
+    /// (`tridiagonal(40, 2.5, 1.5)`, no longer diagonally dominant, after the factors of
+    /// s = 1.0) and a tolerance near round-off (1e-15, which a scene may set), BiCGSTAB's own
+    /// recursive residual meets the tolerance while the true residual misses the limit
+    /// 10 × tolerance (6.5e-14 for one side, 5.3e-11 for the pair's worse column). lagged-lu
+    /// then renews its factors and solves by LU, for a pair and for one side, counted as a
+    /// fallback; before 2026-12-24 the run stopped with a residual error there. (Sample 5/7 of
+    /// src/implicit missed 10 × tolerance → 10 / tolerance in the pair's check, which was
+    /// listed as unreachable on 2026-12-22.)
+    #[test]
+    fn lagged_lu_renews_its_factors_when_the_true_residual_misses() {
+        let n = 40;
+        let (unknowns, b, bq, zero) = sides(n);
+        let a2 = tridiagonal(n, 2.5, 1.5);
+        let fresh = |pair: bool| {
+            let mut st = after_first_matrix(lagged(2000), n);
+            st.spec.tolerance = 1e-15;
+            if !pair {
+                // The premise: the old factors' BiCGSTAB reports convergence with a true
+                // residual far above the tolerance.
+                let lu = factors(&st).unwrap();
+                let pre = LaggedLu::new(lu, &st.lu_unknowns, &unknowns, &a2);
+                let (xs, res, _) = krylov_one(&st.spec, &a2, &b, &zero, &pre, false);
+                let r = relative_residual(&a2, &xs, &b);
+                println!("old factors' BiCGSTAB: {res:?} iterations, true residual {r:.2e}");
+                assert!(res.is_ok() && r > 10.0 * st.spec.tolerance, "{res:?} {r:e}");
+            }
+            st
+        };
+        // The fresh factors' solutions are the `lu` solver's, bit for bit.
+        let mut lu = IsphState::with(crate::scene::IsphSpec::default(), None);
+        let (x_lu, xq_lu) = solve(&mut lu, &a2, &b, &zero, &unknowns, Some((&bq, &zero))).unwrap();
+        let xq_lu = xq_lu.unwrap();
+        let mut st = fresh(false);
+        let (x1, _) = solve(&mut st, &a2, &b, &zero, &unknowns, None).unwrap();
+        let one = (st.stats.lagged_fallbacks, st.stats.factorisations);
+        let mut st = fresh(true);
+        let (x2, xq2) = solve(&mut st, &a2, &b, &zero, &unknowns, Some((&bq, &zero))).unwrap();
+        println!(
+            "LU's true residuals {:.2e}, {:.2e}; (fallbacks, factorisations): one side {one:?}, pair {:?}, pair solves {}",
+            relative_residual(&a2, &x_lu, &b),
+            relative_residual(&a2, &xq_lu, &bq),
+            (st.stats.lagged_fallbacks, st.stats.factorisations),
+            st.stats.pair_solves
+        );
+        assert_eq!(one, (1, 2));
+        assert_eq!((st.stats.lagged_fallbacks, st.stats.factorisations), (1, 2));
+        assert_eq!(st.stats.pair_solves, 0);
+        assert_eq!(x1, x_lu);
+        assert_eq!(x2, x_lu);
+        assert_eq!(xq2.unwrap(), xq_lu);
     }
 
     /// A zero right side (no pressure, or no density error) with lagged-lu: its solution is 0
