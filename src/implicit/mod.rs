@@ -516,18 +516,16 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
         } else {
             Vec::new()
         };
-        (x, xq) = if m > 0 {
-            solve(
-                st,
-                &a,
-                &b,
-                &guess,
-                &idx,
-                together.then_some((&bq[..], &guess_q[..])),
-            )?
-        } else {
-            (Vec::new(), None)
-        };
+        // No unknowns (every particle pinned or on the surface): `solve` returns the empty
+        // solutions of the zero right sides without a solve.
+        (x, xq) = solve(
+            st,
+            &a,
+            &b,
+            &guess,
+            &idx,
+            together.then_some((&bq[..], &guess_q[..])),
+        )?;
         t_pass = Instant::now();
         solve_seconds += (t_pass - t_solve).as_secs_f64();
         if !extended {
