@@ -766,6 +766,21 @@ mod tests {
             assert!(r < 1e-14, "n = {n}: {r}");
         }
         assert_eq!(st.stats.factorisations, 3);
+        // Three patterns: no symbolic factorisation reused. A fourth matrix of the last
+        // pattern (other values) reuses it and is solved as well. (Sample 5/7 of src/implicit
+        // missed the reuse arm deleted: nothing read the count.)
+        assert_eq!(st.stats.symbolic_reused, 0);
+        let a = tridiagonal(25, 2.9, 1.2);
+        let b: Vec<f64> = (0..25).map(|i| 1.0 + i as f64).collect();
+        let unknowns: Vec<usize> = (0..25).collect();
+        let (x, _) = solve(&mut st, &a, &b, &vec![0.0; 25], &unknowns, None).unwrap();
+        let r = relative_residual(&a, &x, &b);
+        println!(
+            "same pattern, new values: residual {r:.2e}, symbolic reused {}",
+            st.stats.symbolic_reused
+        );
+        assert!(r < 1e-14, "{r}");
+        assert_eq!((st.stats.factorisations, st.stats.symbolic_reused), (4, 1));
     }
 
     /// When BiCGSTAB does not converge with the old factors, the matrix is factorised and

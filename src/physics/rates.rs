@@ -615,5 +615,37 @@ mod tests {
         );
         assert!(scale > 1.0, "the viscous terms must be active: {scale}");
         assert!(worst <= 1e-10 * scale, "{worst:e} of {scale:e}");
+        // Wall particles get no rates, the first (index n_fluid, beside the fluid here)
+        // included, though the fluid beside them is dragged by them. (Sample 5/7 of
+        // src/physics missed `i < n_fluid` → `<=` in the grad-h pass.)
+        let mut walled = parts.clone();
+        for a in 0..14 {
+            let x = [(a as f64 + 0.5) * dx, -0.5 * dx];
+            walled.push(Kind::Wall, x, [0.0, 0.0], rho0, rho0 * dx * dx);
+        }
+        let nw = walled.len();
+        let radius = Kernel::<2>::support_radius(&k, h);
+        let nlw = find_neighbours(&domain, radius, &walled.position).unwrap();
+        assert!(
+            nlw.of(n).iter().any(|&j| (j as usize) < n),
+            "the first wall has fluid beside it"
+        );
+        let mut rates = Rates::default();
+        rates.resize(nw);
+        let (hs, omega) = (vec![h; nw], vec![1.3; nw]);
+        pair_rates_gradh::<_, true, true, 2>(
+            &k, &walled, &nlw, &domain, &eos, &prm, &hs, &omega, &mut rates,
+        );
+        let drag = (0..n)
+            .map(|i| (rates.visc[i][0] - gradh.visc[i][0]).abs())
+            .fold(0.0, f64::max);
+        println!(
+            "a wall row beside the patch: the fluid's viscous a_x changes by up to {drag:.3e} m/s²"
+        );
+        assert!(drag > 1.0, "{drag:e}");
+        assert!(rates.accel[n..]
+            .iter()
+            .chain(&rates.visc[n..])
+            .all(|a| *a == [0.0; 2]));
     }
 }
