@@ -1012,6 +1012,10 @@ mod tests {
         solve(&mut st, &a_old, &[1.0, 1.0, 1.0], &[0.0; 3], &old, None).unwrap();
         let a_new = tridiagonal(3, 4.0, 1.0);
         let pre = LaggedLu::new(factors(&st).unwrap(), &st.lu_unknowns, &new, &a_new);
+        // A square operator of the new system's size (faer's `LinOp` contract; faer 0.24's
+        // BiCGSTAB reads the matrix's dimensions, not the preconditioner's, so no solve shows
+        // it: sample 5/7 of src/implicit missed `nrows` → 0).
+        assert_eq!((pre.nrows(), pre.ncols()), (a_new.nrows(), a_new.ncols()));
         let v = [5.0, 7.0, 11.0]; // new unknowns 0 (particle 2), 1 (particle 3), 2 (particle 1)
         let mut out = faer::Mat::<f64>::zeros(3, 1);
         let rhs = faer::Mat::<f64>::from_fn(3, 1, |i, _| v[i]);
