@@ -865,6 +865,77 @@ mod tests {
         assert_eq!(xq2.unwrap(), xq_lu);
     }
 
+    /// lagged-lu's pair is scaled column by column to unit norm and its true residuals are
+    /// relative to each side's norm: right sides of norm ~1e-7 and ~1e9 are solved together
+    /// alike (no fallback), each to the tolerance. (Sample 5/7 of src/implicit missed the
+    /// norm's x·x → x/x, which takes √n for the norm: the unit tests' sides were of order 1.)
+    #[test]
+    fn the_lagged_pair_is_relative_to_each_sides_norm() {
+        let n = 40;
+        let (unknowns, b, bq, zero) = sides(n);
+        let a2 = tridiagonal(n, 2.5, 1.05);
+        for scale in [1e-8, 1e8] {
+            let mut st = after_first_matrix(lagged(2000), n);
+            let bs: Vec<f64> = b.iter().map(|v| v * scale).collect();
+            let bqs: Vec<f64> = bq.iter().map(|v| v * scale).collect();
+            let (x, xq) = solve(&mut st, &a2, &bs, &zero, &unknowns, Some((&bqs, &zero))).unwrap();
+            let r = [
+                relative_residual(&a2, &x, &bs),
+                relative_residual(&a2, &xq.unwrap(), &bqs),
+            ];
+            println!(
+                "sides × {scale:e}: relative residuals {:.2e}, {:.2e}; pair solves {}, fallbacks {}",
+                r[0], r[1], st.stats.pair_solves, st.stats.lagged_fallbacks
+            );
+            assert_eq!((st.stats.pair_solves, st.stats.lagged_fallbacks), (1, 0));
+            assert!(r.iter().all(|&r| r <= 10.0 * st.spec.tolerance), "{r:?}");
+        }
+    }
+
+    /// BiCGSTAB with Jacobi (no factors to fall back to) at a tolerance that the true residual
+    /// cannot reach (1e-14 on `tridiagonal(40, 2.5, 1.5)`): its recursive residual converges,
+    /// the true one stays at 2.8e-13, above the limit 10 × tolerance, and the solve is an
+    /// error naming both. (Sample 5/7 of src/implicit missed the limit 10 × tolerance →
+    /// 10 + tolerance: every unit test's solve converged to its limit.)
+    #[test]
+    fn an_iterative_solve_that_misses_its_true_residual_is_an_error() {
+        let n = 40;
+        let (unknowns, b, _, zero) = sides(n);
+        let spec = crate::scene::IsphSpec {
+            solver: PpeSolver::Bicgstab,
+            tolerance: 1e-14,
+            max_iterations: 2000,
+            ..Default::default()
+        };
+        let mut st = IsphState::with(spec, None);
+        let e = solve(
+            &mut st,
+            &tridiagonal(n, 2.5, 1.5),
+            &b,
+            &zero,
+            &unknowns,
+            None,
+        )
+        .unwrap_err()
+        .to_string();
+        println!("{e}");
+        assert!(
+            e.contains("true relative residual") && e.contains("above 1.0e-13"),
+            "{e}"
+        );
+        // The same system at the default tolerance (1e-9) is solved.
+        st.spec.tolerance = 1e-9;
+        solve(
+            &mut st,
+            &tridiagonal(n, 2.5, 1.5),
+            &b,
+            &zero,
+            &unknowns,
+            None,
+        )
+        .unwrap();
+    }
+
     /// A zero right side (no pressure, or no density error) with lagged-lu: its solution is 0
     /// and the other side is still solved, with the old factors' BiCGSTAB, without a fallback.
     #[test]
