@@ -905,6 +905,47 @@ mod tests {
         assert_eq!(st.stats.active_set_passes, 0);
     }
 
+    /// With the extended surface condition the volume correction is solved once a step, after
+    /// the active set has settled (with the last pass's matrix), not at every pass: a step
+    /// makes at most passes + 2 solves (the pressure at each pass, then the correction, when
+    /// its side is not zero), and a step with passes does solve its correction. (Sample 5/7 of
+    /// src/implicit missed `!extended && β > 0` → `||`, which solves the correction at every
+    /// pass: the same answer at a higher cost.)
+    #[test]
+    fn the_volume_correction_is_solved_once_after_the_active_set() {
+        let mut s = crate::sim::state::scene_sim(
+            "dam-break",
+            &[
+                "integrator.scheme=\"isph\"",
+                "integrator.isph.surface=\"extended\"",
+                "boundary.model=\"ghost\"",
+                "boundary.lennard-jones=",
+                "particles.dx=0.02",
+            ],
+        );
+        assert!(s.isph.as_ref().unwrap().spec.volume_correction > 0.0);
+        let (mut most, mut with_passes) = (0, 0);
+        for k in 0..100 {
+            let before = s.isph.as_ref().unwrap().stats.clone();
+            s.step(1.0).unwrap();
+            let st = &s.isph.as_ref().unwrap().stats;
+            let (solves, passes) = (
+                st.solves - before.solves,
+                st.active_set_passes - before.active_set_passes,
+            );
+            assert!(
+                solves <= passes + 2,
+                "step {k}: {solves} solves, {passes} passes"
+            );
+            most = most.max(solves);
+            if passes > 0 && solves == passes + 2 {
+                with_passes += 1;
+            }
+        }
+        println!("100 steps: at most {most} solves a step; {with_passes} steps with passes solved their correction");
+        assert!(with_passes > 0);
+    }
+
     /// The implicit mode's prediction with free-slip dynamic walls: fluid moving as a whole
     /// along the walls gets gravity only (no viscous drag from the wall particles), while the
     /// default no-slip walls drag it backwards.
