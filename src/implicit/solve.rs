@@ -103,7 +103,7 @@ fn lagged_pair(
     // BiCGSTAB's recursive residual can fall below the tolerance while the true one stays
     // above it (the residual gap, near round-off with old factors): fresh factors then.
     let limit = 10.0 * spec.tolerance;
-    if r.iter().any(|r| !(*r <= limit)) {
+    if r.iter().any(|r| r.is_nan() || *r > limit) {
         st.stats.lagged_fallbacks += 1;
         factorise(st, a, unknowns, &fail)?;
         return Ok(None);
@@ -773,7 +773,7 @@ mod tests {
         let a = tridiagonal(25, 2.9, 1.2);
         let b: Vec<f64> = (0..25).map(|i| 1.0 + i as f64).collect();
         let unknowns: Vec<usize> = (0..25).collect();
-        let (x, _) = solve(&mut st, &a, &b, &vec![0.0; 25], &unknowns, None).unwrap();
+        let (x, _) = solve(&mut st, &a, &b, &[0.0; 25], &unknowns, None).unwrap();
         let r = relative_residual(&a, &x, &b);
         println!(
             "same pattern, new values: residual {r:.2e}, symbolic reused {}",
