@@ -239,3 +239,24 @@ pub fn pair_rates_half<K, Dd, const FS: bool>(
         });
     debug_assert_eq!(out.accel.len(), n);
 }
+
+#[cfg(test)]
+mod tests {
+    /// The chunk length is the README's rule, n/32 between 1 024 and 16 384 (so that two
+    /// threads share about 32 chunks at 1e5 fluid particles). The sums are the same on any
+    /// thread count for any chunk length, so only this rule pins which one a run uses; the
+    /// tests of the pass itself set their own (`HalfScratch::chunk`). (Sample 5/7 of
+    /// src/physics missed n/32 → n·32.)
+    #[test]
+    fn the_chunk_length_is_a_32nd_of_the_fluid_within_its_bounds() {
+        for (n, want) in [
+            (1_000, 1_024),
+            (10_000, 1_024),
+            (100_000, 3_125),
+            (320_000, 10_000),
+            (1_000_000, 16_384),
+        ] {
+            assert_eq!(super::chunk_len(n), want, "n = {n}");
+        }
+    }
+}
