@@ -832,13 +832,10 @@ mod tests {
         assert!((0.9..=1.0).contains(&fy), "y: {fy}");
     }
 
-    /// The extended surface condition's active set (surface unknowns solved to P < 0 set to
-    /// P = 0 and the system solved again) on the dam break: it engages (the collapsing
-    /// column's surface rows go negative at some steps) and each step's set settles within
-    /// its limit of passes, i.e. a step re-solves only while the set changes.
-    #[test]
-    fn the_active_set_re_solves_only_while_it_changes() {
-        let mut s = crate::sim::state::scene_sim(
+    /// The dam break at dx = 0.02 in implicit mode with the extended surface condition and
+    /// ghost walls: the active set engages within its first 100 steps.
+    fn extended_dam_break() -> Simulation {
+        crate::sim::state::scene_sim(
             "dam-break",
             &[
                 "integrator.scheme=\"isph\"",
@@ -847,7 +844,16 @@ mod tests {
                 "boundary.lennard-jones=",
                 "particles.dx=0.02",
             ],
-        );
+        )
+    }
+
+    /// The extended surface condition's active set (surface unknowns solved to P < 0 set to
+    /// P = 0 and the system solved again) on the dam break: it engages (the collapsing
+    /// column's surface rows go negative at some steps) and each step's set settles within
+    /// its limit of passes, i.e. a step re-solves only while the set changes.
+    #[test]
+    fn the_active_set_re_solves_only_while_it_changes() {
+        let mut s = extended_dam_break();
         let wall = std::time::Instant::now();
         for _ in 0..400 {
             s.step(1.0).unwrap();
@@ -880,16 +886,7 @@ mod tests {
         // The limit of passes: with one solve a step, a step whose set changes is counted
         // unfinished and re-solves nothing. (Sample 5/7 of src/implicit missed `passes += 1` →
         // `*= 1`: no step of the dam break reaches the default limit of 16.)
-        let mut s = crate::sim::state::scene_sim(
-            "dam-break",
-            &[
-                "integrator.scheme=\"isph\"",
-                "integrator.isph.surface=\"extended\"",
-                "boundary.model=\"ghost\"",
-                "boundary.lennard-jones=",
-                "particles.dx=0.02",
-            ],
-        );
+        let mut s = extended_dam_break();
         s.isph.as_mut().unwrap().active_set_limit = 1;
         let mut steps = 0;
         while steps < 400 && s.isph.as_ref().unwrap().stats.active_set_unfinished == 0 {
@@ -913,16 +910,7 @@ mod tests {
     /// pass: the same answer at a higher cost.)
     #[test]
     fn the_volume_correction_is_solved_once_after_the_active_set() {
-        let mut s = crate::sim::state::scene_sim(
-            "dam-break",
-            &[
-                "integrator.scheme=\"isph\"",
-                "integrator.isph.surface=\"extended\"",
-                "boundary.model=\"ghost\"",
-                "boundary.lennard-jones=",
-                "particles.dx=0.02",
-            ],
-        );
+        let mut s = extended_dam_break();
         assert!(s.isph.as_ref().unwrap().spec.volume_correction > 0.0);
         let (mut most, mut with_passes) = (0, 0);
         for k in 0..100 {

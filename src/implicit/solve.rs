@@ -667,6 +667,23 @@ mod tests {
         residual(a, x, b) / b.iter().map(|v| v * v).sum::<f64>().sqrt()
     }
 
+    /// The relative residuals of `a`'s two right sides solved as a pair (one unknown per
+    /// particle, zero initial guesses).
+    fn pair_residuals(
+        st: &mut IsphState,
+        a: &SparseColMat<usize, f64>,
+        b: &[f64],
+        bq: &[f64],
+    ) -> [f64; 2] {
+        let n = b.len();
+        let (unknowns, zero) = ((0..n).collect::<Vec<usize>>(), vec![0.0; n]);
+        let (x, xq) = solve(st, a, b, &zero, &unknowns, Some((bq, &zero))).unwrap();
+        [
+            relative_residual(a, &x, b),
+            relative_residual(a, &xq.unwrap(), bq),
+        ]
+    }
+
     /// `lagged-lu` factorises the first matrix and solves by LU; a nearby matrix (the next
     /// step's) is solved by BiCGSTAB with those factors, both right sides together, each to the
     /// tolerance; after a solve that took more than `refactor_iterations`, the next matrix is
@@ -798,12 +815,7 @@ mod tests {
         assert_eq!((st.stats.lagged_fallbacks, st.stats.factorisations), (1, 2));
         assert!(r < 1e-14, "{r}");
         // The same for the two right sides solved together.
-        let a3 = tridiagonal(n, 2.9, 1.0);
-        let (x, xq) = solve(&mut st, &a3, &b, &zero, &unknowns, Some((&bq, &zero))).unwrap();
-        let r = [
-            relative_residual(&a3, &x, &b),
-            relative_residual(&a3, &xq.unwrap(), &bq),
-        ];
+        let r = pair_residuals(&mut st, &tridiagonal(n, 2.9, 1.0), &b, &bq);
         println!(
             "pair: fallbacks {}, residuals {r:?}",
             st.stats.lagged_fallbacks
@@ -872,17 +884,13 @@ mod tests {
     #[test]
     fn the_lagged_pair_is_relative_to_each_sides_norm() {
         let n = 40;
-        let (unknowns, b, bq, zero) = sides(n);
+        let (_, b, bq, _) = sides(n);
         let a2 = tridiagonal(n, 2.5, 1.05);
         for scale in [1e-8, 1e8] {
             let mut st = after_first_matrix(lagged(2000), n);
             let bs: Vec<f64> = b.iter().map(|v| v * scale).collect();
             let bqs: Vec<f64> = bq.iter().map(|v| v * scale).collect();
-            let (x, xq) = solve(&mut st, &a2, &bs, &zero, &unknowns, Some((&bqs, &zero))).unwrap();
-            let r = [
-                relative_residual(&a2, &x, &bs),
-                relative_residual(&a2, &xq.unwrap(), &bqs),
-            ];
+            let r = pair_residuals(&mut st, &a2, &bs, &bqs);
             println!(
                 "sides × {scale:e}: relative residuals {:.2e}, {:.2e}; pair solves {}, fallbacks {}",
                 r[0], r[1], st.stats.pair_solves, st.stats.lagged_fallbacks
