@@ -916,16 +916,9 @@ mod tests {
             ..Default::default()
         };
         let mut st = IsphState::with(spec, None);
-        let e = solve(
-            &mut st,
-            &tridiagonal(n, 2.5, 1.5),
-            &b,
-            &zero,
-            &unknowns,
-            None,
-        )
-        .unwrap_err()
-        .to_string();
+        let a = tridiagonal(n, 2.5, 1.5);
+        let run = |st: &mut IsphState| solve(st, &a, &b, &zero, &unknowns, None);
+        let e = run(&mut st).unwrap_err().to_string();
         println!("{e}");
         assert!(
             e.contains("true relative residual") && e.contains("above 1.0e-13"),
@@ -933,15 +926,7 @@ mod tests {
         );
         // The same system at the default tolerance (1e-9) is solved.
         st.spec.tolerance = 1e-9;
-        solve(
-            &mut st,
-            &tridiagonal(n, 2.5, 1.5),
-            &b,
-            &zero,
-            &unknowns,
-            None,
-        )
-        .unwrap();
+        run(&mut st).unwrap();
     }
 
     /// A zero right side (no pressure, or no density error) with lagged-lu: its solution is 0
