@@ -179,13 +179,13 @@ fn solve_one(
             detail,
         })
     };
-    // (solution, iterations, solved by the iterative method)
-    let (x, iters, iterative) = match spec.solver {
+    // (solution, iterations, solved by the iterative method, its true residual when known)
+    let (x, iters, iterative, known) = match spec.solver {
         PpeSolver::Lu => {
             if !st.lu_fresh {
                 factorise(st, a, unknowns, &fail)?;
             }
-            (lu_apply(st, b)?, 1, false)
+            (lu_apply(st, b)?, 1, false, None)
         }
         PpeSolver::Bicgstab | PpeSolver::Cg => {
             let pre = jacobi(a);
@@ -196,7 +196,7 @@ fn solve_one(
                 // The pressure solve's history (not the volume correction's).
                 st.stats.last_history = history;
             }
-            (xs, iters, true)
+            (xs, iters, true, None)
         }
         PpeSolver::LaggedLu => {
             if refactor {
@@ -208,40 +208,41 @@ fn solve_one(
                     let pre = LaggedLu::new(lu, &st.lu_unknowns, unknowns, a);
                     let (xs, res, history) = krylov_one(&spec, a, b, guess, &pre, false);
                     // Converged by its own (recursive) residual but not by the true one (the
-                    // residual gap): a fallback, as when it did not converge.
+                    // residual gap): a fallback, as when it did not converge. The residual
+                    // computed here is the one accepted below (one mat-vec per solve).
                     let res = res.and_then(|k| {
                         let r = residual(a, &xs, b) / bn;
                         if r <= 10.0 * spec.tolerance {
-                            Ok(k)
+                            Ok((k, r))
                         } else {
                             Err(format!("true residual {r:.3e}"))
                         }
                     });
-                    if let Ok(k) = res {
+                    if let Ok((k, r)) = res {
                         if refactor {
                             st.stats.last_history = history;
                             st.lagged_iterations = k;
                         }
-                        lagged = Some((xs, k));
+                        lagged = Some((xs, k, r));
                     } else {
                         st.stats.lagged_fallbacks += 1;
                     }
                 }
             }
             match lagged {
-                Some((xs, k)) => (xs, k, true),
+                Some((xs, k, r)) => (xs, k, true, Some(r)),
                 None => {
                     if !st.lu_fresh {
                         // No factors (a volume correction before any pressure solve) or
                         // BiCGSTAB did not converge with the old ones: renew them.
                         factorise(st, a, unknowns, &fail)?;
                     }
-                    (lu_apply(st, b)?, 1, false)
+                    (lu_apply(st, b)?, 1, false, None)
                 }
             }
         }
     };
-    let r = residual(a, &x, b) / bn;
+    let r = known.unwrap_or_else(|| residual(a, &x, b) / bn);
     // The true residual must meet the tolerance (LU: round-off; iterative: its stopping test
     // on the preconditioned residual, with a factor 10 of slack for the unpreconditioned norm).
     let limit = if iterative {
