@@ -111,7 +111,7 @@ impl<'a, K: Kernel<D>, const D: usize> Neighbours<'a, K, D> {
 
     /// The pairs (i, j ≠ i) within the support, with their gradients.
     #[inline(always)]
-    pub fn pairs(&self, i: usize) -> PairIter<'_, 'a, K, D, false, false> {
+    pub fn pairs(&self, i: usize) -> PairIter<'_, 'a, K, D, false> {
         PairIter {
             src: self,
             i,
@@ -122,7 +122,7 @@ impl<'a, K: Kernel<D>, const D: usize> Neighbours<'a, K, D> {
     /// The pairs (i, j) within the support, j = i included, with kernel values (summation
     /// sums).
     #[inline(always)]
-    pub fn value_pairs(&self, i: usize) -> PairIter<'_, 'a, K, D, true, false> {
+    pub fn value_pairs(&self, i: usize) -> PairIter<'_, 'a, K, D, true> {
         PairIter {
             src: self,
             i,
@@ -130,31 +130,29 @@ impl<'a, K: Kernel<D>, const D: usize> Neighbours<'a, K, D> {
         }
     }
 
-    /// The pairs (i, j > i) within the support, with their gradients: each unordered pair once,
-    /// from its lower index (the half-pair evaluation, [`crate::physics::half`]).
+    /// The pairs (i, j) within the support for the j of `js` (j ≠ i), with their gradients:
+    /// a row of another list over the same positions (the half pass's upper rows, which hold
+    /// the j > i of the list's row i in its order).
     #[inline(always)]
-    pub fn upper_pairs(&self, i: usize) -> PairIter<'_, 'a, K, D, false, true> {
+    pub fn pairs_among<'s>(&'s self, i: usize, js: &'a [u32]) -> PairIter<'s, 'a, K, D, false> {
         PairIter {
             src: self,
             i,
-            js: self.list.of(i).iter(),
+            js: js.iter(),
         }
     }
 }
 
 /// The pairs of particle i from [`Neighbours`]: `VALUE` = false gives [`Pair::new`] for j ≠ i,
-/// true gives [`Pair::value`] with j = i included; `UPPER` keeps j > i only (skipped before any
-/// arithmetic); pairs at or beyond the support are skipped. A hand-written iterator (not a
-/// chain of adaptors), so that the skip inlines into the loops.
-pub struct PairIter<'s, 'a, K, const D: usize, const VALUE: bool, const UPPER: bool> {
+/// true gives [`Pair::value`] with j = i included; pairs at or beyond the support are skipped.
+/// A hand-written iterator (not a chain of adaptors), so that the skip inlines into the loops.
+pub struct PairIter<'s, 'a, K, const D: usize, const VALUE: bool> {
     src: &'s Neighbours<'a, K, D>,
     i: usize,
     js: std::slice::Iter<'a, u32>,
 }
 
-impl<K: Kernel<D>, const D: usize, const VALUE: bool, const UPPER: bool> Iterator
-    for PairIter<'_, '_, K, D, VALUE, UPPER>
-{
+impl<K: Kernel<D>, const D: usize, const VALUE: bool> Iterator for PairIter<'_, '_, K, D, VALUE> {
     type Item = Pair<D>;
 
     #[inline(always)]
@@ -162,9 +160,6 @@ impl<K: Kernel<D>, const D: usize, const VALUE: bool, const UPPER: bool> Iterato
         let src = self.src;
         for &j in self.js.by_ref() {
             let j = j as usize;
-            if UPPER && j <= self.i {
-                continue;
-            }
             if !VALUE && j == self.i {
                 continue;
             }

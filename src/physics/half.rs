@@ -51,6 +51,43 @@ pub struct HalfScratch {
     pub fallbacks: u64,
     /// A chunk length other than [`chunk_len`]'s (tests: several chunks on a small scene).
     pub chunk: Option<usize>,
+    /// The upper rows: for each fluid particle i, the j > i of its row of the neighbour list,
+    /// in the list's order (so the sums are those of a pass over the whole rows that skips
+    /// j ≤ i, bit for bit), renewed when the list is rebuilt.
+    upper: Upper,
+}
+
+/// Rows i < `n_fluid` of a neighbour list cut to their j > i, and the list they were cut from.
+#[derive(Clone, Debug, Default)]
+struct Upper {
+    offsets: Vec<usize>,
+    indices: Vec<u32>,
+    /// (the list's build count, its row count, its entry count) when cut.
+    from: Option<(u64, usize, usize)>,
+}
+
+impl Upper {
+    /// Cut `nl`'s fluid rows to their j > i unless they were cut from this build already.
+    fn refresh(&mut self, nl: &NeighbourList, build: u64, n_fluid: usize) {
+        let key = (build, nl.len(), nl.pair_count());
+        if self.from == Some(key) && self.offsets.len() == n_fluid + 1 {
+            return;
+        }
+        self.offsets.clear();
+        self.indices.clear();
+        self.offsets.push(0);
+        for i in 0..n_fluid {
+            self.indices
+                .extend(nl.of(i).iter().copied().filter(|&j| j as usize > i));
+            self.offsets.push(self.indices.len());
+        }
+        self.from = Some(key);
+    }
+
+    #[inline(always)]
+    fn of(&self, i: usize) -> &[u32] {
+        &self.indices[self.offsets[i]..self.offsets[i + 1]]
+    }
 }
 
 /// One particle's sums in a chunk's buffer.
@@ -90,6 +127,7 @@ pub fn pair_rates_half<K, Dd, const FS: bool>(
     dd: Dd,
     out: &mut Rates<2>,
     scratch: &mut HalfScratch,
+    build: u64,
 ) where
     K: Kernel<2>,
     Dd: super::DensityDiffusion<2>,
@@ -99,14 +137,15 @@ pub fn pair_rates_half<K, Dd, const FS: bool>(
     let n = parts.len();
     let len = scratch.chunk.unwrap_or_else(|| chunk_len(n_fluid)).max(1);
     let n_chunks = n_fluid.div_ceil(len);
+    scratch.upper.refresh(nl, build, n_fluid);
+    let upper = &scratch.upper;
     // Each chunk's reach, and the fallback where the order has degraded.
     scratch.hi.resize(n_chunks, 0);
     scratch.hi.par_iter_mut().enumerate().for_each(|(c, hi)| {
         let (a, b) = (c * len, ((c + 1) * len).min(n_fluid));
-        // A plain loop over the chunk's part of the list (the list is CSR: its rows a..b are
-        // one run).
+        // A plain loop over the chunk's upper rows (CSR: its rows a..b are one run).
         let mut reach = b;
-        for &j in &nl.indices[nl.offsets[a]..nl.offsets[b]] {
+        for &j in &upper.indices[upper.offsets[a]..upper.offsets[b]] {
             let j = j as usize;
             if j < n_fluid && j >= reach {
                 reach = j + 1;
@@ -151,7 +190,7 @@ pub fn pair_rates_half<K, Dd, const FS: bool>(
             buf.resize(hi[c] - a, Slot::default());
             for i in a..b {
                 let (vi, rhoi, fi, ci, mi) = (&vel[i], rho[i], press[i], sound[i], mass[i]);
-                for p in src.upper_pairs(i) {
+                for p in src.pairs_among(i, upper.of(i)) {
                     let j = p.j;
                     let mj = mass[j];
                     let vij = sub(vi, &vel[j]);
@@ -175,14 +214,15 @@ pub fn pair_rates_half<K, Dd, const FS: bool>(
                         si.visc[k] += mj * dv[k];
                     }
                     si.cont += mj * cont;
-                    let lap_ij = if Dd::ON && fluid_j {
+                    let (lap_ij, psi_ji) = if Dd::ON && fluid_j {
                         // The Cleary–Monaghan factor x_ij·∇_i W_ij/(r² + η²) is symmetric; ψ
                         // is taken from each side (Fourtakas' ψ_ji ≠ −ψ_ij beyond first order).
                         let lap = terms::density_diffusion(coeff, 1.0, 1.0, &p, prm.eta2);
-                        si.diff += lap * dd.psi(i, j, rhoi, rho[j], &p.x_ij) * vol[j];
-                        lap
+                        let (psi_ij, psi_ji) = dd.psi_pair(i, j, rhoi, rho[j], &p.x_ij);
+                        si.diff += lap * psi_ij * vol[j];
+                        (lap, psi_ji)
                     } else {
-                        0.0
+                        (0.0, 0.0)
                     };
                     if !fluid_j {
                         continue;
@@ -196,8 +236,7 @@ pub fn pair_rates_half<K, Dd, const FS: bool>(
                     }
                     sj.cont += mi * cont;
                     if Dd::ON {
-                        let neg: [f64; D] = p.x_ij.map(|x| -x);
-                        sj.diff += lap_ij * dd.psi(j, i, rho[j], rhoi, &neg) * vol[i];
+                        sj.diff += lap_ij * psi_ji * vol[i];
                     }
                 }
             }
@@ -242,6 +281,74 @@ pub fn pair_rates_half<K, Dd, const FS: bool>(
 
 #[cfg(test)]
 mod tests {
+    use crate::neighbours::{find_neighbours, Domain};
+
+    /// The upper rows are the list's rows cut to j > i in the list's order, cut again only
+    /// when the list was rebuilt (another build count, or another list's shape), and the
+    /// fluid's rows only.
+    #[test]
+    fn the_upper_rows_follow_the_list_they_were_cut_from() {
+        let domain = Domain::bounded([0.0, 0.0], [1.0, 1.0]);
+        let lattice = |shift: f64| -> Vec<[f64; 2]> {
+            (0..100)
+                .map(|k| {
+                    let s = shift * ((k * 7 % 11) as f64 - 5.0);
+                    [
+                        0.05 + 0.1 * (k % 10) as f64 + s,
+                        0.05 + 0.1 * (k / 10) as f64 - s,
+                    ]
+                })
+                .collect()
+        };
+        let (a, b) = (lattice(0.0), lattice(0.004));
+        let (nl_a, nl_b) = (
+            find_neighbours(&domain, 0.25, &a).unwrap(),
+            find_neighbours(&domain, 0.25, &b).unwrap(),
+        );
+        let n_fluid = 90;
+        let cut = |nl: &crate::neighbours::NeighbourList, i: usize| -> Vec<u32> {
+            nl.of(i)
+                .iter()
+                .copied()
+                .filter(|&j| j as usize > i)
+                .collect()
+        };
+        let mut up = super::Upper::default();
+        up.refresh(&nl_a, 1, n_fluid);
+        assert_eq!(up.offsets.len(), n_fluid + 1);
+        for i in 0..n_fluid {
+            assert_eq!(up.of(i), &cut(&nl_a, i)[..], "row {i}");
+        }
+        // The same build and shape: kept (given a list of the same shape with each row
+        // reversed, which the build count says is the same one). A new build, or a list of
+        // another shape: cut again.
+        let mut reversed = nl_a.clone();
+        for i in 0..reversed.len() {
+            reversed.indices[reversed.offsets[i]..reversed.offsets[i + 1]].reverse();
+        }
+        up.refresh(&reversed, 1, n_fluid);
+        for i in 0..n_fluid {
+            assert_eq!(up.of(i), &cut(&nl_a, i)[..], "row {i} kept");
+        }
+        assert_ne!(cut(&reversed, 0), cut(&nl_a, 0));
+        up.refresh(&reversed, 2, n_fluid);
+        assert_eq!(up.of(0), &cut(&reversed, 0)[..], "recut at a new build");
+        assert_ne!(nl_a.pair_count(), nl_b.pair_count());
+        up.refresh(&nl_b, 2, n_fluid);
+        let mut differs = 0;
+        for i in 0..n_fluid {
+            assert_eq!(up.of(i), &cut(&nl_b, i)[..], "row {i} after the rebuild");
+            differs += (cut(&nl_a, i) != cut(&nl_b, i)) as usize;
+        }
+        assert!(
+            differs > 0,
+            "the two lists must differ for this test to see the recut"
+        );
+        // Another fluid count with the same build: cut again.
+        up.refresh(&nl_b, 2, 50);
+        assert_eq!(up.offsets.len(), 51);
+    }
+
     /// The chunk length is the README's rule, n/32 between 1 024 and 16 384 (so that two
     /// threads share about 32 chunks at 1e5 fluid particles). The sums are the same on any
     /// thread count for any chunk length, so only this rule pins which one a run uses; the

@@ -97,6 +97,17 @@ pub trait DensityDiffusion<const D: usize>: Copy + Send + Sync {
     fn coeff(&self) -> f64;
     /// ψ_ij for the pair (i, j) with x_ij = x_i − x_j.
     fn psi(&self, i: usize, j: usize, rho_i: f64, rho_j: f64, x_ij: &[f64; D]) -> f64;
+    /// (ψ_ij, ψ_ji), ψ_ji being [`Self::psi`] of (j, i) at x_ji = −x_ij: both sides of a pair in
+    /// the half pass ([`half`]). A model may share work between the two; the values are
+    /// [`Self::psi`]'s, bit for bit (tested).
+    #[inline(always)]
+    fn psi_pair(&self, i: usize, j: usize, rho_i: f64, rho_j: f64, x_ij: &[f64; D]) -> (f64, f64) {
+        let x_ji = x_ij.map(|x| -x);
+        (
+            self.psi(i, j, rho_i, rho_j, x_ij),
+            self.psi(j, i, rho_j, rho_i, &x_ji),
+        )
+    }
 }
 
 /// No density diffusion.
@@ -159,6 +170,17 @@ impl<const D: usize> DensityDiffusion<D> for Fourtakas<D> {
         let hydro = self.rho0 * self.hydro.eval(gz);
         rho_i - rho_j - hydro
     }
+    /// One g·x_ij and one series for both sides: a_ji = −a_ij exactly, and the series' even
+    /// and odd parts give (1 + a)^e − 1 and (1 − a)^e − 1 together ([`PowM1::eval_pair`]).
+    #[inline(always)]
+    fn psi_pair(&self, _: usize, _: usize, rho_i: f64, rho_j: f64, x_ij: &[f64; D]) -> (f64, f64) {
+        let gz: f64 = (0..D).map(|k| self.g_over_b[k] * x_ij[k]).sum();
+        let (up, down) = self.hydro.eval_pair(gz);
+        (
+            rho_i - rho_j - self.rho0 * up,
+            rho_j - rho_i - self.rho0 * down,
+        )
+    }
 }
 
 /// (1 + a)^e − 1, accurate to round-off and cheap where the pair terms need it: for |a| <
@@ -171,36 +193,57 @@ pub fn pow_m1(a: f64, e: f64) -> f64 {
     PowM1::new(e).eval(a)
 }
 
-/// [`pow_m1`] for one exponent, the series' coefficients (e − k)/(k + 1) divided once (the
-/// same bits as [`pow_m1`]; per pair the five divisions were a tenth of the fused pass).
+/// [`pow_m1`] for one exponent, the series' binomial coefficients C(e, k) computed once (per
+/// pair the divisions of the coefficients were a tenth of the fused pass).
 #[derive(Clone, Copy, Debug)]
 pub struct PowM1 {
     e: f64,
-    c: [f64; 5],
+    /// C(e, k) for k = 1..6.
+    b: [f64; 6],
 }
 
 impl PowM1 {
     pub fn new(e: f64) -> Self {
-        PowM1 {
-            e,
-            c: std::array::from_fn(|k| (e - (k + 1) as f64) / ((k + 1) as f64 + 1.0)),
+        let mut b = [e; 6];
+        for k in 1..6 {
+            b[k] = b[k - 1] * (e - k as f64) / (k as f64 + 1.0);
         }
+        PowM1 { e, b }
+    }
+
+    /// The series' even and odd parts at a, C(e,2)a² + C(e,4)a⁴ + C(e,6)a⁶ and C(e,1)a +
+    /// C(e,3)a³ + C(e,5)a⁵, each by Horner's rule in a². At −a the odd part is exactly the
+    /// negative and the even part the same.
+    #[inline(always)]
+    fn parts(&self, a: f64) -> (f64, f64) {
+        let [b1, b2, b3, b4, b5, b6] = self.b;
+        let a2 = a * a;
+        (
+            a2 * (b2 + a2 * (b4 + a2 * b6)),
+            a * (b1 + a2 * (b3 + a2 * b5)),
+        )
     }
 
     /// (1 + a)^e − 1.
     #[inline(always)]
     pub fn eval(&self, a: f64) -> f64 {
-        let e = self.e;
         if a.abs() < 1e-3 {
-            // Horner form of e a [1 + (e−1)/2 a [1 + (e−2)/3 a [1 + (e−3)/4 a [1 + (e−4)/5 a
-            // [1 + (e−5)/6 a]]]]].
-            let mut s = 1.0;
-            for k in (0..5).rev() {
-                s = 1.0 + self.c[k] * a * s;
-            }
-            e * a * s
+            let (even, odd) = self.parts(a);
+            even + odd
         } else {
-            (e * a.ln_1p()).exp_m1()
+            (self.e * a.ln_1p()).exp_m1()
+        }
+    }
+
+    /// ((1 + a)^e − 1, (1 − a)^e − 1): [`Self::eval`] at a and −a, bit for bit, from one
+    /// series where it applies (the two sides of a Fourtakas pair).
+    #[inline(always)]
+    pub fn eval_pair(&self, a: f64) -> (f64, f64) {
+        if a.abs() < 1e-3 {
+            let (even, odd) = self.parts(a);
+            (even + odd, even - odd)
+        } else {
+            (self.eval(a), self.eval(-a))
         }
     }
 }
@@ -387,6 +430,74 @@ mod tests {
                 assert!(err < 1e-6, "p_b = {background}, clamp {clamp}, ρ/ρ0 = {r}");
             }
         }
+    }
+
+    /// The half pass's two sides of a pair from one series: `eval_pair(a)` is `eval` at a and
+    /// at −a bit for bit, on the series (|a| < 1e-3) and on the transcendental branch, and
+    /// the two differ (the Fourtakas term's ψ_ji ≠ −ψ_ij beyond first order).
+    #[test]
+    fn the_series_gives_both_sides_of_a_pair_bit_for_bit() {
+        let p = super::PowM1::new(1.0 / 7.0);
+        for &a in &[1e-9, 3.7e-6, -2.2e-5, 1.3e-4, -9.99e-4, 2e-3, -0.3] {
+            let (up, down) = p.eval_pair(a);
+            assert_eq!(up.to_bits(), p.eval(a).to_bits(), "a = {a}");
+            assert_eq!(down.to_bits(), p.eval(-a).to_bits(), "a = {a}");
+            // Second order: (1+a)^e + (1−a)^e − 2 = e(e−1)a² + O(a⁴).
+            let second = up + down;
+            let want = (1.0 / 7.0) * (1.0 / 7.0 - 1.0) * a * a;
+            assert!(
+                (second - want).abs() <= 0.1 * want.abs() + 1e-30,
+                "a = {a}: {second:e} vs {want:e}"
+            );
+        }
+    }
+
+    /// `psi_pair` is (ψ_ij, ψ_ji) of `psi` for every model, bit for bit: Fourtakas' shared
+    /// series and the default (two calls) alike.
+    #[test]
+    fn psi_pair_is_psi_from_each_side() {
+        use super::{Antuono, DensityDiffusion, Fourtakas, MolteniColagrossi};
+        let x = [1.3e-2, -0.7e-2];
+        let (ri, rj) = (1003.1, 998.4);
+        let g_over_b = [0.0, -1000.0 * 9.81 / (1000.0 * 88.6 * 88.6 / 7.0)];
+        let f = Fourtakas::<2> {
+            coeff: 0.1,
+            rho0: 1000.0,
+            g_over_b,
+            hydro: super::PowM1::new(1.0 / 7.0),
+        };
+        let grad = [[0.3, -2.0], [1.1, 0.4]];
+        let a = Antuono::<2> {
+            coeff: 0.1,
+            grad: &grad,
+        };
+        let m = MolteniColagrossi { coeff: 0.1 };
+        fn check<M: DensityDiffusion<2>>(m: &M, x: [f64; 2], ri: f64, rj: f64) -> (f64, f64) {
+            let (pij, pji) = m.psi_pair(0, 1, ri, rj, &x);
+            assert_eq!(pij.to_bits(), m.psi(0, 1, ri, rj, &x).to_bits());
+            assert_eq!(
+                pji.to_bits(),
+                m.psi(1, 0, rj, ri, &[-x[0], -x[1]]).to_bits()
+            );
+            (pij, pji)
+        }
+        let (fij, fji) = check(&f, x, ri, rj);
+        check(&a, x, ri, rj);
+        check(&m, x, ri, rj);
+        // Fourtakas' hydrostatic part is taken from each side: ψ_ij + ψ_ji is its second-order
+        // remainder, ρ0 e(1 − e) a² with a = ρ0 g·x/B, not 0.
+        let gz = g_over_b[1] * x[1];
+        let e = 1.0 / 7.0;
+        let want = 1000.0 * e * (1.0 - e) * gz * gz;
+        println!(
+            "Fourtakas ψ_ij + ψ_ji = {:.3e} (second order: {want:.3e})",
+            fij + fji
+        );
+        assert!(
+            ((fij + fji) - want).abs() < 1e-3 * want,
+            "{} vs {want}",
+            fij + fji
+        );
     }
 
     #[test]

@@ -328,6 +328,7 @@ where
             dd,
             &mut sim.rates,
             &mut sim.half_pairs,
+            sim.verlet.builds,
         );
         sim.phases.half_evaluations = sim.half_pairs.evaluations;
         sim.phases.half_fallbacks = sim.half_pairs.fallbacks;

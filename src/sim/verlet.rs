@@ -31,6 +31,9 @@ pub struct VerletState {
     pub support: f64,
     /// The skin s of the last build.
     pub skin: f64,
+    /// Lists built so far: what is derived from the list (the half pass's upper rows,
+    /// [`crate::physics::half`]) is renewed when this changes.
+    pub builds: u64,
 }
 
 impl VerletState {
@@ -87,6 +90,7 @@ impl VerletState {
         self.at.extend_from_slice(pos);
         self.support = support;
         self.skin = skin;
+        self.builds += 1;
         Ok(true)
     }
 }
