@@ -8,7 +8,10 @@
 //! ([`chunk_len`], a function of the particle count only, not of the threads). A chunk
 //! [a, b) sums its pairs (i, j > i), i in the chunk, into a buffer of its own that spans
 //! [a, hi) (hi − 1 the largest fluid partner of the chunk), in the order of its particles and
-//! their lists; then every particle adds the buffers that cover it, in chunk order. The sums
+//! their lists; then every particle adds the buffers that cover it, in chunk order. A particle's
+//! partners j > i are read from its *upper row*, the j > i of its list row in the row's order,
+//! cut once per list build (a Verlet list lasts tens of steps), so the pass does not scan and
+//! skip the half of each row with j ≤ i. The sums
 //! are therefore the same on any number of threads, though not bitwise those of the two-sided
 //! pass ([`super::rates::pair_rates`]; they agree to round-off, tested). Fluid–wall pairs are
 //! summed from the fluid side as in the two-sided pass (the wall particles' indices follow the

@@ -129,6 +129,8 @@ mod tests {
             })
             .collect();
         assert!(!st.refresh(&mut nl, &domain, support, &moved).unwrap());
+        // The build count (what the half pass's upper rows are cut by) counts builds only.
+        assert_eq!(st.builds, 1);
         let exact = brute_force(&domain, support, &moved);
         let r2 = support * support;
         let mut listed = 0;
@@ -151,6 +153,7 @@ mod tests {
         far[17][0] = pos0[17][0] + 0.51 * skin;
         far[17][1] = pos0[17][1];
         assert!(st.refresh(&mut nl, &domain, support, &far).unwrap());
+        assert_eq!(st.builds, 2);
         assert_eq!(
             sorted_lists(&nl),
             brute_force(&domain, support + skin, &far)

@@ -196,6 +196,14 @@ impl Ctx<'_> {
         }
     }
 
+    /// A non-negative integer that may be absent (then `default`).
+    pub fn usize_or(&self, key: &str, default: usize) -> Result<usize> {
+        match self.param(key) {
+            None => Ok(default),
+            Some(_) => self.usize(key),
+        }
+    }
+
     pub fn usize(&self, key: &str) -> Result<usize> {
         match self.param(key) {
             Some(toml::Value::Integer(v)) if *v >= 0 => Ok(*v as usize),

@@ -748,14 +748,50 @@ fn shared_run(name: &str, sets: &[String]) -> Result<(Scene, std::sync::Arc<RunS
     Ok((scene, s))
 }
 
+/// The median of a non-empty list (the mean of the middle two for an even count).
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let n = s.len();
+    if n % 2 == 1 {
+        s[n / 2]
+    } else {
+        0.5 * (s[n / 2 - 1] + s[n / 2])
+    }
+}
+
+/// The relative step of the Courant coefficient between the members of a Buchner ensemble:
+/// member k runs at time.cfl × (1 + k·1e-9). A perturbation far below the method's error (the
+/// step's O(Δt²) truncation) and far above round-off, so that each member is another draw of
+/// the round-off that the flow after the impact amplifies (a change at 1e-16 of the Fourtakas
+/// term moved the H/60 secondary peak from 1.639 to 1.332, 2026-12-24).
+pub const ENSEMBLE_CFL_STEP: f64 = 1e-9;
+
+/// The overrides of ensemble member `m`: the case's own, and for m > 0 the Courant coefficient
+/// `cfl` × (1 + m·[`ENSEMBLE_CFL_STEP`]).
+fn member_sets(base: &[String], cfl: f64, m: usize) -> Vec<String> {
+    let mut set = base.to_vec();
+    if m > 0 {
+        set.push(format!(
+            "time.cfl={}",
+            cfl * (1.0 + m as f64 * ENSEMBLE_CFL_STEP)
+        ));
+    }
+    set
+}
+
 /// A validation figure of the Buchner 2002 dam break at the experiment's sensor P1 (centre
 /// 0.160 m on the downstream wall) against the band that the experiment and the published SPH
 /// results at that sensor span ([`crate::reference::buchner_sensor_p1`]): the case passes when
 /// the run's figure lies within [min, max] of the experiment and the listed peers. For the
 /// impact time, a run coarser than the peers' coarsest (H/40) is also allowed the later impact
-/// that Marrone et al.'s own three resolutions extrapolate to at the run's H/dx.
+/// that Marrone et al.'s own three resolutions extrapolate to at the run's H/dx. With
+/// `members` = m > 1 the figure is the median over m runs whose Courant coefficients differ by
+/// [`ENSEMBLE_CFL_STEP`] (member 0 the scene's own), and the detail lists every member's.
 fn buchner_p1(ctx: &Ctx) -> Result<Outcome> {
-    let (scene, s) = shared_run(ctx.str("scene")?, &sets(ctx, "set"))?;
+    let name = ctx.str("scene")?;
+    let base = sets(ctx, "set");
+    let members = ctx.usize_or("members", 1)?.max(1);
     let probe = ctx.str("probe")?;
     let figure = ctx.str("figure")?;
     let k = crate::validation::P1_FIGURES
@@ -769,32 +805,67 @@ fn buchner_p1(ctx: &Ctx) -> Result<Outcome> {
     let window = ctx.f64_list("window")?;
     let peak_window = ctx.f64_list("peak_window")?;
     let (window, peak_window) = ([window[0], window[1]], [peak_window[0], peak_window[1]]);
+    let mut values = Vec::with_capacity(members);
+    let mut scene = None;
+    let mut t_end = f64::INFINITY;
+    let cfl = Scene::load(name, &base)?.0.time.cfl;
+    for m in 0..members {
+        let (sc, s) = shared_run(name, &member_sets(&base, cfl, m))?;
+        let h = sc
+            .reference_number("height")
+            .ok_or(Error::NoSceneReference { key: "height" })?;
+        let g = sc.gravity_magnitude();
+        let (ts, ps) = ((g / h).sqrt(), sc.fluid.rho0 * g * h);
+        let rows = s
+            .series
+            .probes
+            .iter()
+            .find(|(p, _)| p.name == probe)
+            .map(|(_, r)| r)
+            .ok_or_else(|| Error::CaseField {
+                key: "probe",
+                value: probe.to_string(),
+                expected: "the name of one of the scene's [[probe]]s",
+            })?;
+        let sph: Vec<(f64, f64)> = rows.iter().map(|r| (r.t * ts, r.pressure / ps)).collect();
+        let end = sph.last().map_or(0.0, |x| x.0);
+        if end < peak_window[1] {
+            return Err(Error::CaseField {
+                key: "peak_window",
+                value: format!("{peak_window:?}"),
+                expected: "a window that the run covers (time.end of the scene)",
+            });
+        }
+        t_end = t_end.min(end);
+        values.push(crate::validation::p1_figures(&sph, window, peak_window)[k]);
+        if m == 0 {
+            scene = Some(sc);
+        }
+    }
+    let scene = scene.ok_or(Error::CaseField {
+        key: "members",
+        value: members.to_string(),
+        expected: "at least one run",
+    })?;
+    let mine = median(&values);
     let h = scene
         .reference_number("height")
         .ok_or(Error::NoSceneReference { key: "height" })?;
-    let g = scene.gravity_magnitude();
-    let (ts, ps) = ((g / h).sqrt(), scene.fluid.rho0 * g * h);
-    let rows = s
-        .series
-        .probes
-        .iter()
-        .find(|(p, _)| p.name == probe)
-        .map(|(_, r)| r)
-        .ok_or_else(|| Error::CaseField {
-            key: "probe",
-            value: probe.to_string(),
-            expected: "the name of one of the scene's [[probe]]s",
-        })?;
-    let sph: Vec<(f64, f64)> = rows.iter().map(|r| (r.t * ts, r.pressure / ps)).collect();
-    let t_end = sph.last().map_or(0.0, |x| x.0);
-    if t_end < peak_window[1] {
-        return Err(Error::CaseField {
-            key: "peak_window",
-            value: format!("{peak_window:?}"),
-            expected: "a window that the run covers (time.end of the scene)",
-        });
-    }
-    let mine = crate::validation::p1_figures(&sph, window, peak_window)[k];
+    let ensemble = if members > 1 {
+        let (lo, hi) = values
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            });
+        let list: Vec<String> = values.iter().map(|v| format!("{v:.3}")).collect();
+        format!(
+            " (median of {members} runs at time.cfl × (1 + k·{ENSEMBLE_CFL_STEP:e}): {}; spread {:.3})",
+            list.join(", "),
+            hi - lo
+        )
+    } else {
+        String::new()
+    };
     let n = h / scene.particles.dx;
     let band =
         crate::validation::p1_band(k, crate::validation::p1_peers(k), n, window, peak_window)?;
@@ -806,8 +877,36 @@ fn buchner_p1(ctx: &Ctx) -> Result<Outcome> {
         (mine - centre).abs(),
         half,
         format!(
-            "probe {probe}, H/dx = {n:.0}, run to T = {t_end:.2}: {figure} {mine:.3}; band [{lo:.3}, {hi:.3}] from {}{allowance}",
+            "probe {probe}, H/dx = {n:.0}, run to T = {t_end:.2}: {figure} {mine:.3}{ensemble}; band [{lo:.3}, {hi:.3}] from {}{allowance}",
             listed.join(", ")
         ),
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    /// The ensemble's figure is the median (the middle value, or the mean of the middle two),
+    /// whatever the order the members come in.
+    #[test]
+    fn the_ensemble_figure_is_the_median() {
+        assert_eq!(super::median(&[1.879, 1.332, 1.6]), 1.6);
+        assert_eq!(super::median(&[4.0, 1.0, 3.0, 2.0]), 2.5);
+        assert_eq!(super::median(&[0.5]), 0.5);
+    }
+
+    /// Member 0 is the case's own run (the other cases share it); member m > 0 adds the Courant
+    /// coefficient × (1 + m·1e-9), which the scene reads back as that number.
+    #[test]
+    fn an_ensemble_member_perturbs_only_the_courant_coefficient() {
+        let base = vec!["particles.dx=0.03".to_string()];
+        assert_eq!(super::member_sets(&base, 0.25, 0), base);
+        let set = super::member_sets(&base, 0.25, 3);
+        assert_eq!(set.len(), 2);
+        assert_eq!(set[0], base[0]);
+        let (scene, _) = crate::scene::Scene::load("buchner", &set).unwrap();
+        let want = 0.25 * (1.0 + 3.0 * super::ENSEMBLE_CFL_STEP);
+        assert_eq!(scene.time.cfl, want);
+        assert_ne!(scene.time.cfl, 0.25);
+        assert_eq!(scene.particles.dx, 0.03);
+    }
 }
