@@ -805,17 +805,17 @@ fn buchner_p1(ctx: &Ctx) -> Result<Outcome> {
     let window = ctx.f64_list("window")?;
     let peak_window = ctx.f64_list("peak_window")?;
     let (window, peak_window) = ([window[0], window[1]], [peak_window[0], peak_window[1]]);
+    // The members differ in time.cfl only: the scene's constants are member 0's.
+    let scene = Scene::load(name, &base)?.0;
+    let h = scene
+        .reference_number("height")
+        .ok_or(Error::NoSceneReference { key: "height" })?;
+    let g = scene.gravity_magnitude();
+    let (ts, ps) = ((g / h).sqrt(), scene.fluid.rho0 * g * h);
     let mut values = Vec::with_capacity(members);
-    let mut scene = None;
     let mut t_end = f64::INFINITY;
-    let cfl = Scene::load(name, &base)?.0.time.cfl;
     for m in 0..members {
-        let (sc, s) = shared_run(name, &member_sets(&base, cfl, m))?;
-        let h = sc
-            .reference_number("height")
-            .ok_or(Error::NoSceneReference { key: "height" })?;
-        let g = sc.gravity_magnitude();
-        let (ts, ps) = ((g / h).sqrt(), sc.fluid.rho0 * g * h);
+        let (_, s) = shared_run(name, &member_sets(&base, scene.time.cfl, m))?;
         let rows = s
             .series
             .probes
@@ -838,19 +838,8 @@ fn buchner_p1(ctx: &Ctx) -> Result<Outcome> {
         }
         t_end = t_end.min(end);
         values.push(crate::validation::p1_figures(&sph, window, peak_window)[k]);
-        if m == 0 {
-            scene = Some(sc);
-        }
     }
-    let scene = scene.ok_or(Error::CaseField {
-        key: "members",
-        value: members.to_string(),
-        expected: "at least one run",
-    })?;
     let mine = median(&values);
-    let h = scene
-        .reference_number("height")
-        .ok_or(Error::NoSceneReference { key: "height" })?;
     let ensemble = if members > 1 {
         let (lo, hi) = values
             .iter()
