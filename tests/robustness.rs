@@ -360,7 +360,8 @@ fn assert_same_outputs(a: &Path, b: &Path) {
 /// A run stopped at a step (as Ctrl-C stops it) and resumed from its checkpoint gives the
 /// uninterrupted run's outputs bit for bit: explicit (leapfrog, continuity density, dynamic
 /// walls, a probe and a gauge; and the Verlet scheme, whose v^(n−1), ρ^(n−1) the checkpoint
-/// carries, stopped between its Euler steps) and implicit (ISPH with its LU solves), on 1 and 2
+/// carries, stopped between its Euler steps; both sorting their particles by cell every 30 and
+/// 20 steps, before and after the stop) and implicit (ISPH with its LU solves), on 1 and 2
 /// threads.
 #[test]
 fn a_resumed_run_is_bitwise_identical_to_an_uninterrupted_one() {
@@ -383,7 +384,13 @@ fn a_resumed_run_is_bitwise_identical_to_an_uninterrupted_one() {
     let cases: Vec<(&str, Vec<&str>, &str, &str)> = vec![
         (
             "explicit",
-            vec![tank.as_str(), "--set", "output.every=0.002"],
+            vec![
+                tank.as_str(),
+                "--set",
+                "output.every=0.002",
+                "--set",
+                "particles.reorder=30",
+            ],
             "0.02",
             "73",
         ),
@@ -397,6 +404,8 @@ fn a_resumed_run_is_bitwise_identical_to_an_uninterrupted_one() {
                 "integrator.scheme=\"verlet\"",
                 "--set",
                 "integrator.verlet.euler_every=7",
+                "--set",
+                "particles.reorder=20",
             ],
             "0.02",
             "73",
@@ -429,6 +438,11 @@ fn a_resumed_run_is_bitwise_identical_to_an_uninterrupted_one() {
             };
             let (code, err) = run(&[], &a);
             assert_eq!(code, Some(0), "{err}");
+            assert_eq!(
+                err.contains("cell sorts"),
+                *label != "implicit",
+                "{label}: the explicit runs sort their particles: {err}"
+            );
             let (code, err) = run(&["--stop-after-steps", stop_at], &b);
             assert_eq!(code, Some(130), "{err}");
             let expect = format!("interrupted at step {stop_at}, t = ");
@@ -472,7 +486,7 @@ fn a_resumed_run_is_bitwise_identical_to_an_uninterrupted_one() {
         "fluid.c0=40",
     ]);
     assert_eq!(code, 2);
-    assert!(err.contains("the scene differs from the checkpoint's (fluid.c0: 32.0 → 40.0; output.every: 0.002 → 0.025)"), "{err}");
+    assert!(err.contains("the scene differs from the checkpoint's (fluid.c0: 32.0 → 40.0; output.every: 0.002 → 0.025; particles.reorder: 30 → 100)"), "{err}");
     let (code, err) = cli(&["run", "--resume", b.to_str().unwrap(), "--until", "1"]);
     assert_eq!(code, 2);
     assert!(

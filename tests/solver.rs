@@ -36,6 +36,7 @@ fn bitwise_identical_on_one_and_two_threads() {
                 "integrator.scheme=\"verlet\"",
                 "physics.density_diffusion.model=\"fourtakas\"",
                 "physics.density_diffusion.delta=0.1",
+                "particles.reorder=10",
             ],
         ),
         (

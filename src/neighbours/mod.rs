@@ -144,16 +144,12 @@ enum CellIndex {
 pub const DENSE_CELLS_PER_PARTICLE: usize = 8;
 
 impl<const D: usize> CellGrid<D> {
-    /// Bin `positions` into cells of size ≥ `radius`.
-    pub fn build(domain: &Domain<D>, radius: f64, positions: &[[f64; D]]) -> Result<Self> {
+    /// The grid's cells per dimension over the whole domain and their sizes, for `radius`:
+    /// each dimension cut into ⌊length / radius⌋ equal cells (at least one).
+    fn shape(domain: &Domain<D>, radius: f64) -> Result<([usize; D], [f64; D])> {
         domain.validate()?;
         if !(radius.is_finite() && radius > 0.0) {
             return Err(Error::SearchRadius { radius });
-        }
-        if positions.len() > u32::MAX as usize {
-            return Err(Error::TooManyParticles {
-                count: positions.len(),
-            });
         }
         let mut full = [1usize; D];
         let mut cell_size = [0.0; D];
@@ -174,6 +170,33 @@ impl<const D: usize> CellGrid<D> {
             }
             full[a] = n;
             cell_size[a] = l / n as f64;
+        }
+        Ok((full, cell_size))
+    }
+
+    /// The cell of every position in the grid of `radius` over the whole domain (what
+    /// [`CellGrid::build`] bins by): the cell sort of the solver ([`crate::sim::reorder`])
+    /// orders the particles by these.
+    pub fn cells_of(
+        domain: &Domain<D>,
+        radius: f64,
+        positions: &[[f64; D]],
+    ) -> Result<Vec<[usize; D]>> {
+        let (full, cell_size) = Self::shape(domain, radius)?;
+        positions
+            .iter()
+            .enumerate()
+            .map(|(i, x)| cell_coords(domain, &full, &cell_size, i, x))
+            .collect()
+    }
+
+    /// Bin `positions` into cells of size ≥ `radius`.
+    pub fn build(domain: &Domain<D>, radius: f64, positions: &[[f64; D]]) -> Result<Self> {
+        let (full, cell_size) = Self::shape(domain, radius)?;
+        if positions.len() > u32::MAX as usize {
+            return Err(Error::TooManyParticles {
+                count: positions.len(),
+            });
         }
         // Every particle's cell in the whole grid, then the occupied box.
         let mut coords = Vec::with_capacity(positions.len());

@@ -49,17 +49,35 @@ pub struct Frame {
 }
 
 impl Frame {
-    pub fn from_particles(t: f64, step: u64, p: &crate::particles::Particles<2>) -> Self {
+    /// The frame of `p` at (t, step), its particles in their initial order: `origin` is each
+    /// particle's initial index (empty, or ascending, when the run has not sorted its
+    /// particles, [`crate::sim::reorder`]), so a frame's particle k is the same particle in
+    /// every frame.
+    pub fn from_particles(
+        t: f64,
+        step: u64,
+        p: &crate::particles::Particles<2>,
+        origin: &[u32],
+    ) -> Self {
+        let n = p.len();
+        let order: Vec<usize> = if origin.len() == n && !origin.is_sorted() {
+            let mut o: Vec<usize> = (0..n).collect();
+            o.sort_unstable_by_key(|&i| origin[i]);
+            o
+        } else {
+            (0..n).collect()
+        };
+        let of = |f: &dyn Fn(usize) -> f64| order.iter().map(|&i| f(i)).collect::<Vec<f64>>();
         Frame {
             t,
             step,
-            x: p.position.iter().map(|x| x[0]).collect(),
-            y: p.position.iter().map(|x| x[1]).collect(),
-            vx: p.velocity.iter().map(|v| v[0]).collect(),
-            vy: p.velocity.iter().map(|v| v[1]).collect(),
-            density: p.density.clone(),
-            pressure: p.pressure.clone(),
-            kind: p.kind.iter().map(|k| *k as u8).collect(),
+            x: of(&|i| p.position[i][0]),
+            y: of(&|i| p.position[i][1]),
+            vx: of(&|i| p.velocity[i][0]),
+            vy: of(&|i| p.velocity[i][1]),
+            density: of(&|i| p.density[i]),
+            pressure: of(&|i| p.pressure[i]),
+            kind: order.iter().map(|&i| p.kind[i] as u8).collect(),
         }
     }
 }

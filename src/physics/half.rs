@@ -52,6 +52,8 @@ pub struct HalfScratch {
     /// Evaluations by half pairs, and those that fell back to the two-sided pass.
     pub evaluations: u64,
     pub fallbacks: u64,
+    /// Σ over the evaluations of the buffers' span over the fluid count.
+    pub span: f64,
     /// A chunk length other than [`chunk_len`]'s (tests: several chunks on a small scene).
     pub chunk: Option<usize>,
     /// The upper rows: for each fluid particle i, the j > i of its row of the neighbour list,
@@ -158,6 +160,7 @@ pub fn pair_rates_half<K, Dd, const FS: bool>(
     });
     let span: usize = (0..n_chunks).map(|c| scratch.hi[c] - c * len).sum();
     scratch.evaluations += 1;
+    scratch.span += span as f64 / n_fluid.max(1) as f64;
     if span > MAX_SPAN * n_fluid.max(1) {
         scratch.fallbacks += 1;
         super::rates::pair_rates::<K, Symmetric, Dd, true, false, FS, true, D>(

@@ -148,6 +148,14 @@ pub struct ParticleSpec {
     pub kernel: KernelName,
     /// h/dx.
     pub h_dx: f64,
+    /// Sort the fluid particles by cell every this many steps (0: keep the lattice order);
+    /// explicit schemes only ([`crate::sim::reorder`]).
+    #[serde(default = "reorder_every")]
+    pub reorder: u64,
+}
+
+fn reorder_every() -> u64 {
+    crate::sim::reorder::DEFAULT_EVERY
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]

@@ -126,6 +126,8 @@ impl Checkpoint {
     /// step carries the rates of v^(n+½) into the next step, not those of v^(n+1).
     pub fn restore(&self, sim: &mut Simulation) -> Result<()> {
         sim.replay_outflow(&self.outflow);
+        // A sorted run's particles in the checkpoint's order (each one's initial index).
+        sim.put_in_order(&self.outflow.origin)?;
         let n = sim.parts.len();
         if self.position.len() != n || self.mass != sim.parts.mass {
             return Err(Error::Setting {

@@ -5,6 +5,7 @@
 pub mod checkpoint;
 pub mod outflow;
 pub mod phases;
+pub mod reorder;
 mod setup;
 pub mod state;
 pub mod threads;
@@ -116,6 +117,11 @@ impl Simulation {
     }
 
     fn step_with(&mut self, scheme: &mut dyn Scheme, dt_cap: f64) -> Result<(f64, Limiter)> {
+        if self.reorder_due() {
+            let t0 = std::time::Instant::now();
+            self.reorder_fluid()?;
+            self.phases.neighbours += t0.elapsed();
+        }
         let (dt_limit, lim_limit) = scheme.dt_limit(self)?;
         let fixed = self.params.fixed_dt;
         let (mut dt, mut lim) = match fixed {
@@ -481,7 +487,7 @@ impl Writers {
     }
 
     fn frame(&mut self, sim: &Simulation, rows: &[Row]) -> Result<()> {
-        let frame = Frame::from_particles(sim.t, sim.step, &sim.parts);
+        let frame = Frame::from_particles(sim.t, sim.step, &sim.parts, &sim.outflow.origin);
         output::write_atomic(
             &self.dir.join("diagnostics.csv"),
             diagnostics::csv_text(rows).as_bytes(),

@@ -8,16 +8,6 @@
 use super::state::{Outflow, Simulation};
 use crate::particles::{Kind, Particles};
 
-/// Keep the entries of `v` where `keep` holds; a per-fluid array (shorter) by the fluid part of
-/// the mask; an empty (unused) array stays empty.
-fn retain_by<T>(v: &mut Vec<T>, keep: &[bool]) {
-    if v.is_empty() {
-        return;
-    }
-    let mut k = keep.iter();
-    v.retain(|_| *k.next().unwrap_or(&true));
-}
-
 impl Simulation {
     /// Remove the fluid particles above the open top (no-op for a closed tank). Returns how
     /// many were removed.
@@ -75,34 +65,11 @@ impl Simulation {
                 o.removed.push(id);
             }
         }
-        retain_by(&mut o.origin, &keep);
-        let p = &mut self.parts;
-        retain_by(&mut p.position, &keep);
-        retain_by(&mut p.velocity, &keep);
-        retain_by(&mut p.density, &keep);
-        retain_by(&mut p.pressure, &keep);
-        retain_by(&mut p.mass, &keep);
-        retain_by(&mut p.kind, &keep);
-        p.n_fluid -= gone.len();
-        let r = &mut self.rates;
-        retain_by(&mut r.accel, &keep);
-        retain_by(&mut r.drho, &keep);
-        retain_by(&mut r.visc, &keep);
-        retain_by(&mut r.sound, &keep);
-        retain_by(&mut r.press, &keep);
-        retain_by(&mut r.vol, &keep);
-        retain_by(&mut self.xsph, &keep);
-        retain_by(&mut self.rho_grad, &keep);
-        retain_by(&mut self.half, &keep);
-        retain_by(&mut self.scratch, &keep);
-        retain_by(&mut self.hs, &keep);
-        retain_by(&mut self.omega, &keep);
-        retain_by(&mut self.crossed, &keep);
-        let ts = &mut self.two_step;
-        retain_by(&mut ts.velocity, &keep);
-        retain_by(&mut ts.density, &keep);
-        retain_by(&mut ts.written, &keep);
-        ts.fresh = false;
+        for a in self.per_particle() {
+            a.retain_mask(&keep);
+        }
+        self.parts.n_fluid -= gone.len();
+        self.two_step.fresh = false;
         // The neighbour list and the rates refer to the old numbering.
         self.verlet.invalidate();
         self.rates_valid = false;
@@ -124,25 +91,6 @@ impl Simulation {
             origin,
             ..saved.clone()
         };
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn retain_by_keeps_the_marked_entries_and_a_fluid_prefix() {
-        let keep = [true, false, true, false, true];
-        let mut all = vec![0, 1, 2, 3, 4];
-        retain_by(&mut all, &keep);
-        assert_eq!(all, [0, 2, 4]);
-        let mut fluid = vec![10, 11, 12];
-        retain_by(&mut fluid, &keep);
-        assert_eq!(fluid, [10, 12]);
-        let mut unused: Vec<i32> = Vec::new();
-        retain_by(&mut unused, &keep);
-        assert!(unused.is_empty());
     }
 }
 
@@ -317,10 +265,17 @@ every = 0.01
 
     /// A checkpoint of a run that removed particles resumes on a fresh simulation of the same
     /// scene: the removals are replayed, then the arrays put back, and the next step is the
-    /// same bit for bit as the uninterrupted run's.
+    /// same bit for bit as the uninterrupted run's; so too with the particles sorted by cell
+    /// every 3 steps (the checkpoint's order is put back from each particle's initial index).
     #[test]
     fn a_checkpoint_after_removals_resumes_bit_for_bit() {
-        let scene = jet(&[]).unwrap();
+        for sets in [["particles.reorder=0"], ["particles.reorder=3"]] {
+            resumes_after_removals(&sets);
+        }
+    }
+
+    fn resumes_after_removals(sets: &[&str]) {
+        let scene = jet(sets).unwrap();
         let mut a = Simulation::new(scene.clone()).unwrap();
         while a.outflow.count < 5 {
             a.step(1.0).unwrap();
@@ -343,12 +298,14 @@ every = 0.01
         let mut b = Simulation::new(scene).unwrap();
         cp.restore(&mut b).unwrap();
         println!(
-            "removed {} by step {}; resumed with {} fluid of {}",
+            "{sets:?}: removed {} by step {} ({} cell sorts); resumed with {} fluid of {}",
             a.outflow.count,
             a.step,
+            a.phases.reorders,
             b.parts.n_fluid,
             a.parts.n_fluid + a.outflow.count as usize
         );
+        assert_eq!(a.phases.reorders > 0, sets[0].ends_with('3'));
         assert_eq!(b.parts.n_fluid, a.parts.n_fluid);
         assert_eq!(b.outflow.count, a.outflow.count);
         assert_eq!(b.outflow.origin, a.outflow.origin);

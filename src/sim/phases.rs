@@ -16,6 +16,12 @@ pub struct PhaseTimes {
     /// back to the two-sided pass (the particle order had degraded).
     pub half_evaluations: u64,
     pub half_fallbacks: u64,
+    /// Σ over the half-pair evaluations of the chunk buffers' span in fluid particles over the
+    /// fluid count (its mean is how far the particle order keeps neighbours in index; the
+    /// pass falls back above [`crate::physics::half::MAX_SPAN`]).
+    pub half_span: f64,
+    /// Cell sorts of the fluid ([`super::reorder`]).
+    pub reorders: u64,
     /// Variable h: the most Newton iterations one particle's h took in any solve (0 without
     /// variable h; [`crate::physics::rates::H_NEWTON_CAP`] means a solve did not converge).
     pub h_newton_max: usize,
@@ -65,12 +71,18 @@ impl PhaseTimes {
             .collect::<Vec<_>>()
             .join(", ")
             + &format!("; {} neighbour-list builds", self.neighbour_builds)
+            + &if self.reorders > 0 {
+                format!(", {} cell sorts", self.reorders)
+            } else {
+                String::new()
+            }
             + &if self.half_evaluations > 0 {
                 format!(
-                    "; each pair once in {} of {} evaluations ({} fell back to two-sided)",
+                    "; each pair once in {} of {} evaluations ({} fell back to two-sided; chunk buffers {:.2}× the fluid on average)",
                     self.half_evaluations - self.half_fallbacks,
                     self.half_evaluations,
-                    self.half_fallbacks
+                    self.half_fallbacks,
+                    self.half_span / self.half_evaluations as f64
                 )
             } else {
                 String::new()
@@ -101,6 +113,8 @@ mod tests {
             neighbour_builds: 0,
             half_evaluations: 0,
             half_fallbacks: 0,
+            half_span: 0.0,
+            reorders: 0,
             h_newton_max: 0,
         };
         assert_eq!(p.integration(), Duration::from_millis(3));
@@ -128,11 +142,19 @@ mod tests {
         let h = PhaseTimes {
             half_evaluations: 40,
             half_fallbacks: 3,
+            half_span: 50.0,
+            reorders: 2,
             ..p
         };
         assert!(
+            h.summary().contains("builds, 2 cell sorts;"),
+            "{}",
             h.summary()
-                .ends_with("each pair once in 37 of 40 evaluations (3 fell back to two-sided)"),
+        );
+        assert!(
+            h.summary().ends_with(
+                "each pair once in 37 of 40 evaluations (3 fell back to two-sided; chunk buffers 1.25× the fluid on average)"
+            ),
             "{}",
             h.summary()
         );

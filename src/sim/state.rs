@@ -332,6 +332,7 @@ where
         );
         sim.phases.half_evaluations = sim.half_pairs.evaluations;
         sim.phases.half_fallbacks = sim.half_pairs.fallbacks;
+        sim.phases.half_span = sim.half_pairs.span;
     } else {
         pair_rates::<K, P, Dd, AV, LV, FS, CONT, 2>(
             &k,
