@@ -221,6 +221,9 @@ mod tests {
         let mut all = vec![10, 11, 12, 13, 14];
         all.gather(&[2, 0, 1]);
         assert_eq!(all, [12, 10, 11, 13, 14]);
+        let mut fluid_only = vec![10, 11, 12];
+        fluid_only.gather(&[2, 0, 1]);
+        assert_eq!(fluid_only, [12, 10, 11]);
         let mut unused: Vec<f64> = Vec::new();
         unused.gather(&[2, 0, 1]);
         assert!(unused.is_empty());
@@ -307,6 +310,53 @@ mod tests {
             );
             assert!(ex < 1e-9 && ev < 1e-9 && er < 1e-9, "{scheme}");
         }
+        // A sort puts the particles in the order of the cells of the list's radius R + s, and
+        // builds the list (counted); a sort of a sorted state changes nothing and builds none.
+        let mut sim = stepped(&["particles.reorder=7"], 7);
+        let counted = sim.phases.neighbour_builds;
+        assert!(sim.reorder_fluid().unwrap());
+        assert_eq!(sim.phases.neighbour_builds, counted + 1);
+        let nf = sim.parts.n_fluid;
+        let radius = sim.verlet.support + sim.verlet.skin;
+        let cells =
+            crate::neighbours::CellGrid::cells_of(&sim.domain, radius, &sim.parts.position[..nf])
+                .unwrap();
+        assert_eq!(cell_order(&cells), (0..nf).collect::<Vec<_>>());
+        let (builds, origin) = (sim.verlet.builds, sim.outflow.origin.clone());
+        assert!(!sim.reorder_fluid().unwrap());
+        assert_eq!(sim.verlet.builds, builds);
+        assert_eq!(sim.outflow.origin, origin);
+    }
+
+    /// A checkpoint of a run that never sorted (no initial indices kept) restores into the
+    /// order the scene builds, and the next steps are the run's bit for bit.
+    #[test]
+    fn an_unsorted_checkpoint_restores_in_the_built_order() {
+        let mut a = stepped(&["particles.reorder=0"], 5);
+        assert!(a.outflow.origin.is_empty());
+        let driver = crate::sim::checkpoint::DriverState {
+            end: 1.0,
+            every: 0.01,
+            next: 0.01,
+            dt_min: None,
+            counts: Vec::new(),
+            warned_c0: false,
+            rows: Vec::new(),
+            series: Default::default(),
+            next_probe: Vec::new(),
+            next_gauge: Vec::new(),
+            pvd: Vec::new(),
+            last_checkpoint: 0.0,
+        };
+        let cp = crate::sim::checkpoint::Checkpoint::capture(&a, String::new(), driver);
+        let mut b = stepped(&["particles.reorder=0"], 0);
+        cp.restore(&mut b).unwrap();
+        for _ in 0..3 {
+            a.step(1.0).unwrap();
+            b.step(1.0).unwrap();
+        }
+        assert_eq!(a.parts.position, b.parts.position);
+        assert_eq!(a.parts.density, b.parts.density);
     }
 
     /// A frame lists the particles in their initial order: by `origin` when the run has sorted
@@ -328,9 +378,46 @@ mod tests {
         assert_eq!(f.y, [1.0, 2.0, 0.0]);
         assert_eq!(f.vx, [1.0, 2.0, 0.0]);
         assert_eq!(f.density, [1001.0, 1002.0, 1000.0]);
-        for origin in [&[][..], &[0, 1, 2], &[0, 4, 9]] {
+        // No origin, an ascending one, one that does not cover every particle.
+        for origin in [&[][..], &[0, 1, 2], &[0, 4, 9], &[1, 0]] {
             let f = crate::output::Frame::from_particles(0.0, 0, &p, origin);
             assert_eq!(f.x, [0.2, 0.0, 0.1], "{origin:?}");
+        }
+    }
+
+    /// The runs that keep no Verlet list are not sorted (the sort has no list radius to cut
+    /// cells by, and nothing to rebuild): variable h, searched at every evaluation at the
+    /// largest h, and the implicit mode, whose solver state (the LU pattern, the unknowns'
+    /// numbering) follows the particle order. Each runs its steps with a sort due every 2.
+    #[test]
+    fn runs_without_a_verlet_list_are_not_sorted() {
+        for (scene, sets) in [
+            (
+                "taylor-green",
+                vec![
+                    "physics.variable_h=true",
+                    "physics.density=\"summation\"",
+                    "particles.dx=0.05",
+                ],
+            ),
+            (
+                "dam-break",
+                vec![
+                    "integrator.scheme=\"isph\"",
+                    "boundary.model=\"ghost\"",
+                    "boundary.lennard-jones=",
+                    "particles.dx=0.01",
+                ],
+            ),
+        ] {
+            let mut all: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+            all.push("particles.reorder=2".into());
+            let scene_ = crate::scene::Scene::load(scene, &all).unwrap().0;
+            let mut sim = Simulation::new(scene_).unwrap();
+            for _ in 0..5 {
+                sim.step(1.0).unwrap_or_else(|e| panic!("{scene}: {e}"));
+            }
+            assert_eq!(sim.phases.reorders, 0, "{scene}");
         }
     }
 }
