@@ -154,8 +154,11 @@ pub struct ParticleSpec {
     pub reorder: u64,
 }
 
+/// The default of `particles.reorder`, in steps ([`crate::sim::reorder`] says why).
+pub const REORDER_EVERY: u64 = 100;
+
 fn reorder_every() -> u64 {
-    crate::sim::reorder::DEFAULT_EVERY
+    REORDER_EVERY
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]

@@ -34,6 +34,28 @@ pub struct DriverState {
     pub last_checkpoint: f64,
 }
 
+impl DriverState {
+    /// The driver at the start of a run to `end` with frames every `every` (tests that capture
+    /// a checkpoint of a simulation they step by hand).
+    #[cfg(test)]
+    pub(crate) fn at_start(end: f64, every: f64) -> Self {
+        DriverState {
+            end,
+            every,
+            next: every,
+            dt_min: None,
+            counts: Vec::new(),
+            warned_c0: false,
+            rows: Vec::new(),
+            series: Default::default(),
+            next_probe: Vec::new(),
+            next_gauge: Vec::new(),
+            pvd: Vec::new(),
+            last_checkpoint: 0.0,
+        }
+    }
+}
+
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ImplicitState {
     pub stats: crate::implicit::IsphStats,

@@ -280,20 +280,7 @@ every = 0.01
         while a.outflow.count < 5 {
             a.step(1.0).unwrap();
         }
-        let driver = crate::sim::checkpoint::DriverState {
-            end: 0.06,
-            every: 0.01,
-            next: 0.01,
-            dt_min: None,
-            counts: Vec::new(),
-            warned_c0: false,
-            rows: Vec::new(),
-            series: Default::default(),
-            next_probe: Vec::new(),
-            next_gauge: Vec::new(),
-            pvd: Vec::new(),
-            last_checkpoint: 0.0,
-        };
+        let driver = crate::sim::checkpoint::DriverState::at_start(0.06, 0.01);
         let cp = crate::sim::checkpoint::Checkpoint::capture(&a, String::new(), driver);
         let mut b = Simulation::new(scene).unwrap();
         cp.restore(&mut b).unwrap();

@@ -25,10 +25,9 @@
 
 use super::state::Simulation;
 
-/// The scene's default interval, in steps: the list is built once more each time (about 1/30
-/// of the builds at the benchmark dam break's rate, one build per ~33 steps), and the order has
-/// not degraded measurably in 100 steps of a dam break (a particle moves a few spacings).
-pub const DEFAULT_EVERY: u64 = 100;
+// The scene's default interval, [`crate::scene::REORDER_EVERY`] = 100 steps: the list is built
+// once more each time (one build per ~33 steps at the benchmark dam break's rate), and the order
+// has not degraded measurably in 100 steps of a dam break (a particle moves a few spacings).
 
 /// A per-particle array: compacted by the open top's removal, permuted by the sort. The fluid
 /// particles come first in every array; an array of the fluid only is shorter, and an unused
@@ -334,20 +333,7 @@ mod tests {
     fn an_unsorted_checkpoint_restores_in_the_built_order() {
         let mut a = stepped(&["particles.reorder=0"], 5);
         assert!(a.outflow.origin.is_empty());
-        let driver = crate::sim::checkpoint::DriverState {
-            end: 1.0,
-            every: 0.01,
-            next: 0.01,
-            dt_min: None,
-            counts: Vec::new(),
-            warned_c0: false,
-            rows: Vec::new(),
-            series: Default::default(),
-            next_probe: Vec::new(),
-            next_gauge: Vec::new(),
-            pvd: Vec::new(),
-            last_checkpoint: 0.0,
-        };
+        let driver = crate::sim::checkpoint::DriverState::at_start(1.0, 0.01);
         let cp = crate::sim::checkpoint::Checkpoint::capture(&a, String::new(), driver);
         let mut b = stepped(&["particles.reorder=0"], 0);
         cp.restore(&mut b).unwrap();
