@@ -135,13 +135,10 @@ impl Simulation {
         if origin.len() != mine.len() || origin == mine.as_slice() {
             return Ok(());
         }
-        let mut at = std::collections::HashMap::with_capacity(nf);
-        for (k, &id) in mine[..nf].iter().enumerate() {
-            at.insert(id, k);
-        }
+        // `mine` is ascending (the built order, less removals): each saved index by bisection.
         let order = origin[..nf]
             .iter()
-            .map(|id| at.get(id).copied())
+            .map(|id| mine[..nf].binary_search(id).ok())
             .collect::<Option<Vec<usize>>>()
             .ok_or_else(|| crate::Error::Setting {
                 field: "--resume".into(),
