@@ -2,8 +2,7 @@
 //! installed in this test binary. The wall forces that every step evaluates for every fluid
 //! particle (Lennard-Jones, Monaghan–Kos, Monaghan 2005) must allocate nothing: a buffer per
 //! rayon job (`for_each_init(Vec::new, …)`, what they had) allocates at every evaluation. The
-//! whole explicit step's count is printed and bounded: with the Verlet list (rebuilt every few
-//! tens of steps on displacement) what remains is a rebuild's share.
+//! whole explicit step allocates nothing either, its list rebuilds and cell sorts included.
 
 use verisph::alloc_stats::{allocations, requested_bytes, CountingAlloc};
 use verisph::scene::Scene;
@@ -51,30 +50,54 @@ fn wall_forces_allocate_nothing() {
 }
 
 fn allocations_per_explicit_step_are_the_neighbour_searchs() {
-    for scheme in ["symplectic-euler", "verlet"] {
-        explicit_step_allocations(scheme);
+    for threads in [1, 2] {
+        // As `verisph run` steps (`sim::threads::for_particles`): on a worker of the run's own
+        // pool. Called from outside a pool, every parallel loop is injected into the global
+        // pool, whose injection queue allocates a block per 63 jobs (a few loops per step).
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            for scheme in ["symplectic-euler", "verlet"] {
+                explicit_step_allocations(scheme, threads);
+            }
+        });
     }
 }
 
 /// The Verlet scheme allocates its v^(n−1), ρ^(n−1) once, at its first step (in `sim`'s five
-/// warm-up steps), and nothing per step after.
-fn explicit_step_allocations(scheme: &str) {
+/// warm-up steps), and nothing per step after. The Verlet list's rebuilds (on displacement) and
+/// the cell sorts (every 10 steps here) reuse the buffers they keep ([`verisph::neighbours::
+/// NeighbourSearch`], the sort's scratch): once a first round of them has grown the buffers,
+/// 60 further steps with several rebuilds and sorts allocate nothing. A buffer may still grow
+/// when the list holds more pairs than ever before (a doubling, so O(log n) times in a run): the
+/// warm-up runs 60 steps so that the window starts after the first sort and rebuilds.
+fn explicit_step_allocations(scheme: &str, threads: usize) {
     let set = format!("integrator.scheme=\"{scheme}\"");
-    let mut s = sim(&["particles.dx=0.005", &set]);
-    let before = allocations().unwrap();
-    for _ in 0..20 {
+    let mut s = sim(&["particles.dx=0.005", &set, "particles.reorder=10"]);
+    for _ in 0..55 {
         s.step(1.0).unwrap();
     }
-    let per = (allocations().unwrap() - before) as f64 / 20.0;
-    println!(
-        "dam break, {scheme}, Lennard-Jones walls, 800 particles: {per:.1} allocations per step"
+    let (builds, sorts) = (s.phases.neighbour_builds, s.phases.reorders);
+    let before = allocations().unwrap();
+    let steps = 60;
+    for _ in 0..steps {
+        s.step(1.0).unwrap();
+    }
+    let n = allocations().unwrap() - before;
+    let (builds, sorts) = (
+        s.phases.neighbour_builds - builds,
+        s.phases.reorders - sorts,
     );
-    // A rebuild of the list allocates its grid (cell coordinates, cell index, sorted order) and
-    // one list per 2048-particle chunk (counts and indices), plus their concatenation, about
-    // 11 at this size; the Verlet list rebuilds it only when a particle has moved half the
-    // skin (every few tens of steps at this Δt), so a step makes less than one on average. A
-    // bound of 2: a list rebuilt at every step (11) or anything per particle or pair fails.
-    assert!(per <= 2.0, "{per} allocations per step");
+    println!(
+        "dam break, {scheme}, Lennard-Jones walls, 800 particles, {threads} thread(s): {n} allocations in {steps} steps with {builds} list builds and {sorts} cell sorts"
+    );
+    // A rebuild with fresh buffers made about 11 allocations (the grid's four tables, a count
+    // and an index list per chunk, their joined list), a sort about 26 (a copy per permuted
+    // array): either one per window fails.
+    assert!(builds >= 2 && sorts >= 5, "{builds} builds, {sorts} sorts");
+    assert_eq!(n, 0, "{scheme}: {n} allocations in {steps} steps");
 }
 
 /// The implicit step's allocations do not grow with the particle count: the mirror images and

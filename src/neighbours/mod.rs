@@ -126,18 +126,38 @@ pub struct CellGrid<const D: usize> {
     cells: [usize; D],
     /// Particle indices sorted by cell (stable: ascending index within a cell).
     sorted: Vec<u32>,
-    index: CellIndex,
+    /// Whether the cell table is dense: `start[c]..start[c + 1]` for every cell c of the box;
+    /// else the occupied cells `keys` (ascending) and their ranges `start[k]..start[k + 1]`.
+    dense: bool,
+    keys: Vec<usize>,
+    start: Vec<usize>,
     /// Each particle's cell, as a linear index in the box.
     cell_of: Vec<usize>,
+    /// Scratch of [`CellGrid::rebuild`], kept with the grid: each particle's whole-grid cell
+    /// coordinates and the counting sort's fill pointers.
+    coords: Vec<[usize; D]>,
+    fill: Vec<usize>,
 }
 
-/// Where a cell's particles start in `sorted`.
-#[derive(Clone, Debug)]
-enum CellIndex {
-    /// `start[c]..start[c + 1]` for every cell c of the box.
-    Dense(Vec<usize>),
-    /// The occupied cells (ascending) and their ranges `start[k]..start[k + 1]`.
-    Sparse { keys: Vec<usize>, start: Vec<usize> },
+impl<const D: usize> Default for CellGrid<D> {
+    /// A grid of no particles, to be [rebuilt](CellGrid::rebuild).
+    fn default() -> Self {
+        CellGrid {
+            domain: Domain::bounded([0.0; D], [0.0; D]),
+            radius: 0.0,
+            full: [1; D],
+            cell_size: [0.0; D],
+            k0: [0; D],
+            cells: [0; D],
+            sorted: Vec::new(),
+            dense: true,
+            keys: Vec::new(),
+            start: vec![0],
+            cell_of: Vec::new(),
+            coords: Vec::new(),
+            fill: Vec::new(),
+        }
+    }
 }
 
 /// A dense cell table is kept while the occupied box has at most this many cells per particle.
@@ -181,17 +201,33 @@ impl<const D: usize> CellGrid<D> {
         domain: &Domain<D>,
         radius: f64,
         positions: &[[f64; D]],
-    ) -> Result<Vec<[usize; D]>> {
+        out: &mut Vec<[usize; D]>,
+    ) -> Result<()> {
         let (full, cell_size) = Self::shape(domain, radius)?;
-        positions
-            .iter()
-            .enumerate()
-            .map(|(i, x)| cell_coords(domain, &full, &cell_size, i, x))
-            .collect()
+        out.clear();
+        for (i, x) in positions.iter().enumerate() {
+            out.push(cell_coords(domain, &full, &cell_size, i, x)?);
+        }
+        Ok(())
     }
 
     /// Bin `positions` into cells of size ≥ `radius`.
     pub fn build(domain: &Domain<D>, radius: f64, positions: &[[f64; D]]) -> Result<Self> {
+        let mut grid = Self::default();
+        grid.rebuild(domain, radius, positions)?;
+        Ok(grid)
+    }
+
+    /// Bin `positions` into cells of size ≥ `radius`, in the buffers this grid holds: no
+    /// allocation unless a buffer grows past its largest size so far (the explicit solver
+    /// rebuilds its Verlet list this way). On an error the grid is left unusable until the
+    /// next rebuild.
+    pub fn rebuild(
+        &mut self,
+        domain: &Domain<D>,
+        radius: f64,
+        positions: &[[f64; D]],
+    ) -> Result<()> {
         let (full, cell_size) = Self::shape(domain, radius)?;
         if positions.len() > u32::MAX as usize {
             return Err(Error::TooManyParticles {
@@ -199,10 +235,8 @@ impl<const D: usize> CellGrid<D> {
             });
         }
         // Every particle's cell in the whole grid, then the occupied box.
-        let mut coords = Vec::with_capacity(positions.len());
-        for (i, x) in positions.iter().enumerate() {
-            coords.push(cell_coords(domain, &full, &cell_size, i, x)?);
-        }
+        Self::cells_of(domain, radius, positions, &mut self.coords)?;
+        let coords = &self.coords;
         let mut k0 = [0usize; D];
         let mut cells = full;
         for a in 0..D {
@@ -230,48 +264,50 @@ impl<const D: usize> CellGrid<D> {
             }
             idx
         };
-        let cell_of: Vec<usize> = coords.iter().map(linear).collect();
-        let dense = ncell <= DENSE_CELLS_PER_PARTICLE * positions.len() + 1024;
-        let (sorted, index) = if dense {
-            let mut start = vec![0usize; ncell + 1];
-            for &c in &cell_of {
+        self.cell_of.clear();
+        self.cell_of.extend(coords.iter().map(linear));
+        let cell_of = &self.cell_of;
+        self.dense = ncell <= DENSE_CELLS_PER_PARTICLE * positions.len() + 1024;
+        let (start, sorted) = (&mut self.start, &mut self.sorted);
+        start.clear();
+        sorted.clear();
+        self.keys.clear();
+        if self.dense {
+            start.resize(ncell + 1, 0);
+            for &c in cell_of {
                 start[c + 1] += 1;
             }
             for c in 0..ncell {
                 start[c + 1] += start[c];
             }
-            let mut fill = start.clone();
-            let mut sorted = vec![0u32; positions.len()];
+            self.fill.clear();
+            self.fill.extend_from_slice(start);
+            sorted.resize(positions.len(), 0);
             for (i, &c) in cell_of.iter().enumerate() {
-                sorted[fill[c]] = i as u32;
-                fill[c] += 1;
+                sorted[self.fill[c]] = i as u32;
+                self.fill[c] += 1;
             }
-            (sorted, CellIndex::Dense(start))
         } else {
-            let mut sorted: Vec<u32> = (0..positions.len() as u32).collect();
-            sorted.sort_by_key(|&i| (cell_of[i as usize], i));
-            let (mut keys, mut start) = (Vec::new(), Vec::new());
+            sorted.extend(0..positions.len() as u32);
+            // (cell, index) keys are distinct: the unstable sort (which allocates nothing)
+            // gives the stable order.
+            sorted.sort_unstable_by_key(|&i| (cell_of[i as usize], i));
             for (k, &i) in sorted.iter().enumerate() {
                 let c = cell_of[i as usize];
-                if keys.last() != Some(&c) {
-                    keys.push(c);
+                if self.keys.last() != Some(&c) {
+                    self.keys.push(c);
                     start.push(k);
                 }
             }
             start.push(sorted.len());
-            (sorted, CellIndex::Sparse { keys, start })
-        };
-        Ok(CellGrid {
-            domain: domain.clone(),
-            radius,
-            full,
-            cell_size,
-            k0,
-            cells,
-            sorted,
-            index,
-            cell_of,
-        })
+        }
+        self.domain = domain.clone();
+        self.radius = radius;
+        self.full = full;
+        self.cell_size = cell_size;
+        self.k0 = k0;
+        self.cells = cells;
+        Ok(())
     }
 
     /// Cells per dimension of the occupied box.
@@ -285,26 +321,28 @@ impl<const D: usize> CellGrid<D> {
 
     /// Whether the cell table is dense over the occupied box (else only occupied cells).
     pub fn is_dense(&self) -> bool {
-        matches!(self.index, CellIndex::Dense(_))
+        self.dense
     }
 
-    /// Bytes held by the grid's tables.
+    /// Bytes held by the grid's tables and its kept scratch (their capacities).
     pub fn memory_bytes(&self) -> usize {
-        let table = match &self.index {
-            CellIndex::Dense(s) => s.len(),
-            CellIndex::Sparse { keys, start } => keys.len() + start.len(),
-        };
-        8 * (table + self.cell_of.len()) + 4 * self.sorted.len()
+        let words = self.keys.capacity()
+            + self.start.capacity()
+            + self.cell_of.capacity()
+            + self.fill.capacity();
+        8 * words + 8 * D * self.coords.capacity() + 4 * self.sorted.capacity()
     }
 
     /// The particles of cell `c` (a linear index in the occupied box), ascending.
     pub fn cell(&self, c: usize) -> &[u32] {
-        match &self.index {
-            CellIndex::Dense(start) => &self.sorted[start[c]..start[c + 1]],
-            CellIndex::Sparse { keys, start } => match keys.binary_search(&c) {
+        let start = &self.start;
+        if self.dense {
+            &self.sorted[start[c]..start[c + 1]]
+        } else {
+            match self.keys.binary_search(&c) {
                 Ok(k) => &self.sorted[start[k]..start[k + 1]],
                 Err(_) => &[],
-            },
+            }
         }
     }
 
@@ -439,8 +477,38 @@ pub fn find_neighbours<const D: usize>(
     radius: f64,
     positions: &[[f64; D]],
 ) -> Result<NeighbourList> {
-    let grid = CellGrid::build(domain, radius, positions)?;
-    Ok(neighbours_from_grid(&grid, positions))
+    let mut list = NeighbourList::default();
+    NeighbourSearch::default().search(domain, radius, positions, &mut list)?;
+    Ok(list)
+}
+
+/// Particles per parallel job of the list gathering.
+const CHUNK: usize = 2048;
+
+/// A neighbour search that keeps its buffers (the grid and one list per chunk of particles)
+/// between searches, so that a search allocates only when a buffer grows past its largest size
+/// so far: the explicit solver's Verlet list is rebuilt this way ([`crate::sim::verlet`]).
+/// [`find_neighbours`] is a search with fresh buffers.
+#[derive(Clone, Debug, Default)]
+pub struct NeighbourSearch<const D: usize> {
+    grid: CellGrid<D>,
+    /// Per chunk of [`CHUNK`] particles: each particle's neighbour count and the neighbours.
+    chunks: Vec<(Vec<u32>, Vec<u32>)>,
+}
+
+impl<const D: usize> NeighbourSearch<D> {
+    /// Every particle's neighbours within `radius` into `list` (its buffers reused).
+    pub fn search(
+        &mut self,
+        domain: &Domain<D>,
+        radius: f64,
+        positions: &[[f64; D]],
+        list: &mut NeighbourList,
+    ) -> Result<()> {
+        self.grid.rebuild(domain, radius, positions)?;
+        gather_lists(&self.grid, positions, &mut self.chunks, list);
+        Ok(())
+    }
 }
 
 /// Neighbour lists from an already built grid.
@@ -448,35 +516,48 @@ pub fn neighbours_from_grid<const D: usize>(
     grid: &CellGrid<D>,
     positions: &[[f64; D]],
 ) -> NeighbourList {
-    const CHUNK: usize = 2048;
+    let mut list = NeighbourList::default();
+    gather_lists(grid, positions, &mut Vec::new(), &mut list);
+    list
+}
+
+/// Each particle's neighbours in `grid`, chunk by chunk in parallel into `chunks`, then joined
+/// in chunk order into `list` (the order of a serial search on any number of threads).
+fn gather_lists<const D: usize>(
+    grid: &CellGrid<D>,
+    positions: &[[f64; D]],
+    chunks: &mut Vec<(Vec<u32>, Vec<u32>)>,
+    list: &mut NeighbourList,
+) {
     let n = positions.len();
-    let starts: Vec<usize> = (0..n).step_by(CHUNK).collect();
-    let parts: Vec<(Vec<u32>, Vec<u32>)> = starts
-        .par_iter()
-        .map(|&s| {
-            let e = (s + CHUNK).min(n);
-            let mut counts = Vec::with_capacity(e - s);
-            let mut idx = Vec::with_capacity((e - s) * 32);
+    chunks.resize_with(n.div_ceil(CHUNK), Default::default);
+    chunks
+        .par_iter_mut()
+        .enumerate()
+        .for_each(|(c, (counts, idx))| {
+            let (s, e) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+            counts.clear();
+            idx.clear();
             for i in s..e {
                 let before = idx.len();
-                grid.neighbours_of(i, positions, &mut idx);
+                grid.neighbours_of(i, positions, idx);
                 counts.push((idx.len() - before) as u32);
             }
-            (counts, idx)
-        })
-        .collect();
-    let total: usize = parts.iter().map(|p| p.1.len()).sum();
-    let mut offsets = Vec::with_capacity(n + 1);
-    let mut indices = Vec::with_capacity(total);
+        });
+    let total: usize = chunks.iter().map(|p| p.1.len()).sum();
+    let (offsets, indices) = (&mut list.offsets, &mut list.indices);
+    offsets.clear();
+    indices.clear();
+    offsets.reserve(n + 1);
+    indices.reserve(total);
     offsets.push(0);
-    for (counts, idx) in parts {
-        for c in counts {
+    for (counts, idx) in chunks.iter() {
+        for &c in counts {
             let last = *offsets.last().unwrap_or(&0);
             offsets.push(last + c as usize);
         }
-        indices.extend_from_slice(&idx);
+        indices.extend_from_slice(idx);
     }
-    NeighbourList { offsets, indices }
 }
 
 /// O(N²) reference: every j with |x_i − x_j| < radius (minimum image), ascending j.
@@ -526,6 +607,49 @@ mod tests {
     /// occupied ones (two clusters 1270 m apart), its lists equal the brute-force ones, and a
     /// single cluster gets a dense table over its own box. (A dense table over the domain
     /// needed 5.6 GB and 51 s for 1 257 particles, issue 13.)
+    /// One search reused on sets of other sizes, sparse and dense, bounded and periodic (each
+    /// buffer shrinking and growing), lists every set as a fresh search and the O(N²) one do.
+    #[test]
+    fn a_reused_search_lists_what_a_fresh_one_lists() {
+        let bounded = Domain::bounded([0.0, 0.0], [1000.0, 1000.0]);
+        let periodic = Domain::periodic([0.0, 0.0], [1.0, 1.0]);
+        let cloud = |n: usize, spread: f64, seed: f64| -> Vec<[f64; 2]> {
+            (0..n)
+                .map(|k| {
+                    let a = seed + 2.399963 * k as f64;
+                    let r = spread * ((k as f64 + 0.5) / n as f64).sqrt();
+                    [0.5 + r * a.cos(), 0.5 + r * a.sin()]
+                })
+                .collect()
+        };
+        let mut far = cloud(300, 0.4, 0.1);
+        far.extend(
+            cloud(200, 0.4, 0.7)
+                .iter()
+                .map(|x| [x[0] + 900.0, x[1] + 900.0]),
+        );
+        let sets = [
+            (&bounded, 0.06, cloud(5000, 0.45, 0.3)),
+            (&bounded, 0.06, far),
+            (&periodic, 0.1, cloud(700, 0.5, 0.2)),
+            (&bounded, 0.05, cloud(9000, 0.45, 0.9)),
+            (&bounded, 0.2, cloud(40, 0.45, 0.4)),
+        ];
+        let mut search = NeighbourSearch::default();
+        let mut list = NeighbourList::default();
+        for (domain, radius, pos) in &sets {
+            search.search(domain, *radius, pos, &mut list).unwrap();
+            assert_eq!(list, find_neighbours(domain, *radius, pos).unwrap());
+            assert_eq!(sorted_lists(&list), brute_force(domain, *radius, pos));
+            println!(
+                "{} particles, radius {radius}: {} pairs, dense table {}",
+                pos.len(),
+                list.pair_count(),
+                search.grid.is_dense()
+            );
+        }
+    }
+
     #[test]
     fn a_huge_domain_costs_what_its_particles_need() {
         let d = Domain::bounded([-1000.0, -1000.0], [1000.0, 1000.0]);

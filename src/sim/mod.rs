@@ -86,6 +86,7 @@ impl Simulation {
             phases: phases::PhaseTimes::default(),
             verlet: verlet::VerletState::default(),
             kick_work: Vec::new(),
+            sort: Default::default(),
         };
         if sim.scene.integrator.scheme() == SchemeName::Isph {
             sim.isph = Some(crate::implicit::state::IsphState::new(

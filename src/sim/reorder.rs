@@ -35,8 +35,9 @@ use super::state::Simulation;
 pub(crate) trait PerParticle {
     /// Keep the entries where `keep` holds.
     fn retain_mask(&mut self, keep: &[bool]);
-    /// Entry k becomes the former entry `order[k]`, for k below `order.len()` (the fluid).
-    fn gather(&mut self, order: &[usize]);
+    /// Entry k becomes the former entry `order[k]`, for k below `order.len()` (the fluid), in
+    /// place (by the permutation's cycles), `done` (of `order.len()`) marking the entries set.
+    fn gather(&mut self, order: &[usize], done: &mut [bool]);
 }
 
 impl<T: Copy> PerParticle for Vec<T> {
@@ -48,22 +49,46 @@ impl<T: Copy> PerParticle for Vec<T> {
         self.retain(|_| *k.next().unwrap_or(&true));
     }
 
-    fn gather(&mut self, order: &[usize]) {
+    fn gather(&mut self, order: &[usize], done: &mut [bool]) {
         if self.len() < order.len() {
             // An unused (empty) array.
             return;
         }
-        let old: Vec<T> = self[..order.len()].to_vec();
-        for (slot, &i) in self.iter_mut().zip(order) {
-            *slot = old[i];
+        done.fill(false);
+        for start in 0..order.len() {
+            if done[start] {
+                continue;
+            }
+            // The cycle start ← order[start] ← order[order[start]] ← … ← start: each entry is
+            // read before it is overwritten, the first one kept aside.
+            let first = self[start];
+            let mut k = start;
+            loop {
+                done[k] = true;
+                let from = order[k];
+                if from == start {
+                    self[k] = first;
+                    break;
+                }
+                self[k] = self[from];
+                k = from;
+            }
         }
     }
 }
 
-/// The cell-sorted order of particles in the cells `cells` (a cell grid's coordinates): the
-/// indices sorted by (row, column) of their cells, a row along the axis the particles span
-/// fewer cells on, ties in index order (a stable sort).
-pub fn cell_order(cells: &[[usize; 2]]) -> Vec<usize> {
+/// The sort's kept buffers: a sort allocates nothing once they have grown to the fluid.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct SortScratch {
+    cells: Vec<[usize; 2]>,
+    order: Vec<usize>,
+    done: Vec<bool>,
+}
+
+/// The cell-sorted order of particles in the cells `cells` (a cell grid's coordinates), into
+/// `order`: the indices sorted by (row, column) of their cells, a row along the axis the
+/// particles span fewer cells on, ties in index order (the order of a stable sort).
+pub fn cell_order(cells: &[[usize; 2]], order: &mut Vec<usize>) {
     let span = |a: usize| {
         let (mn, mx) = cells
             .iter()
@@ -73,9 +98,11 @@ pub fn cell_order(cells: &[[usize; 2]]) -> Vec<usize> {
     // The fast axis (a row) is the one of fewer cells.
     let fast = if span(0) <= span(1) { 0 } else { 1 };
     let slow = 1 - fast;
-    let mut order: Vec<usize> = (0..cells.len()).collect();
-    order.sort_by_key(|&i| (cells[i][slow], cells[i][fast]));
-    order
+    order.clear();
+    order.extend(0..cells.len());
+    // The index breaks ties, so the keys are distinct and the unstable sort (which allocates
+    // nothing) gives the stable order.
+    order.sort_unstable_by_key(|&i| (cells[i][slow], cells[i][fast], i));
 }
 
 impl Simulation {
@@ -97,22 +124,27 @@ impl Simulation {
     pub(crate) fn reorder_fluid(&mut self) -> crate::Result<bool> {
         let nf = self.parts.n_fluid;
         let radius = self.verlet.support + self.verlet.skin;
-        let cells = crate::neighbours::CellGrid::cells_of(
+        let mut sc = std::mem::take(&mut self.sort);
+        crate::neighbours::CellGrid::cells_of(
             &self.domain,
             radius,
             &self.parts.position[..nf],
+            &mut sc.cells,
         )?;
-        let order = cell_order(&cells);
+        cell_order(&sc.cells, &mut sc.order);
         self.phases.reorders += 1;
-        if order.iter().enumerate().all(|(k, &i)| k == i) {
+        if sc.order.iter().enumerate().all(|(k, &i)| k == i) {
+            self.sort = sc;
             return Ok(false);
         }
         if self.outflow.origin.len() != self.parts.len() {
             self.outflow.origin = (0..self.parts.len() as u32).collect();
         }
+        sc.done.resize(nf, false);
         for a in self.per_particle() {
-            a.gather(&order);
+            a.gather(&sc.order, &mut sc.done);
         }
+        self.sort = sc;
         let (support, pos) = (self.verlet.support, &self.parts.position);
         self.verlet.invalidate();
         let built = self
@@ -145,8 +177,9 @@ impl Simulation {
                 reason: "the checkpoint's particle order names particles this scene does not build: it is not this scene's".into(),
             })?;
         self.outflow.origin = mine;
+        let mut done = vec![false; nf];
         for a in self.per_particle() {
-            a.gather(&order);
+            a.gather(&order, &mut done);
         }
         self.verlet.invalidate();
         Ok(())
@@ -189,20 +222,36 @@ impl Simulation {
 mod tests {
     use super::*;
 
+    fn order_of(cells: &[[usize; 2]]) -> Vec<usize> {
+        let mut order = vec![7; 3];
+        cell_order(cells, &mut order);
+        order
+    }
+
+    fn cells_at(
+        domain: &crate::neighbours::Domain<2>,
+        radius: f64,
+        pos: &[[f64; 2]],
+    ) -> crate::Result<Vec<[usize; 2]>> {
+        let mut cells = vec![[9, 9]];
+        crate::neighbours::CellGrid::cells_of(domain, radius, pos, &mut cells)?;
+        Ok(cells)
+    }
+
     /// Rows along the narrow axis, cells in order, ties in index order; a permutation.
     #[test]
     fn the_order_runs_row_by_row_along_the_narrow_axis() {
         // A tall strip (2 cells wide in x, 3 in y), given top to bottom.
         let cells = [[0, 2], [1, 2], [1, 0], [0, 1], [0, 0], [1, 0]];
-        let order = cell_order(&cells);
+        let order = order_of(&cells);
         // y is slow: the cell rows y = 0, 1, 2, x within a row; the tie (2, 5) in index order.
         assert_eq!(order, vec![4, 2, 5, 3, 0, 1]);
         // A wide strip: x is slow.
         let wide: Vec<[usize; 2]> = cells.iter().map(|c| [c[1], c[0]]).collect();
-        assert_eq!(cell_order(&wide), order);
+        assert_eq!(order_of(&wide), order);
         // The grid's cells of positions: a cell of the domain [0, 1]² cut by radius 0.3 is 1/3.
         let domain = crate::neighbours::Domain::bounded([0.0, 0.0], [1.0, 1.0]);
-        let at = crate::neighbours::CellGrid::cells_of(&domain, 0.3, &[[0.34, 0.99], [0.1, 1.0]]);
+        let at = cells_at(&domain, 0.3, &[[0.34, 0.99], [0.1, 1.0]]);
         assert_eq!(at.unwrap(), vec![[1, 2], [0, 2]]);
         let mut sorted = order.clone();
         sorted.sort_unstable();
@@ -214,15 +263,28 @@ mod tests {
     /// fluid part, and leaves an empty one empty.
     #[test]
     fn gather_permutes_the_fluid_prefix_only() {
+        let done = &mut [true; 3];
         let mut all = vec![10, 11, 12, 13, 14];
-        all.gather(&[2, 0, 1]);
+        all.gather(&[2, 0, 1], done);
         assert_eq!(all, [12, 10, 11, 13, 14]);
         let mut fluid_only = vec![10, 11, 12];
-        fluid_only.gather(&[2, 0, 1]);
+        fluid_only.gather(&[2, 0, 1], done);
         assert_eq!(fluid_only, [12, 10, 11]);
         let mut unused: Vec<f64> = Vec::new();
-        unused.gather(&[2, 0, 1]);
+        unused.gather(&[2, 0, 1], done);
         assert!(unused.is_empty());
+        // A permutation of several cycles (lengths 1, 2, 3 and 30), in place against the
+        // gather from a copy.
+        let mut order: Vec<usize> = vec![0, 2, 1, 4, 5, 3];
+        order.extend((0..30).map(|k| 6 + (k * 7 + 3) % 30));
+        let old: Vec<u64> = (0..order.len() as u64 + 4).map(|v| 1000 + v * v).collect();
+        let mut inplace = old.clone();
+        let mut done = vec![false; order.len()];
+        inplace.gather(&order, &mut done);
+        let want: Vec<u64> = (0..old.len())
+            .map(|k| old[*order.get(k).unwrap_or(&k)])
+            .collect();
+        assert_eq!(inplace, want);
         let keep = [true, false, true, false, true];
         let mut all = vec![0, 1, 2, 3, 4];
         all.retain_mask(&keep);
@@ -314,10 +376,8 @@ mod tests {
         assert_eq!(sim.phases.neighbour_builds, counted + 1);
         let nf = sim.parts.n_fluid;
         let radius = sim.verlet.support + sim.verlet.skin;
-        let cells =
-            crate::neighbours::CellGrid::cells_of(&sim.domain, radius, &sim.parts.position[..nf])
-                .unwrap();
-        assert_eq!(cell_order(&cells), (0..nf).collect::<Vec<_>>());
+        let cells = cells_at(&sim.domain, radius, &sim.parts.position[..nf]).unwrap();
+        assert_eq!(order_of(&cells), (0..nf).collect::<Vec<_>>());
         let (builds, origin) = (sim.verlet.builds, sim.outflow.origin.clone());
         assert!(!sim.reorder_fluid().unwrap());
         assert_eq!(sim.verlet.builds, builds);

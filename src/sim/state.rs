@@ -100,6 +100,8 @@ pub struct Simulation {
     pub verlet: super::verlet::VerletState,
     /// The kick's per-chunk viscous work (scratch).
     pub(crate) kick_work: Vec<f64>,
+    /// The cell sort's kept buffers ([`super::reorder`]).
+    pub(crate) sort: super::reorder::SortScratch,
     /// What has left through an open top (`domain.open_top`).
     pub outflow: Outflow,
     /// The two-step state of the Verlet scheme ([`crate::integrate::Verlet`]).

@@ -20,16 +20,26 @@
 /// "Threads").
 pub const SERIAL_BELOW: usize = 5_000;
 
-/// Run `f`, the whole of a run of `n` particles: on a pool of one thread when the run is small
-/// (or when only one thread is available), else where it is called (the global pool). A run
-/// already inside a pool (a study's runs in parallel, a test's own pool) stays there.
+/// Run `f`, the whole of a run of `n` particles, on a pool of its own: of one thread when the
+/// run is small (or when only one thread is available), else of as many threads as the global
+/// pool has. A run already inside a pool (a study's runs in parallel, a test's own pool) stays
+/// there.
+///
+/// The run goes onto a worker of its pool even when it is parallel, so that each parallel loop
+/// of a step is split by that worker (the other one steals half) instead of being injected from
+/// the calling thread, which would sleep until the loop is done and be woken again: two thread
+/// switches per loop, several loops per step (measured in the README's *Threads*).
 pub fn for_particles<T: Send>(n: usize, f: impl FnOnce() -> T + Send) -> T {
-    let serial = n < SERIAL_BELOW || rayon::current_num_threads() == 1;
-    if !serial || rayon::current_thread_index().is_some() {
+    if rayon::current_thread_index().is_some() {
         return f();
     }
+    let threads = if n < SERIAL_BELOW {
+        1
+    } else {
+        rayon::current_num_threads()
+    };
     match rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
+        .num_threads(threads)
         .thread_name(|_| "verisph-run".into())
         .stack_size(8 << 20) // as the main thread's: the run moves off it
         .build()
@@ -51,8 +61,9 @@ mod tests {
             .unwrap()
     }
 
-    /// A run below the threshold sees one thread; at the threshold it sees the global pool; a
-    /// run already inside a pool keeps that pool's threads.
+    /// A run below the threshold sees one thread; at the threshold as many as the global pool;
+    /// either way it runs on a worker of its pool (its loops split there, not injected from
+    /// the calling thread); a run already inside a pool keeps that pool's threads.
     #[test]
     fn a_small_run_goes_onto_one_thread_and_a_large_one_stays_parallel() {
         pool(2).install(|| {
@@ -68,6 +79,11 @@ mod tests {
             for_particles(SERIAL_BELOW, rayon::current_num_threads),
             global
         );
-        println!("below {SERIAL_BELOW} particles: 1 thread; at it: {global} (the global pool)");
+        for n in [10, SERIAL_BELOW] {
+            assert!(for_particles(n, || rayon::current_thread_index().is_some()));
+        }
+        println!(
+            "below {SERIAL_BELOW} particles: 1 thread; at it: {global} (the global pool's count)"
+        );
     }
 }

@@ -16,7 +16,7 @@
 //! list of x^n and missed the pairs that entered the support in half a step).
 
 use crate::error::Result;
-use crate::neighbours::{find_neighbours, Domain, NeighbourList};
+use crate::neighbours::{Domain, NeighbourList, NeighbourSearch};
 use rayon::prelude::*;
 
 /// The skin as a fraction of the kernel support.
@@ -34,6 +34,8 @@ pub struct VerletState {
     /// Lists built so far: what is derived from the list (the half pass's upper rows,
     /// [`crate::physics::half`]) is renewed when this changes.
     pub builds: u64,
+    /// The search's kept buffers: a rebuild allocates only when the list outgrows them.
+    pub search: NeighbourSearch<2>,
 }
 
 impl VerletState {
@@ -85,7 +87,7 @@ impl VerletState {
             return Ok(false);
         }
         let skin = Self::skin_for(domain, support);
-        *nl = find_neighbours(domain, support + skin, pos)?;
+        self.search.search(domain, support + skin, pos, nl)?;
         self.at.clear();
         self.at.extend_from_slice(pos);
         self.support = support;
