@@ -26,7 +26,12 @@ fn sim(sets: &[&str]) -> Simulation {
 fn the_step_loop_allocations() {
     wall_forces_allocate_nothing();
     allocations_per_explicit_step_are_the_neighbour_searchs();
-    implicit_step_allocations();
+    // On a worker of a pool of its own, as `verisph run` steps (see below).
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    pool.install(implicit_step_allocations);
 }
 
 fn wall_forces_allocate_nothing() {

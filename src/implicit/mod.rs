@@ -64,7 +64,6 @@ pub use state::{IsphState, IsphStats};
 use crate::boundary::mirror::Image;
 use crate::error::{Error, Result};
 use crate::kernel::{Kernel, RadialKernel};
-use crate::neighbours::find_neighbours;
 use crate::pairs::terms::{self, ArtificialViscosity};
 use crate::pairs::{dot, Pair};
 use crate::scene::{BoundaryModel, Shifting, SurfaceCondition};
@@ -115,8 +114,12 @@ impl<K: RadialKernel, const AV: bool, const LV: bool> Scheme for Projection<K, A
         let h = sim.prm.h;
         let radius = Kernel::<2>::support_radius(&k, h);
         sim.verlet.invalidate();
-        sim.nl = find_neighbours(&sim.domain, radius, &sim.parts.position)
-            .map_err(|e| unstable_from(sim, e))?;
+        // Into the kept buffers of the explicit solver's search (no allocation once grown).
+        let searched =
+            sim.verlet
+                .search
+                .search(&sim.domain, radius, &sim.parts.position, &mut sim.nl);
+        searched.map_err(|e| unstable_from(sim, e))?;
         let (acc, visc) = predict::<K, AV, LV>(sim);
         let nf = sim.parts.n_fluid;
         let vmax = sim.parts.velocity[..nf]

@@ -245,7 +245,7 @@ every = 0.01
         println!(
             "open top: {} of {} fluid particles removed by t = {} s, mass {:.6e} + outflow {:.6e} = {:.15e} (initial {:.15e}); closed: {} removed",
             last.removed,
-            first.mass / open.final_state.mass[0],
+            open.final_state.n_fluid as f64 + last.removed,
             last.t,
             last.mass,
             last.outflow_mass,

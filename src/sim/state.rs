@@ -454,8 +454,11 @@ fn rates_gradh_impl<K: RadialKernel, const AV: bool, const LV: bool>(
     for _ in 0..5 {
         let t0 = Instant::now();
         sim.verlet.invalidate();
-        sim.nl = find_neighbours(&sim.domain, radius, &sim.parts.position)
-            .map_err(|e| unstable_from(sim, e))?;
+        let searched =
+            sim.verlet
+                .search
+                .search(&sim.domain, radius, &sim.parts.position, &mut sim.nl);
+        searched.map_err(|e| unstable_from(sim, e))?;
         sim.phases.neighbours += t0.elapsed();
         sim.phases.neighbour_builds += 1;
         let mut h = std::mem::take(&mut sim.hs);
