@@ -77,13 +77,6 @@ impl<T: Copy> PerParticle for Vec<T> {
     }
 }
 
-/// The sort's kept buffers: a sort allocates nothing once they have grown to the fluid.
-#[derive(Clone, Debug, Default)]
-pub(crate) struct SortScratch {
-    cells: Vec<[usize; 2]>,
-    order: Vec<usize>,
-    done: Vec<bool>,
-}
 
 /// The cell-sorted order of particles in the cells `cells` (a cell grid's coordinates), into
 /// `order`: the indices sorted by (row, column) of their cells, a row along the axis the

@@ -101,7 +101,7 @@ pub struct Simulation {
     /// The kick's per-chunk viscous work (scratch).
     pub(crate) kick_work: Vec<f64>,
     /// The cell sort's kept buffers ([`super::reorder`]).
-    pub(crate) sort: super::reorder::SortScratch,
+    pub(crate) sort: SortScratch,
     /// What has left through an open top (`domain.open_top`).
     pub outflow: Outflow,
     /// The two-step state of the Verlet scheme ([`crate::integrate::Verlet`]).
@@ -151,6 +151,16 @@ fn offenders(n: usize, bad: impl Fn(usize) -> bool + Sync) -> Vec<usize> {
     } else {
         Vec::new()
     }
+}
+
+/// The cell sort's kept buffers ([`super::reorder`]): a sort allocates nothing once they have
+/// grown to the fluid. The cells of the fluid particles, their sorted order, and the marks of
+/// the in-place permutation.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct SortScratch {
+    pub(crate) cells: Vec<[usize; 2]>,
+    pub(crate) order: Vec<usize>,
+    pub(crate) done: Vec<bool>,
 }
 
 /// Particles per chunk of the kick's work sum (fixed, so the sum has the same bits on any
