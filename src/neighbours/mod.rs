@@ -607,6 +607,25 @@ mod tests {
     /// occupied ones (two clusters 1270 m apart), its lists equal the brute-force ones, and a
     /// single cluster gets a dense table over its own box. (A dense table over the domain
     /// needed 5.6 GB and 51 s for 1 257 particles, issue 13.)
+    /// The table is dense while the occupied box has at most 8 cells per particle (+1 024):
+    /// 10 000 cells for 100 particles are sparse, 5 000 for 1 000 dense; the lists the same.
+    #[test]
+    fn the_cell_table_is_dense_up_to_eight_cells_per_particle() {
+        let d = Domain::bounded([0.0, 0.0], [100.0, 100.0]);
+        for (n, far, dense) in [(100, [99.5, 99.5], false), (1000, [49.5, 99.5], true)] {
+            let mut pos: Vec<[f64; 2]> = (0..n - 1)
+                .map(|k| [0.5 + 0.03 * (k % 30) as f64, 0.5 + 0.03 * (k / 30) as f64])
+                .collect();
+            pos.push(far);
+            let g = CellGrid::build(&d, 1.0, &pos).unwrap();
+            let cells = g.cells()[0] * g.cells()[1];
+            println!("{n} particles, {cells} cells: dense {}", g.is_dense());
+            assert_eq!(g.is_dense(), dense, "{n} particles, {cells} cells");
+            let found = sorted_lists(&neighbours_from_grid(&g, &pos));
+            assert_eq!(found, brute_force(&d, 1.0, &pos));
+        }
+    }
+
     /// One search reused on sets of other sizes, sparse and dense, bounded and periodic (each
     /// buffer shrinking and growing), lists every set as a fresh search and the O(N²) one do.
     #[test]

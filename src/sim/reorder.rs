@@ -77,7 +77,6 @@ impl<T: Copy> PerParticle for Vec<T> {
     }
 }
 
-
 /// The cell-sorted order of particles in the cells `cells` (a cell grid's coordinates), into
 /// `order`: the indices sorted by (row, column) of their cells, a row along the axis the
 /// particles span fewer cells on, ties in index order (the order of a stable sort).
