@@ -67,7 +67,7 @@ use crate::kernel::{Kernel, RadialKernel};
 use crate::pairs::terms::{self, ArtificialViscosity};
 use crate::pairs::{dot, Pair};
 use crate::scene::{BoundaryModel, Shifting, SurfaceCondition};
-use crate::sim::state::{unstable_from, Limiter, Scheme, Simulation};
+use crate::sim::state::{Limiter, Scheme, Simulation};
 use faer::sparse::SparseColMat;
 use rayon::prelude::*;
 use solve::solve;
@@ -113,13 +113,7 @@ impl<K: RadialKernel, const AV: bool, const LV: bool> Scheme for Projection<K, A
         let k = K::default();
         let h = sim.prm.h;
         let radius = Kernel::<2>::support_radius(&k, h);
-        sim.verlet.invalidate();
-        // Into the kept buffers of the explicit solver's search (no allocation once grown).
-        let searched =
-            sim.verlet
-                .search
-                .search(&sim.domain, radius, &sim.parts.position, &mut sim.nl);
-        searched.map_err(|e| unstable_from(sim, e))?;
+        sim.search_all(radius)?;
         let (acc, visc) = predict::<K, AV, LV>(sim);
         let nf = sim.parts.n_fluid;
         let vmax = sim.parts.velocity[..nf]

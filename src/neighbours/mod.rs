@@ -204,11 +204,7 @@ impl<const D: usize> CellGrid<D> {
         out: &mut Vec<[usize; D]>,
     ) -> Result<()> {
         let (full, cell_size) = Self::shape(domain, radius)?;
-        out.clear();
-        for (i, x) in positions.iter().enumerate() {
-            out.push(cell_coords(domain, &full, &cell_size, i, x)?);
-        }
-        Ok(())
+        cells_into(domain, &full, &cell_size, positions, out)
     }
 
     /// Bin `positions` into cells of size ≥ `radius`.
@@ -235,7 +231,7 @@ impl<const D: usize> CellGrid<D> {
             });
         }
         // Every particle's cell in the whole grid, then the occupied box.
-        Self::cells_of(domain, radius, positions, &mut self.coords)?;
+        cells_into(domain, &full, &cell_size, positions, &mut self.coords)?;
         let coords = &self.coords;
         let mut k0 = [0usize; D];
         let mut cells = full;
@@ -432,6 +428,21 @@ impl<const D: usize> CellGrid<D> {
             }
         });
     }
+}
+
+/// The whole-grid cell coordinates of every position into `out` (its buffer reused).
+fn cells_into<const D: usize>(
+    domain: &Domain<D>,
+    cells: &[usize; D],
+    cell_size: &[f64; D],
+    positions: &[[f64; D]],
+    out: &mut Vec<[usize; D]>,
+) -> Result<()> {
+    out.clear();
+    for (i, x) in positions.iter().enumerate() {
+        out.push(cell_coords(domain, cells, cell_size, i, x)?);
+    }
+    Ok(())
 }
 
 /// The whole-grid cell coordinates of a point.

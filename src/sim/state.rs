@@ -463,12 +463,7 @@ fn rates_gradh_impl<K: RadialKernel, const AV: bool, const LV: bool>(
     let mut radius = 1.05 * K::SUPPORT * sim.hs.iter().copied().fold(0.0, f64::max);
     for _ in 0..5 {
         let t0 = Instant::now();
-        sim.verlet.invalidate();
-        let searched =
-            sim.verlet
-                .search
-                .search(&sim.domain, radius, &sim.parts.position, &mut sim.nl);
-        searched.map_err(|e| unstable_from(sim, e))?;
+        sim.search_all(radius)?;
         sim.phases.neighbours += t0.elapsed();
         sim.phases.neighbour_builds += 1;
         let mut h = std::mem::take(&mut sim.hs);
@@ -972,6 +967,18 @@ impl Simulation {
                 }
             }
         }
+    }
+
+    /// Every particle's neighbours within `radius` into `self.nl`, through the kept buffers of
+    /// the Verlet list's search (no allocation once grown); the Verlet list is forgotten. A
+    /// search error stops the run with a report.
+    pub(crate) fn search_all(&mut self, radius: f64) -> Result<()> {
+        self.verlet.invalidate();
+        let searched =
+            self.verlet
+                .search
+                .search(&self.domain, radius, &self.parts.position, &mut self.nl);
+        searched.map_err(|e| unstable_from(self, e))
     }
 
     pub(crate) fn evolve_density(&mut self, dt: f64) {
