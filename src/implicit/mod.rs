@@ -77,23 +77,25 @@ use std::time::Instant;
 /// or out. Its Δt limit needs the prediction's accelerations (force criterion), so
 /// [`Scheme::dt_limit`] computes them and [`Scheme::advance`] uses them.
 pub struct Projection<K, const AV: bool, const LV: bool> {
-    prediction: Option<Prediction>,
+    prediction: Prediction,
     _kernel: std::marker::PhantomData<K>,
 }
 
 /// What the Δt limit computed for the step: accelerations without pressure (with the wall
-/// forces), their viscous part, and when the step started (the timers).
+/// forces), their viscous part, and when the step started (the timers). Its vectors are kept
+/// between steps; `t_start` is `None` until the Δt limit has computed them for the step.
+#[derive(Default)]
 struct Prediction {
     acc: Vec<[f64; 2]>,
     visc: Vec<[f64; 2]>,
-    t_start: Instant,
+    t_start: Option<Instant>,
 }
 
 /// The projection scheme for a scene's kernel and viscous terms.
 pub fn build<K: RadialKernel>(_k: K, artificial: bool, laminar: bool) -> Box<dyn Scheme> {
     fn make<K: RadialKernel, const AV: bool, const LV: bool>() -> Box<dyn Scheme> {
         Box::new(Projection::<K, AV, LV> {
-            prediction: None,
+            prediction: Prediction::default(),
             _kernel: std::marker::PhantomData,
         })
     }
@@ -114,7 +116,8 @@ impl<K: RadialKernel, const AV: bool, const LV: bool> Scheme for Projection<K, A
         let h = sim.prm.h;
         let radius = Kernel::<2>::support_radius(&k, h);
         sim.search_all(radius)?;
-        let (acc, visc) = predict::<K, AV, LV>(sim);
+        let Prediction { acc, visc, .. } = &mut self.prediction;
+        predict::<K, AV, LV>(sim, acc, visc);
         let nf = sim.parts.n_fluid;
         let vmax = sim.parts.velocity[..nf]
             .iter()
@@ -137,18 +140,19 @@ impl<K: RadialKernel, const AV: bool, const LV: bool> Scheme for Projection<K, A
             dt = ts.viscous * h * h / nu;
             lim = Limiter::Viscous;
         }
-        self.prediction = Some(Prediction { acc, visc, t_start });
+        self.prediction.t_start = Some(t_start);
         Ok((dt, lim))
     }
 
     fn advance(&mut self, sim: &mut Simulation, dt: f64) -> Result<()> {
-        let pred = self.prediction.take().ok_or(Error::Internal(
+        let t_start = self.prediction.t_start.take().ok_or(Error::Internal(
             "implicit step advanced without its prediction",
         ))?;
+        let pred = &self.prediction;
         let mut st = sim.isph.take().ok_or(Error::Internal(
             "integrator.scheme = \"isph\" without its implicit-mode state",
         ))?;
-        let out = project::<K, AV, LV>(sim, &mut st, dt, pred);
+        let out = project::<K, AV, LV>(sim, &mut st, dt, pred, t_start);
         sim.isph = Some(st);
         out
     }
@@ -163,10 +167,12 @@ impl<K: RadialKernel, const AV: bool, const LV: bool> Scheme for Projection<K, A
 }
 
 /// Step 1: the accelerations without pressure, u* = u^n + Δt a (gravity and the viscous
-/// terms, then the wall forces); returns them and their viscous part (with gravity).
+/// terms, then the wall forces) into `acc`, and their viscous part (with gravity) into `visc`.
 fn predict<K: RadialKernel, const AV: bool, const LV: bool>(
     sim: &Simulation,
-) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
+    acc: &mut Vec<[f64; 2]>,
+    visc: &mut Vec<[f64; 2]>,
+) {
     let k = K::default();
     let h = sim.prm.h;
     let eta2 = sim.prm.eta2;
@@ -185,7 +191,8 @@ fn predict<K: RadialKernel, const AV: bool, const LV: bool>(
     // predictor is a few per cent of an implicit step, whose cost is the pressure solve.
     let fluid_only = sim.scene.boundary.free_slip_particles();
     // 1. Accelerations without pressure.
-    let mut acc = vec![[0.0; 2]; n];
+    acc.clear();
+    acc.resize(n, [0.0; 2]);
     acc[..nf].par_iter_mut().enumerate().for_each(|(i, a)| {
         let mut s = g;
         if AV || LV {
@@ -224,15 +231,13 @@ fn predict<K: RadialKernel, const AV: bool, const LV: bool>(
     // The catenary wall acts through its Frenet frame as the mirror (images), not through its
     // repulsive force: a stiff wall force in the prediction fights the projection (the n = 36
     // well blew up at t = 0.4 s with it).
-    let visc: Vec<[f64; 2]> = if AV || LV {
-        acc[..nf].to_vec()
-    } else {
-        Vec::new()
-    };
-    if sim.params.walls != BoundaryModel::Catenary {
-        sim.boundary.add_forces(&sim.parts, &mut acc);
+    visc.clear();
+    if AV || LV {
+        visc.extend_from_slice(&acc[..nf]);
     }
-    (acc, visc)
+    if sim.params.walls != BoundaryModel::Catenary {
+        sim.boundary.add_forces(&sim.parts, acc);
+    }
 }
 
 /// Particles (or unknowns) per parallel chunk of the implicit step's image and row buffers.
@@ -246,6 +251,29 @@ pub(crate) struct Work {
     chunks: Vec<Chunk>,
     unknowns: Vec<usize>,
     trips: Vec<faer::sparse::Triplet<usize, usize, f64>>,
+    matrix: solve::CscStore,
+    /// u* (all particles) and u* − Δt g (fluid).
+    us: Vec<[f64; 2]>,
+    ws: Vec<[f64; 2]>,
+    per: Vec<Moments>,
+    surface: Vec<bool>,
+    inner: Vec<bool>,
+    has_fluid: Vec<bool>,
+    full: Vec<f64>,
+    zero: Vec<bool>,
+    idx: Vec<usize>,
+    b: Vec<f64>,
+    bq: Vec<f64>,
+    guess: Vec<f64>,
+    guess_q: Vec<f64>,
+    q: Vec<f64>,
+    p: Vec<f64>,
+    unew: Vec<[f64; 2]>,
+    dr: Vec<[f64; 2]>,
+    grad: Vec<[f64; 2]>,
+    shifts: Vec<([f64; 2], bool)>,
+    reached: Vec<bool>,
+    todo: Vec<usize>,
 }
 
 /// One parallel chunk's buffers.
@@ -261,12 +289,14 @@ struct Chunk {
 }
 
 /// The per-particle values `v` of the particles that are unknowns (`idx[i] != usize::MAX`),
-/// in unknown order (0 for a particle beyond `v`): the solves' initial guesses.
-fn of_unknowns(idx: &[usize], v: &[f64]) -> Vec<f64> {
-    (0..idx.len())
-        .filter(|&i| idx[i] != usize::MAX)
-        .map(|i| v.get(i).copied().unwrap_or(0.0))
-        .collect()
+/// in unknown order (0 for a particle beyond `v`), into `out`: the solves' initial guesses.
+fn of_unknowns(idx: &[usize], v: &[f64], out: &mut Vec<f64>) {
+    out.clear();
+    out.extend(
+        (0..idx.len())
+            .filter(|&i| idx[i] != usize::MAX)
+            .map(|i| v.get(i).copied().unwrap_or(0.0)),
+    );
 }
 
 /// Steps 2–6: the projection over `dt` with the prediction of [`predict`].
@@ -274,9 +304,28 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
     sim: &mut Simulation,
     st: &mut IsphState,
     dt: f64,
-    pred: Prediction,
+    pred: &Prediction,
+    t_start: Instant,
 ) -> Result<()> {
-    let Prediction { acc, visc, t_start } = pred;
+    let Prediction { acc, visc, .. } = pred;
+    // The step's buffers (kept between steps: a step allocates nothing once they have grown).
+    let mut work = std::mem::take(&mut st.work);
+    let out = project_with::<K, AV, LV>(sim, st, &mut work, dt, acc, visc, t_start);
+    st.work = work;
+    out
+}
+
+/// [`project`] with the step's buffers `work`.
+#[allow(clippy::too_many_arguments)]
+fn project_with<K: RadialKernel, const AV: bool, const LV: bool>(
+    sim: &mut Simulation,
+    st: &mut IsphState,
+    work: &mut Work,
+    dt: f64,
+    acc: &[[f64; 2]],
+    visc: &[[f64; 2]],
+    t_start: Instant,
+) -> Result<()> {
     let k = K::default();
     let h = sim.prm.h;
     let eta2 = sim.prm.eta2;
@@ -293,18 +342,44 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
     // hydrostatic pressure comes from the Neumann condition alone (counting both would apply
     // the wall's support twice).
     let dg = [dt * g[0], dt * g[1]];
-    let mut us = vec![dg; n];
-    let mut ws = vec![[0.0; 2]; nf];
+    let Work {
+        images,
+        chunks,
+        unknowns,
+        trips,
+        matrix,
+        us,
+        ws,
+        per,
+        surface,
+        inner,
+        has_fluid,
+        full,
+        zero,
+        idx,
+        b,
+        bq,
+        guess,
+        guess_q,
+        q,
+        p,
+        unew,
+        dr,
+        grad,
+        shifts,
+        reached,
+        todo,
+    } = work;
+    us.clear();
+    us.resize(n, dg);
+    ws.clear();
+    ws.resize(nf, [0.0; 2]);
     for i in 0..nf {
         us[i] = [vel[i][0] + dt * acc[i][0], vel[i][1] + dt * acc[i][1]];
         ws[i] = [us[i][0] - dg[0], us[i][1] - dg[1]];
     }
-    // The step's buffers (kept between steps: a step's allocations do not grow with the
-    // particle count).
-    let mut work = std::mem::take(&mut st.work);
-    work.images.clear();
+    images.clear();
     if let Some(m) = &st.mirror {
-        let Work { images, chunks, .. } = &mut work;
         let nc = nf.div_ceil(CHUNK);
         // Grown, never shrunk: the buffers are kept between steps.
         chunks.resize_with(chunks.len().max(nc), Chunk::default);
@@ -312,7 +387,7 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
             ch.images.clear();
             ch.counts.clear();
             for i in c * CHUNK..((c + 1) * CHUNK).min(nf) {
-                m.images(i, pos, &ws, nl, nf, &mut ch.buf, &mut ch.tmp);
+                m.images(i, pos, ws, nl, nf, &mut ch.buf, &mut ch.tmp);
                 ch.counts.push(ch.buf.len());
                 ch.images.extend(ch.buf.iter().map(|im| Image {
                     v: [im.v[0] + dg[0], im.v[1] + dg[1]],
@@ -343,14 +418,15 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
         mass,
         list: nl,
         n_fluid: nf,
-        images: &work.images,
+        images,
     };
     let form = ppe::source_divergence(st.spec.source);
-    let per: Vec<Moments> = (0..nf)
+    (0..nf)
         .into_par_iter()
-        .map(|i| ppe.moments(i, &us, form))
-        .collect();
-    let mut surface: Vec<bool> = per.iter().map(|p| p.divr < st.spec.free_surface).collect();
+        .map(|i| ppe.moments(i, us, form))
+        .collect_into_vec(per);
+    surface.clear();
+    surface.extend(per.iter().map(|p| p.divr < st.spec.free_surface));
     // Under the extended condition every fluid particle is an unknown and the surface rows are
     // strictly diagonally dominant (their missing support is at P = 0): no group needs a pin.
     let extended = st.spec.surface == SurfaceCondition::Extended;
@@ -359,26 +435,26 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
     // splash or a drop with no particle flagged by ∇·r gets its lowest-∇·r particle pinned to
     // P = 0. (Wall rows extrapolate from the fluid, so fluid connectivity decides.)
     if !extended {
-        st.stats.pinned += pin_unreached_groups(nl, nf, |i| per[i].divr, &mut surface);
+        st.stats.pinned += pin_unreached_groups(nl, nf, |i| per[i].divr, surface, reached, todo);
     }
-    st.rho_sum = per.iter().map(|p| p.rho).collect();
+    st.rho_sum.clear();
+    st.rho_sum.extend(per.iter().map(|p| p.rho));
     // A complete support: not a surface particle and no surface particle among the fluid
     // neighbours (the summation density of the others is deficient by truncation).
-    let inner: Vec<bool> = (0..nf)
-        .map(|i| {
-            !surface[i]
-                && nl
-                    .of(i)
-                    .iter()
-                    .all(|&j| (j as usize) >= nf || !surface[j as usize])
-        })
-        .collect();
+    inner.clear();
+    inner.extend((0..nf).map(|i| {
+        !surface[i]
+            && nl
+                .of(i)
+                .iter()
+                .all(|&j| (j as usize) >= nf || !surface[j as usize])
+    }));
     // The compressibility diagnostic (SPEC §4): the mean specific volume ρ0/ρ_sum of the
     // particles with a complete support against its value at the first step. That first value
     // (the lattice's kernel sum, ≠ ρ0 by the discretisation) is also the reference density ρ_ref
     // of the density terms, so that they keep the initial volume instead of creating a change
     // of their own (with ρ0 the volume correction lifted the still tank's surface by 0.5 %).
-    let interior = state::mean_specific_volume(rho0, &st.rho_sum, &inner);
+    let interior = state::mean_specific_volume(rho0, &st.rho_sum, inner);
     let total = state::fluid_volume(&mass[..nf], &st.rho_sum[..nf]);
     st.stats.record_volumes(interior, total);
     let rho_ref = rho0 / st.stats.v0.unwrap_or(1.0);
@@ -388,20 +464,19 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
     // A wall row needs a positive weight Σ_f W_wf (a fluid particle strictly inside its
     // support), or it is singular.
     let w0 = Kernel::<2>::value(&k, &[0.0; 2], 0.0, h);
-    let has_fluid: Vec<bool> = (nf..n)
-        .map(|w| {
-            let sw: f64 = nl
-                .of(w)
-                .iter()
-                .filter(|&&j| (j as usize) < nf)
-                .map(|&j| {
-                    let x = dom.separation(&pos[w], &pos[j as usize]);
-                    Pair::value(&k, h, j as usize, x).w_ij
-                })
-                .sum();
-            sw > 1e-6 * w0
-        })
-        .collect();
+    has_fluid.clear();
+    has_fluid.extend((nf..n).map(|w| {
+        let sw: f64 = nl
+            .of(w)
+            .iter()
+            .filter(|&&j| (j as usize) < nf)
+            .map(|&j| {
+                let x = dom.separation(&pos[w], &pos[j as usize]);
+                Pair::value(&k, h, j as usize, x).w_ij
+            })
+            .sum();
+        sw > 1e-6 * w0
+    }));
     let t_asm = Instant::now();
     // 3. Assembly, row by row in parallel: −Σ_j c_ij (P_i − P_j) = −s_i (diagonal > 0).
     let source = st.spec.source;
@@ -409,37 +484,38 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
     let laplacian = st.spec.laplacian;
     // The full-support diagonal of the extended surface rows (a lattice sum of a few dozen
     // points per surface particle).
-    let full: Vec<f64> = if extended {
-        (0..nf)
-            .map(|i| {
-                if surface[i] {
-                    ppe.full_support_diagonal(mass[i] / rho0)
-                } else {
-                    0.0
-                }
-            })
-            .collect()
-    } else {
-        Vec::new()
-    };
+    full.clear();
+    if extended {
+        full.extend((0..nf).map(|i| {
+            if surface[i] {
+                ppe.full_support_diagonal(mass[i] / rho0)
+            } else {
+                0.0
+            }
+        }));
+    }
     // The active set of the extended condition: surface particles solved to P < 0 are set to
     // P = 0 and the system solved again (P ≥ 0 on the surface; a negative one comes from a
     // negative interior neighbour, a suction the scene clamps anyway).
-    let mut zero = if extended {
-        vec![false; nf]
-    } else {
-        Vec::new()
-    };
+    zero.clear();
+    if extended {
+        zero.resize(nf, false);
+    }
     let mut passes = 0;
     // Assembly and solve times summed over the passes; `t_pass` starts the next pass's assembly.
     let (mut asm_seconds, mut solve_seconds, mut t_pass) = (0.0, 0.0, t_asm);
     let beta = st.spec.volume_correction;
-    let (mut idx, mut m, mut a, mut bq, mut x, mut xq);
+    let mut m;
+    let mut a: Option<SparseColMat<usize, f64>> = None;
+    // Without the active set there is one pass: the volume correction's right side is solved
+    // with the pressure's.
+    let together = !extended && beta > 0.0;
     loop {
-        idx = vec![usize::MAX; n];
+        idx.clear();
+        idx.resize(n, usize::MAX);
         m = 0;
         for i in 0..nf {
-            if fluid_unknown(i, &zero) {
+            if fluid_unknown(i, zero) {
                 idx[i] = m;
                 m += 1;
             }
@@ -453,13 +529,19 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
         // Rows in chunks of CHUNK unknowns in parallel, each into its chunk's buffers, then
         // joined in the unknowns' order (the same triplets in the same order on any number of
         // threads).
-        let (chunks, unknowns, trips) = (&mut work.chunks, &mut work.unknowns, &mut work.trips);
         unknowns.clear();
         unknowns.extend((0..n).filter(|&i| idx[i] != usize::MAX));
         let nc = unknowns.len().div_ceil(CHUNK);
         // Grown, never shrunk: the buffers are kept between steps.
         chunks.resize_with(chunks.len().max(nc), Chunk::default);
-        let unknowns = &unknowns[..];
+        let (unknowns, idx, per, inner, surface, full) = (
+            &unknowns[..],
+            &idx[..],
+            &per[..],
+            &inner[..],
+            &surface[..],
+            &full[..],
+        );
         chunks[..nc].par_iter_mut().enumerate().for_each(|(c, ch)| {
             ch.trips.clear();
             ch.b.clear();
@@ -475,52 +557,45 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
                     let s = ppe::source_term(source, &per[i], dt, alpha, err, inner[i], rho_ref);
                     // The volume correction: L q = (ρ_i − ρ_ref)/ρ_ref on the complete supports.
                     let rhs = if surface[i] {
-                        ppe.surface_row(i, idx[i], &idx, &per[i], full[i], t)
+                        ppe.surface_row(i, idx[i], idx, &per[i], full[i], t)
                     } else {
-                        ppe.fluid_row(i, idx[i], &idx, &per[i], laplacian, s, None, t)
+                        ppe.fluid_row(i, idx[i], idx, &per[i], laplacian, s, None, t)
                     };
                     (rhs, err)
                 } else {
-                    (ppe.wall_row(i, idx[i], &idx, t), 0.0)
+                    (ppe.wall_row(i, idx[i], idx, t), 0.0)
                 };
                 ch.b.push(rhs);
                 ch.bq.push(err);
             }
         });
         trips.clear();
-        let mut b = Vec::with_capacity(m);
-        bq = Vec::with_capacity(m);
+        b.clear();
+        bq.clear();
         for ch in &chunks[..nc] {
             trips.extend_from_slice(&ch.trips);
             b.extend_from_slice(&ch.b);
             bq.extend_from_slice(&ch.bq);
         }
-        a = SparseColMat::<usize, f64>::try_new_from_triplets(m, m, trips).map_err(|e| {
-            crate::error::SolverFailure::error(
-                "assembly",
-                m,
-                crate::error::SolverFailureKind::Assembly(format!("{e:?}")),
-            )
-        })?;
+        if let Some(old) = a.take() {
+            matrix.recycle(old);
+        }
+        let am = a.insert(matrix.build(m, trips)?);
         let t_solve = Instant::now();
         asm_seconds += (t_solve - t_pass).as_secs_f64();
-        let guess = of_unknowns(&idx, &sim.parts.pressure);
-        // Without the active set this is the only pass: the volume correction's right side is
-        // solved with the pressure's.
-        let together = !extended && beta > 0.0;
-        let guess_q: Vec<f64> = if together {
-            of_unknowns(&idx, &st.q)
-        } else {
-            Vec::new()
-        };
+        of_unknowns(idx, &sim.parts.pressure, guess);
+        guess_q.clear();
+        if together {
+            of_unknowns(idx, &st.q, guess_q);
+        }
         // No unknowns (every particle pinned or on the surface): `solve` returns the empty
         // solutions of the zero right sides without a solve.
-        (x, xq) = solve(
+        solve(
             st,
-            &a,
-            &b,
-            &guess,
-            &idx,
+            am,
+            b,
+            guess,
+            idx,
             together.then_some((&bq[..], &guess_q[..])),
         )?;
         t_pass = Instant::now();
@@ -529,6 +604,7 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
             break;
         }
         let mut changed = false;
+        let x = &st.solved.sol;
         for i in 0..nf {
             if surface[i] && !zero[i] && x[idx[i]] < 0.0 {
                 zero[i] = true;
@@ -545,21 +621,27 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
         }
         st.stats.active_set_passes += 1;
     }
-    let mut q = vec![0.0; n];
+    let a = a.ok_or(Error::Internal("the implicit step assembled no matrix"))?;
+    q.clear();
+    q.resize(n, 0.0);
     if beta > 0.0 && m > 0 {
-        let xq = match xq {
-            Some(xq) => xq,
-            None => solve::solve_second(st, &a, &bq, &of_unknowns(&idx, &st.q), &idx)?,
-        };
+        if !together {
+            of_unknowns(idx, &st.q, guess_q);
+            solve::solve_second(st, &a, bq, guess_q, idx)?;
+        }
+        let xq = &st.solved.sol_q;
         for i in 0..n {
             if idx[i] != usize::MAX {
                 q[i] = xq[idx[i]];
             }
         }
     }
+    matrix.recycle(a);
     let t_rest = Instant::now();
-    let mut p = vec![0.0; n];
+    p.clear();
+    p.resize(n, 0.0);
     let clamp = sim.eos.clamp;
+    let x = &st.solved.sol;
     for i in 0..n {
         if idx[i] != usize::MAX {
             p[i] = if clamp { x[idx[i]].max(0.0) } else { x[idx[i]] };
@@ -574,10 +656,10 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
     //    row below, the free surface vanished from the ∇·r test and the matrix turned singular.)
     //    The volume correction's displacement δr_i = β ∇q_i/ρ0 uses the same corrected
     //    gradient (images carry q_j: ∂q/∂n = 0 at the walls).
-    let (unew, dr): (Vec<[f64; 2]>, Vec<[f64; 2]>) = (0..nf)
+    (0..nf)
         .into_par_iter()
         .map(|i| {
-            let (g2, q2) = ppe.corrected_gradients(i, &per[i].l, &p, &q);
+            let (g2, q2) = ppe.corrected_gradients(i, &per[i].l, p, q);
             let u = ppe.velocity(&us[i], &g2, dt);
             if beta > 0.0 {
                 (u, [beta * q2[0] / rho0, beta * q2[1] / rho0])
@@ -585,10 +667,9 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
                 (u, [0.0; 2])
             }
         })
-        .unzip();
-    st.work = work;
+        .unzip_into_vecs(unew, dr);
     st.stats.free_surface = surface.iter().filter(|s| **s).count();
-    st.surface = surface;
+    std::mem::swap(&mut st.surface, surface);
     // 5. Move. The viscous terms' work over the step, at the step's mean velocity, goes to the
     //    dissipated energy (as in the explicit kick): −Σ m_i ½(u^n + u^{n+1})·(a_i − g) Δt, with
     //    a_i the prediction's acceleration before the wall forces.
@@ -609,11 +690,11 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
         x[1] += 0.5 * dt * (u0[1] + u1[1]) + dr[i][1];
         sim.parts.velocity[i] = u1;
     }
-    st.q = q;
+    std::mem::swap(&mut st.q, q);
     if st.spec.shifting == Shifting::Fickian {
-        shift::<K>(sim, st, dt, &inner);
+        shift::<K>(sim, st, dt, inner, chunks, grad, shifts);
     }
-    sim.parts.pressure = p;
+    std::mem::swap(&mut sim.parts.pressure, p);
     for d in sim.parts.density.iter_mut() {
         *d = rho0;
     }
@@ -642,7 +723,15 @@ fn project<K: RadialKernel, const AV: bool, const LV: bool>(
 /// surface normal N_i (the kernel-weighted mean of the neighbours' ∇C, normalised) is removed,
 /// else the truncated support pushes them outwards and the fluid swells. A shift is capped at
 /// 0.1 h (counted). Velocities are not re-interpolated to the shifted position.
-fn shift<K: RadialKernel>(sim: &mut Simulation, st: &mut IsphState, dt: f64, inner: &[bool]) {
+fn shift<K: RadialKernel>(
+    sim: &mut Simulation,
+    st: &mut IsphState,
+    dt: f64,
+    inner: &[bool],
+    chunks: &mut Vec<Chunk>,
+    grad: &mut Vec<[f64; 2]>,
+    shifts: &mut Vec<([f64; 2], bool)>,
+) {
     const R: f64 = 0.2;
     const CAP: f64 = 0.1;
     let k = K::default();
@@ -656,11 +745,17 @@ fn shift<K: RadialKernel>(sim: &mut Simulation, st: &mut IsphState, dt: f64, inn
     let nl = &sim.nl;
     let dom = &sim.domain;
     let mirror = &st.mirror;
-    let grad: Vec<[f64; 2]> = (0..nf)
-        .into_par_iter()
-        .map_init(
-            || (Vec::new(), Vec::new()),
-            |(buf, tmp), i| {
+    // In chunks of CHUNK particles, each with its chunk's image buffers.
+    grad.clear();
+    grad.resize(nf, [0.0; 2]);
+    let nc = nf.div_ceil(CHUNK);
+    chunks.resize_with(chunks.len().max(nc), Chunk::default);
+    grad.par_chunks_mut(CHUNK)
+        .zip(chunks[..nc].par_iter_mut())
+        .enumerate()
+        .for_each(|(c, (out, ch))| {
+            for (o, i) in out.iter_mut().zip(c * CHUNK..) {
+                let (buf, tmp) = (&mut ch.buf, &mut ch.tmp);
                 let mut g = [0.0; 2];
                 let mut add = |x: [f64; 2], vj: f64| {
                     let p = Pair::full(&k, h, 0, x);
@@ -683,11 +778,11 @@ fn shift<K: RadialKernel>(sim: &mut Simulation, st: &mut IsphState, dt: f64, inn
                         );
                     }
                 }
-                g
-            },
-        )
-        .collect();
-    let shifts: Vec<([f64; 2], bool)> = (0..nf)
+                *o = g;
+            }
+        });
+    let grad = &grad[..];
+    (0..nf)
         .into_par_iter()
         .map(|i| {
             let mut g = grad[i];
@@ -718,9 +813,9 @@ fn shift<K: RadialKernel>(sim: &mut Simulation, st: &mut IsphState, dt: f64, inn
             }
             (dr, capped)
         })
-        .collect();
+        .collect_into_vec(shifts);
     let mut worst: f64 = 0.0;
-    for (i, (dr, capped)) in shifts.into_iter().enumerate() {
+    for (i, &(dr, capped)) in shifts.iter().enumerate() {
         let x = &mut sim.parts.position[i];
         x[0] += dr[0];
         x[1] += dr[1];
@@ -739,10 +834,14 @@ fn pin_unreached_groups(
     nf: usize,
     divr: impl Fn(usize) -> f64,
     surface: &mut [bool],
+    reached: &mut Vec<bool>,
+    todo: &mut Vec<usize>,
 ) -> u64 {
-    let mut reached: Vec<bool> = surface.to_vec();
-    let mut todo: Vec<usize> = (0..nf).filter(|&i| surface[i]).collect();
-    flood_fluid(nl, nf, &mut reached, &mut todo, |_| {});
+    reached.clear();
+    reached.extend_from_slice(surface);
+    todo.clear();
+    todo.extend((0..nf).filter(|&i| surface[i]));
+    flood_fluid(nl, nf, reached, todo, |_| {});
     // Every particle left unreached seeds a group; groups are found in index order, so the
     // search for the next seed resumes after the last one.
     let (mut pinned, mut next) = (0, 0);
@@ -752,7 +851,7 @@ fn pin_unreached_groups(
         // The group's particle of lowest ∇·r, ties to the lower index.
         let mut pin = seed;
         todo.push(seed);
-        flood_fluid(nl, nf, &mut reached, &mut todo, |j| {
+        flood_fluid(nl, nf, reached, todo, |j| {
             if divr(j).total_cmp(&divr(pin)).then(j.cmp(&pin)).is_lt() {
                 pin = j;
             }
@@ -809,7 +908,8 @@ mod tests {
         let radius = Kernel::<2>::support_radius(&WendlandC2, s.prm.h);
         s.nl = crate::neighbours::find_neighbours(&s.domain, radius, &s.parts.position).unwrap();
         let n = s.parts.n_fluid;
-        let (_, visc) = predict::<WendlandC2, false, true>(&s);
+        let (mut acc, mut visc) = (Vec::new(), Vec::new());
+        predict::<WendlandC2, false, true>(&s, &mut acc, &mut visc);
         let k = 2.0 * std::f64::consts::PI;
         let exact = -2.0 * k * k * s.prm.nu;
         let fit = |a: usize| {
@@ -951,7 +1051,8 @@ mod tests {
             s.nl =
                 crate::neighbours::find_neighbours(&s.domain, radius, &s.parts.position).unwrap();
             let n = s.parts.n_fluid;
-            let (_, visc) = predict::<CubicSpline, true, false>(&s);
+            let (mut acc, mut visc) = (Vec::new(), Vec::new());
+            predict::<CubicSpline, true, false>(&s, &mut acc, &mut visc);
             let g = s.gravity;
             visc[..n]
                 .iter()
@@ -1017,7 +1118,16 @@ mod tests {
         assert!(inner.iter().any(|&x| x) && inner.iter().any(|&x| !x));
         let moved = |s: &mut Simulation, st: &mut IsphState, inner: &[bool], dt: f64| {
             s.parts.position.clone_from(&start);
-            shift::<crate::kernel::WendlandC2>(s, st, dt, inner);
+            let (mut chunks, mut grad, mut shifts) = (Vec::new(), Vec::new(), Vec::new());
+            shift::<crate::kernel::WendlandC2>(
+                s,
+                st,
+                dt,
+                inner,
+                &mut chunks,
+                &mut grad,
+                &mut shifts,
+            );
             let d: Vec<[f64; 2]> = s
                 .parts
                 .position
@@ -1121,7 +1231,8 @@ mod tests {
         let h = s.prm.h;
         let moved = |s: &mut Simulation, st: &mut IsphState| {
             s.parts.position.clone_from(&start);
-            shift::<CubicSpline>(s, st, 1e-3, &inner);
+            let (mut chunks, mut grad, mut shifts) = (Vec::new(), Vec::new(), Vec::new());
+            shift::<CubicSpline>(s, st, 1e-3, &inner, &mut chunks, &mut grad, &mut shifts);
             (0..nf)
                 .map(|i| {
                     let (a, b) = (s.parts.position[i], start[i]);
@@ -1183,7 +1294,9 @@ mod tests {
         );
         let divr = [3.0, 2.0, 2.0, 1.9, 1.7, 1.95];
         let mut surface = vec![true, false, false, false, false, false];
-        let pinned = pin_unreached_groups(&nl, nf, |i| divr[i], &mut surface);
+        let (mut reached, mut todo) = (Vec::new(), Vec::new());
+        let pinned =
+            pin_unreached_groups(&nl, nf, |i| divr[i], &mut surface, &mut reached, &mut todo);
         println!("pinned {pinned}: surface {surface:?}");
         assert_eq!(pinned, 2);
         assert_eq!(surface, [true, false, false, false, true, true]);

@@ -5,6 +5,7 @@
 use super::state::IsphState;
 use crate::error::{Error, Result, SolverFailure, SolverFailureKind};
 use crate::scene::PpeSolver;
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::sparse::linalg::lu::{LuRef, NumericLu};
 use faer::sparse::{SparseColMat, Triplet};
 use std::sync::Arc;
@@ -12,14 +13,49 @@ use std::sync::Arc;
 /// The iterative solvers log the true residual at every this many iterations.
 pub const HISTORY_EVERY: usize = 10;
 
-/// The pressure and, when asked for, the volume-correction potential.
-type Solutions = (Vec<f64>, Option<Vec<f64>>);
+/// The solves' buffers, kept in [`IsphState`] between steps (cleared, their capacity kept), so
+/// that a solve by BiCGSTAB or CG, and by `lagged-lu` with its old factors, allocates nothing:
+/// faer's matrix-free solvers take their scratch from a [`MemBuffer`] grown to the largest
+/// request so far, and the right sides, iterates and preconditioners are views of these
+/// vectors. (faer's LU factorisation allocates its factors: a step that factorises does.)
+#[derive(Default)]
+pub(crate) struct SolveWork {
+    /// The solutions of the last [`solve`]: the pressure and the volume-correction potential
+    /// (the second only when a second right side was given, or after [`solve_second`]).
+    pub(crate) sol: Vec<f64>,
+    pub(crate) sol_q: Vec<f64>,
+    bufs: Buffers,
+}
 
-/// The PPE solutions for the matrix `a`: the pressure for the right side `b` and, when
-/// `second` holds a right side and its initial guess, the volume-correction potential for it
-/// (the same matrix). `lagged-lu` solves the two together, by block BiCGSTAB with its old
-/// factors (each application of the factors reads them once for both columns); the other
-/// solvers, and `lagged-lu` on a step that renews its factors, solve them one after the other.
+#[derive(Default)]
+struct Buffers {
+    /// Right sides and iterates of the Krylov solves, column-major n × k.
+    rhs: Vec<f64>,
+    x: Vec<f64>,
+    /// 1/diag(A): the Jacobi preconditioner (and `lagged-lu`'s step for new unknowns).
+    dinv: Vec<f64>,
+    /// `lagged-lu`: each new unknown's index in the factorised system.
+    old: Vec<usize>,
+    /// b − A x of the true residual.
+    r: Vec<f64>,
+    history: Vec<f64>,
+    mem: Option<MemBuffer>,
+}
+
+/// faer's scratch for `req`: the kept buffer, replaced by a larger one when it cannot hold it.
+fn scratch(mem: &mut Option<MemBuffer>, req: StackReq) -> &mut MemStack {
+    let kept = mem
+        .take()
+        .and_then(|mut m| MemStack::new(&mut m).can_hold(req).then_some(m));
+    MemStack::new(mem.insert(kept.unwrap_or_else(|| MemBuffer::new(req))))
+}
+
+/// The PPE solutions for the matrix `a`, into `st.solved.sol` (and `sol_q`): the pressure for
+/// the right side `b` and, when `second` holds a right side and its initial guess, the
+/// volume-correction potential for it (the same matrix). `lagged-lu` solves the two together,
+/// by block BiCGSTAB with its old factors (each application of the factors reads them once for
+/// both columns); the other solvers, and `lagged-lu` on a step that renews its factors, solve
+/// them one after the other.
 pub(crate) fn solve(
     st: &mut IsphState,
     a: &SparseColMat<usize, f64>,
@@ -27,7 +63,23 @@ pub(crate) fn solve(
     guess: &[f64],
     unknowns: &[usize],
     second: Option<(&[f64], &[f64])>,
-) -> Result<Solutions> {
+) -> Result<()> {
+    let mut w = std::mem::take(&mut st.solved);
+    let out = solve_with(st, &mut w, a, b, guess, unknowns, second);
+    st.solved = w;
+    out
+}
+
+fn solve_with(
+    st: &mut IsphState,
+    w: &mut SolveWork,
+    a: &SparseColMat<usize, f64>,
+    b: &[f64],
+    guess: &[f64],
+    unknowns: &[usize],
+    second: Option<(&[f64], &[f64])>,
+) -> Result<()> {
+    let SolveWork { sol, sol_q, bufs } = w;
     if let (PpeSolver::LaggedLu, Some((bq, gq))) = (st.spec.solver, second) {
         let n = b.len();
         let fail = |kind| SolverFailure::error("lagged-lu", n, kind);
@@ -35,70 +87,97 @@ pub(crate) fn solve(
         let (bn, bqn) = (norm(b), norm(bq));
         if bn.is_finite() && bqn.is_finite() && bn > 0.0 && bqn > 0.0 {
             renew_lagged(st, a, unknowns, &fail)?;
-            if !st.lu_fresh {
-                if let Some(x) = lagged_pair(st, a, [b, bq], [bn, bqn], [guess, gq], unknowns)? {
-                    return Ok(x);
-                }
+            if !st.lu_fresh
+                && lagged_pair(
+                    st,
+                    bufs,
+                    a,
+                    [b, bq],
+                    [bn, bqn],
+                    [guess, gq],
+                    unknowns,
+                    [sol, sol_q],
+                )?
+            {
+                return Ok(());
             }
             // Fresh factors (renewed now or after a failed block solve): both by LU.
-            let x = solve_one(st, a, b, guess, unknowns, false)?;
-            let xq = solve_one(st, a, bq, gq, unknowns, false)?;
-            return Ok((x, Some(xq)));
+            solve_one(st, bufs, a, b, guess, unknowns, false, sol)?;
+            return solve_one(st, bufs, a, bq, gq, unknowns, false, sol_q);
         }
     }
-    let x = solve_one(st, a, b, guess, unknowns, true)?;
-    let xq = match second {
-        Some((bq, gq)) => Some(solve_one(st, a, bq, gq, unknowns, false)?),
-        None => None,
-    };
-    Ok((x, xq))
+    solve_one(st, bufs, a, b, guess, unknowns, true, sol)?;
+    match second {
+        Some((bq, gq)) => solve_one(st, bufs, a, bq, gq, unknowns, false, sol_q),
+        None => Ok(()),
+    }
 }
 
 /// A second right side of the last matrix solved (the volume correction after the active set
-/// of the extended surface condition): LU reuses its factors, `lagged-lu` too when they are
-/// fresh.
+/// of the extended surface condition), into `st.solved.sol_q`: LU reuses its factors,
+/// `lagged-lu` too when they are fresh.
 pub(crate) fn solve_second(
     st: &mut IsphState,
     a: &SparseColMat<usize, f64>,
     b: &[f64],
     guess: &[f64],
     unknowns: &[usize],
-) -> Result<Vec<f64>> {
-    solve_one(st, a, b, guess, unknowns, false)
+) -> Result<()> {
+    let mut w = std::mem::take(&mut st.solved);
+    let SolveWork { sol_q, bufs, .. } = &mut w;
+    let out = solve_one(st, bufs, a, b, guess, unknowns, false, sol_q);
+    st.solved = w;
+    out
 }
 
 /// `lagged-lu`'s two right sides by block BiCGSTAB with the old factors, each column scaled
 /// to unit norm (so that the block's stopping test weighs them alike) and its true residual
-/// checked. `None` (and the factors renewed) when BiCGSTAB did not converge.
+/// checked, into `out`. `false` (and the factors renewed) when BiCGSTAB did not converge.
+#[allow(clippy::too_many_arguments)]
 fn lagged_pair(
     st: &mut IsphState,
+    bufs: &mut Buffers,
     a: &SparseColMat<usize, f64>,
     b: [&[f64]; 2],
     bn: [f64; 2],
     guess: [&[f64]; 2],
     unknowns: &[usize],
-) -> Result<Option<Solutions>> {
+    out: [&mut Vec<f64>; 2],
+) -> Result<bool> {
     let n = b[0].len();
     let fail = |kind| SolverFailure::error("lagged-lu", n, kind);
     let spec = st.spec.clone();
     let Some(lu) = factors(st) else {
-        return Ok(None);
+        return Ok(false);
     };
-    let pre = LaggedLu::new(lu, &st.lu_unknowns, unknowns, a);
-    let rhs = faer::Mat::<f64>::from_fn(n, 2, |i, c| b[c][i] / bn[c]);
-    let x0 =
-        faer::Mat::<f64>::from_fn(n, 2, |i, c| guess[c].get(i).copied().unwrap_or(0.0) / bn[c]);
-    let (x, res, history) = krylov(&spec, a, &rhs, x0, &pre, false);
+    let Buffers {
+        rhs,
+        x,
+        dinv,
+        old,
+        r: rbuf,
+        history,
+        mem,
+    } = bufs;
+    let pre = LaggedLu::new(lu, &st.lu_unknowns, unknowns, a, old, dinv);
+    rhs.clear();
+    x.clear();
+    for c in 0..2 {
+        rhs.extend(b[c].iter().map(|v| v / bn[c]));
+        x.extend((0..n).map(|i| guess[c].get(i).copied().unwrap_or(0.0) / bn[c]));
+    }
+    let res = krylov(&spec, a, rhs, x, 2, &pre, false, rbuf, history, mem);
     let Ok(k) = res else {
         st.stats.lagged_fallbacks += 1;
         factorise(st, a, unknowns, &fail)?;
-        return Ok(None);
+        return Ok(false);
     };
-    let mut out = [Vec::new(), Vec::new()];
     let mut r = [0.0; 2];
-    for c in 0..2 {
-        out[c] = (0..n).map(|i| x[(i, c)] * bn[c]).collect();
-        r[c] = residual(a, &out[c], b[c]) / bn[c];
+    let [out0, out1] = out;
+    for (c, o) in [out0, out1].into_iter().enumerate() {
+        o.clear();
+        o.extend(x[c * n..(c + 1) * n].iter().map(|v| v * bn[c]));
+        r[c] = residual_with(a, o, b[c], rbuf) / bn[c];
     }
     // BiCGSTAB's recursive residual can fall below the tolerance while the true one stays
     // above it (the residual gap, near round-off with old factors): fresh factors then.
@@ -106,16 +185,15 @@ fn lagged_pair(
     if r.iter().any(|r| r.is_nan() || *r > limit) {
         st.stats.lagged_fallbacks += 1;
         factorise(st, a, unknowns, &fail)?;
-        return Ok(None);
+        return Ok(false);
     }
     for r in r {
         accept(st, &fail, r, limit, k)?;
     }
-    st.stats.last_history = history;
+    std::mem::swap(&mut st.stats.last_history, history);
     st.stats.pair_solves += 1;
     st.lagged_iterations = k;
-    let [x, xq] = out;
-    Ok(Some((x, Some(xq))))
+    Ok(true)
 }
 
 /// `lagged-lu` before a new matrix's solve: renews the factors when there are none, when the
@@ -137,19 +215,22 @@ fn renew_lagged(
     Ok(())
 }
 
-/// The PPE solution for the matrix `a` and right side `b`, with the true residual checked.
-/// `unknowns`: each particle's unknown in `a` (or `usize::MAX`), by which `lagged-lu` carries
-/// its old factors over to a system whose unknowns changed. `refactor`: this is a new matrix
-/// (the pressure solve), not a second right side of the last one (the volume correction):
-/// `lu` factorises it, `lagged-lu` decides whether to.
+/// The PPE solution for the matrix `a` and right side `b`, with the true residual checked,
+/// into `out`. `unknowns`: each particle's unknown in `a` (or `usize::MAX`), by which
+/// `lagged-lu` carries its old factors over to a system whose unknowns changed. `refactor`:
+/// this is a new matrix (the pressure solve), not a second right side of the last one (the
+/// volume correction): `lu` factorises it, `lagged-lu` decides whether to.
+#[allow(clippy::too_many_arguments)]
 fn solve_one(
     st: &mut IsphState,
+    bufs: &mut Buffers,
     a: &SparseColMat<usize, f64>,
     b: &[f64],
     guess: &[f64],
     unknowns: &[usize],
     refactor: bool,
-) -> Result<Vec<f64>> {
+    out: &mut Vec<f64>,
+) -> Result<()> {
     let n = b.len();
     let name = match st.spec.solver {
         PpeSolver::Lu => "lu",
@@ -167,36 +248,69 @@ fn solve_one(
     if !bn.is_finite() {
         return Err(fail(SolverFailureKind::NonFiniteRhs));
     }
+    out.clear();
     if bn == 0.0 {
-        return Ok(vec![0.0; n]);
+        out.resize(n, 0.0);
+        return Ok(());
     }
     let spec = st.spec.clone();
-    let not_converged = |xs: &[f64], detail: String| {
+    let Buffers {
+        rhs,
+        x,
+        dinv,
+        old,
+        r: rbuf,
+        history,
+        mem,
+    } = bufs;
+    let load = |rhs: &mut Vec<f64>, x: &mut Vec<f64>| {
+        rhs.clear();
+        rhs.extend_from_slice(b);
+        x.clear();
+        x.extend((0..n).map(|i| guess.get(i).copied().unwrap_or(0.0)));
+    };
+    let not_converged = |xs: &[f64], detail: String, rbuf: &mut Vec<f64>| {
         fail(SolverFailureKind::NotConverged {
             iterations: spec.max_iterations,
-            residual: residual(a, xs, b) / bn,
+            residual: residual_with(a, xs, b, rbuf) / bn,
             tolerance: spec.tolerance,
             detail,
         })
     };
-    // (solution, iterations, solved by the iterative method, its true residual when known)
-    let (x, iters, iterative, known) = match spec.solver {
+    // (iterations, solved by the iterative method, its true residual when known); the
+    // solution in `out`.
+    let (iters, iterative, known) = match spec.solver {
         PpeSolver::Lu => {
             if !st.lu_fresh {
                 factorise(st, a, unknowns, &fail)?;
             }
-            (lu_apply(st, b)?, 1, false, None)
+            lu_apply(st, b, out, mem)?;
+            (1, false, None)
         }
         PpeSolver::Bicgstab | PpeSolver::Cg => {
-            let pre = jacobi(a);
+            jacobi(a, dinv);
             let cg = spec.solver == PpeSolver::Cg;
-            let (xs, res, history) = krylov_one(&spec, a, b, guess, pre.as_ref().as_diagonal(), cg);
-            let iters = res.map_err(|e| not_converged(&xs, e))?;
+            load(rhs, x);
+            let pre = faer::ColRef::from_slice(dinv);
+            let res = krylov(
+                &spec,
+                a,
+                rhs,
+                x,
+                1,
+                pre.as_diagonal(),
+                cg,
+                rbuf,
+                history,
+                mem,
+            );
+            let iters = res.map_err(|e| not_converged(x, e, rbuf))?;
             if refactor {
                 // The pressure solve's history (not the volume correction's).
-                st.stats.last_history = history;
+                std::mem::swap(&mut st.stats.last_history, history);
             }
-            (xs, iters, true, None)
+            out.extend_from_slice(x);
+            (iters, true, None)
         }
         PpeSolver::LaggedLu => {
             if refactor {
@@ -205,13 +319,14 @@ fn solve_one(
             let mut lagged = None;
             if !st.lu_fresh {
                 if let Some(lu) = factors(st) {
-                    let pre = LaggedLu::new(lu, &st.lu_unknowns, unknowns, a);
-                    let (xs, res, history) = krylov_one(&spec, a, b, guess, &pre, false);
+                    let pre = LaggedLu::new(lu, &st.lu_unknowns, unknowns, a, old, dinv);
+                    load(rhs, x);
+                    let res = krylov(&spec, a, rhs, x, 1, &pre, false, rbuf, history, mem);
                     // Converged by its own (recursive) residual but not by the true one (the
                     // residual gap): a fallback, as when it did not converge. The residual
                     // computed here is the one accepted below (one mat-vec per solve).
                     let res = res.and_then(|k| {
-                        let r = residual(a, &xs, b) / bn;
+                        let r = residual_with(a, x, b, rbuf) / bn;
                         if r <= 10.0 * spec.tolerance {
                             Ok((k, r))
                         } else {
@@ -220,29 +335,33 @@ fn solve_one(
                     });
                     if let Ok((k, r)) = res {
                         if refactor {
-                            st.stats.last_history = history;
+                            std::mem::swap(&mut st.stats.last_history, history);
                             st.lagged_iterations = k;
                         }
-                        lagged = Some((xs, k, r));
+                        lagged = Some((k, r));
                     } else {
                         st.stats.lagged_fallbacks += 1;
                     }
                 }
             }
             match lagged {
-                Some((xs, k, r)) => (xs, k, true, Some(r)),
+                Some((k, r)) => {
+                    out.extend_from_slice(x);
+                    (k, true, Some(r))
+                }
                 None => {
                     if !st.lu_fresh {
                         // No factors (a volume correction before any pressure solve) or
                         // BiCGSTAB did not converge with the old ones: renew them.
                         factorise(st, a, unknowns, &fail)?;
                     }
-                    (lu_apply(st, b)?, 1, false, None)
+                    lu_apply(st, b, out, mem)?;
+                    (1, false, None)
                 }
             }
         }
     };
-    let r = known.unwrap_or_else(|| residual(a, &x, b) / bn);
+    let r = known.unwrap_or_else(|| residual_with(a, out, b, rbuf) / bn);
     // The true residual must meet the tolerance (LU: round-off; iterative: its stopping test
     // on the preconditioned residual, with a factor 10 of slack for the unpreconditioned norm).
     let limit = if iterative {
@@ -250,8 +369,7 @@ fn solve_one(
     } else {
         1e-8
     };
-    accept(st, &fail, r, limit, iters)?;
-    Ok(x)
+    accept(st, &fail, r, limit, iters)
 }
 
 /// A solve whose true relative residual `r` meets `limit` is counted; otherwise (or NaN) it is
@@ -276,20 +394,16 @@ fn accept(
     Ok(())
 }
 
-/// Factorises `a` (whose unknowns are `unknowns`) by sparse LU into `st.lu`, reusing the symbolic factorisation while the
-/// sparsity pattern is unchanged.
+/// Factorises `a` (whose unknowns are `unknowns`) by sparse LU into `st.lu`, reusing the
+/// symbolic factorisation while the sparsity pattern is unchanged.
 fn factorise(
     st: &mut IsphState,
     a: &SparseColMat<usize, f64>,
     unknowns: &[usize],
     fail: &dyn Fn(SolverFailureKind) -> Error,
 ) -> Result<()> {
-    use faer::dyn_stack::{MemBuffer, MemStack};
-    let pattern = (
-        a.symbolic().col_ptr().to_vec(),
-        a.symbolic().row_idx().to_vec(),
-    );
-    let reuse = st.pattern.as_ref() == Some(&pattern) && st.symbolic.is_some();
+    let (col_ptr, row_idx) = (a.symbolic().col_ptr(), a.symbolic().row_idx());
+    let reuse = st.symbolic.is_some() && st.pattern.0 == col_ptr && st.pattern.1 == row_idx;
     let symbolic = match (&st.symbolic, reuse) {
         (Some(s), true) => {
             st.stats.symbolic_reused += 1;
@@ -318,7 +432,12 @@ fn factorise(
         )
         .map_err(|e| fail(SolverFailureKind::Factorisation(format!("{e:?}"))))?;
     st.symbolic = Some(symbolic);
-    st.pattern = Some(pattern);
+    if !reuse {
+        st.pattern.0.clear();
+        st.pattern.0.extend_from_slice(col_ptr);
+        st.pattern.1.clear();
+        st.pattern.1.extend_from_slice(row_idx);
+    }
     st.lu = Some(numeric);
     st.lu_unknowns.clear();
     st.lu_unknowns.extend_from_slice(unknowns);
@@ -336,110 +455,112 @@ fn factors(st: &IsphState) -> Option<LuRef<'_, usize, f64>> {
     }
 }
 
-/// Solves `rhs` in place with the factors `lu`, on `par`.
-fn lu_solve_in_place(lu: LuRef<'_, usize, f64>, rhs: faer::MatMut<'_, f64>, par: faer::Par) {
-    use faer::dyn_stack::{MemBuffer, MemStack};
-    let mut mem = MemBuffer::new(
-        lu.symbolic()
-            .solve_in_place_scratch::<f64>(rhs.ncols(), par),
-    );
-    lu.solve_in_place_with_conj(faer::Conj::No, rhs, par, MemStack::new(&mut mem));
+/// faer's scratch for one triangular solve of `ncols` columns with `lu` on `par`.
+fn lu_solve_scratch(lu: LuRef<'_, usize, f64>, ncols: usize, par: faer::Par) -> StackReq {
+    lu.symbolic().solve_in_place_scratch::<f64>(ncols, par)
 }
 
-/// `b` solved with the LU factors in `st`.
-fn lu_apply(st: &IsphState, b: &[f64]) -> Result<Vec<f64>> {
+/// The bytes of one column's triangular solve with `lu` (one thread), with room for its
+/// alignment wherever its part of a stack starts.
+fn column_scratch_bytes(lu: LuRef<'_, usize, f64>) -> usize {
+    let one = lu_solve_scratch(lu, 1, faer::Par::Seq);
+    one.size_bytes() + one.align_bytes()
+}
+
+/// `b` solved with the LU factors in `st`, into `out`.
+fn lu_apply(
+    st: &IsphState,
+    b: &[f64],
+    out: &mut Vec<f64>,
+    mem: &mut Option<MemBuffer>,
+) -> Result<()> {
     let lu = factors(st).ok_or(Error::Internal("no LU factors to solve with"))?;
-    let mut x = faer::Mat::<f64>::from_fn(b.len(), 1, |i, _| b[i]);
-    lu_solve_in_place(lu, x.as_mut(), faer::get_global_parallelism());
-    Ok((0..b.len()).map(|i| x[(i, 0)]).collect())
+    let par = faer::get_global_parallelism();
+    out.clear();
+    out.extend_from_slice(b);
+    let x = faer::MatMut::from_column_major_slice_mut(&mut out[..], b.len(), 1);
+    let stack = scratch(mem, lu_solve_scratch(lu, 1, par));
+    lu.solve_in_place_with_conj(faer::Conj::No, x, par, stack);
+    Ok(())
 }
 
-/// 1/diag(a) (1 where the diagonal is 0): the Jacobi preconditioner.
-fn jacobi(a: &SparseColMat<usize, f64>) -> faer::Col<f64> {
+/// 1/diag(a) (1 where the diagonal is 0) into `dinv`: the Jacobi preconditioner.
+fn jacobi(a: &SparseColMat<usize, f64>, dinv: &mut Vec<f64>) {
     let n = a.ncols();
-    let mut diag = vec![0.0; n];
-    for (j, d) in diag.iter_mut().enumerate() {
+    dinv.clear();
+    dinv.resize(n, 0.0);
+    for (j, d) in dinv.iter_mut().enumerate() {
         for (i, v) in a.as_ref().row_idx_of_col(j).zip(a.as_ref().val_of_col(j)) {
             if i == j {
                 *d = *v;
             }
         }
     }
-    faer::Col::<f64>::from_fn(n, |i| if diag[i] != 0.0 { 1.0 / diag[i] } else { 1.0 })
+    for d in dinv.iter_mut() {
+        *d = if *d != 0.0 { 1.0 / *d } else { 1.0 };
+    }
 }
 
-/// One right side by [`krylov`]: the solution, the iterations (or faer's error) and the
-/// residual history.
-fn krylov_one<P: faer::matrix_free::Precond<f64>>(
-    spec: &crate::scene::IsphSpec,
-    a: &SparseColMat<usize, f64>,
-    b: &[f64],
-    guess: &[f64],
-    pre: P,
-    cg: bool,
-) -> (Vec<f64>, std::result::Result<usize, String>, Vec<f64>) {
-    let n = b.len();
-    let rhs = faer::Mat::<f64>::from_fn(n, 1, |i, _| b[i]);
-    let x0 = faer::Mat::<f64>::from_fn(n, 1, |i, _| guess.get(i).copied().unwrap_or(0.0));
-    let (x, res, history) = krylov(spec, a, &rhs, x0, pre, cg);
-    ((0..n).map(|i| x[(i, 0)]).collect(), res, history)
-}
-
-/// BiCGSTAB (or CG) preconditioned by `pre`, from `x0`, for the right sides `rhs` (its
-/// columns; a block method when there are several): the solution, the iterations (or faer's
-/// error) and the true relative residual of the first column at every
-/// [`HISTORY_EVERY`]-th iteration.
+/// BiCGSTAB (or CG) preconditioned by `pre` for the `k` right sides in `rhs` (column-major;
+/// a block method when k > 1), from and into `x`: the iterations (or faer's error). The true
+/// relative residual of the first column at every [`HISTORY_EVERY`]-th iteration goes to
+/// `history` (cleared first).
+#[allow(clippy::too_many_arguments)]
 fn krylov<P: faer::matrix_free::Precond<f64>>(
     spec: &crate::scene::IsphSpec,
     a: &SparseColMat<usize, f64>,
-    rhs: &faer::Mat<f64>,
-    x0: faer::Mat<f64>,
+    rhs: &[f64],
+    x: &mut [f64],
+    k: usize,
     pre: P,
     cg: bool,
-) -> (faer::Mat<f64>, std::result::Result<usize, String>, Vec<f64>) {
-    use faer::dyn_stack::{MemBuffer, MemStack};
+    rbuf: &mut Vec<f64>,
+    history: &mut Vec<f64>,
+    mem: &mut Option<MemBuffer>,
+) -> std::result::Result<usize, String> {
     use faer::matrix_free::{bicgstab, conjugate_gradient, IdentityPrecond};
-    let (n, k) = (rhs.nrows(), rhs.ncols());
-    let b: Vec<f64> = (0..n).map(|i| rhs[(i, 0)]).collect();
+    let n = rhs.len() / k;
+    let b = &rhs[..n];
     let bn = b.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let rhs = faer::MatRef::from_column_major_slice(rhs, n, k);
+    let x = faer::MatMut::from_column_major_slice_mut(x, n, k);
     // The previous solution as the initial guess (never InitialGuessStatus::Zero: see
     // DEPENDENCIES.md, faer 0.24.4 returns wrong solutions with it).
-    let mut x = x0;
     // The true relative residual ‖b − A x‖/‖b‖ at every HISTORY_EVERY-th iteration
     // (an extra product with A each time: every iteration would add ~60 % to the solve).
-    let mut history = Vec::new();
+    history.clear();
     let mut it = 0usize;
     let mut log = |x: faer::MatRef<'_, f64>| {
         if it % HISTORY_EVERY == 0 {
-            let xs: Vec<f64> = (0..n).map(|i| x[(i, 0)]).collect();
-            history.push(residual(a, &xs, &b) / bn);
+            let r = match x.col(0).try_as_col_major() {
+                Some(c) => residual_with(a, c.as_slice(), b, rbuf),
+                None => {
+                    let xs: Vec<f64> = (0..n).map(|i| x[(i, 0)]).collect();
+                    residual_with(a, &xs, b, rbuf)
+                }
+            };
+            history.push(r / bn);
         }
         it += 1;
     };
     let par = faer::Par::Seq;
-    let res = if !cg {
+    if !cg {
         let params = bicgstab::BicgParams {
             rel_tolerance: spec.tolerance,
             max_iters: spec.max_iterations,
             ..Default::default()
         };
-        let mut mem = MemBuffer::new(bicgstab::bicgstab_scratch(
-            &pre,
-            IdentityPrecond { dim: n },
-            a.as_ref(),
-            k,
-            par,
-        ));
+        let req = bicgstab::bicgstab_scratch(&pre, IdentityPrecond { dim: n }, a.as_ref(), k, par);
         bicgstab::bicgstab(
-            x.as_mut(),
+            x,
             &pre,
             IdentityPrecond { dim: n },
             a.as_ref(),
-            rhs.as_ref(),
+            rhs,
             params,
             &mut log,
             par,
-            MemStack::new(&mut mem),
+            scratch(mem, req),
         )
         .map(|i| i.iter_count)
         .map_err(|e| format!("{e:?}"))
@@ -449,68 +570,71 @@ fn krylov<P: faer::matrix_free::Precond<f64>>(
             max_iters: spec.max_iterations,
             ..Default::default()
         };
-        let mut mem = MemBuffer::new(conjugate_gradient::conjugate_gradient_scratch(
-            &pre,
-            a.as_ref(),
-            k,
-            par,
-        ));
+        let req = conjugate_gradient::conjugate_gradient_scratch(&pre, a.as_ref(), k, par);
         conjugate_gradient::conjugate_gradient(
-            x.as_mut(),
+            x,
             &pre,
             a.as_ref(),
-            rhs.as_ref(),
+            rhs,
             params,
             &mut log,
             par,
-            MemStack::new(&mut mem),
+            scratch(mem, req),
         )
         .map(|i| i.iter_count)
         .map_err(|e| format!("{e:?}"))
-    };
-    (x, res, history)
+    }
 }
 
 /// The lagged LU preconditioner: a vector of the new system's unknowns is carried to the
 /// factorised system's (the particles that are unknowns in both; 0 for the old unknowns that
 /// are not new ones), solved with the old factors and carried back; a new unknown that was not
 /// one of the old system's takes the Jacobi step 1/a_ii. A fixed linear map, so BiCGSTAB may
-/// use it as its preconditioner.
+/// use it as its preconditioner. Its work vectors come from faer's scratch.
 #[derive(Debug)]
 struct LaggedLu<'a> {
     lu: LuRef<'a, usize, f64>,
     /// Each new unknown's index in the factorised system (or `usize::MAX`).
-    old: Vec<usize>,
+    old: &'a [usize],
     m_old: usize,
-    dinv: faer::Col<f64>,
+    dinv: &'a [f64],
 }
 
 impl<'a> LaggedLu<'a> {
+    /// The preconditioner, its maps written into the kept `old` and `dinv`.
     fn new(
         lu: LuRef<'a, usize, f64>,
         old_unknowns: &[usize],
         new_unknowns: &[usize],
         a: &SparseColMat<usize, f64>,
+        old: &'a mut Vec<usize>,
+        dinv: &'a mut Vec<f64>,
     ) -> Self {
-        let mut old = vec![usize::MAX; a.ncols()];
+        old.clear();
+        old.resize(a.ncols(), usize::MAX);
         for (&u_new, &u_old) in new_unknowns.iter().zip(old_unknowns) {
             if u_new != usize::MAX {
                 old[u_new] = u_old;
             }
         }
         let m_old = old_unknowns.iter().filter(|&&u| u != usize::MAX).count();
+        jacobi(a, dinv);
         LaggedLu {
             lu,
             old,
             m_old,
-            dinv: jacobi(a),
+            dinv,
         }
     }
 }
 
 impl faer::matrix_free::LinOp<f64> for LaggedLu<'_> {
-    fn apply_scratch(&self, _rhs_ncols: usize, _par: faer::Par) -> faer::dyn_stack::StackReq {
-        faer::dyn_stack::StackReq::EMPTY
+    /// The old system's vectors (m_old × k) and one triangular solve's scratch per column,
+    /// each with room for its alignment wherever it starts.
+    fn apply_scratch(&self, rhs_ncols: usize, _par: faer::Par) -> StackReq {
+        let tmp = faer::linalg::temp_mat_scratch::<f64>(self.m_old, rhs_ncols);
+        let per = column_scratch_bytes(self.lu);
+        StackReq::new::<u8>(tmp.size_bytes() + tmp.align_bytes() + per * rhs_ncols)
     }
     fn nrows(&self) -> usize {
         self.old.len()
@@ -523,10 +647,11 @@ impl faer::matrix_free::LinOp<f64> for LaggedLu<'_> {
         mut out: faer::MatMut<'_, f64>,
         rhs: faer::MatRef<'_, f64>,
         _par: faer::Par,
-        _stack: &mut faer::dyn_stack::MemStack,
+        stack: &mut MemStack,
     ) {
         let k = rhs.ncols();
-        let mut tmp = faer::Mat::<f64>::zeros(self.m_old, k);
+        let (mut tmp, stack) = faer::linalg::temp_mat_zeroed::<f64, _, _>(self.m_old, k, stack);
+        let mut tmp = faer::mat::AsMatMut::as_mat_mut(&mut tmp);
         for c in 0..k {
             for (u, &o) in self.old.iter().enumerate() {
                 if o != usize::MAX {
@@ -537,17 +662,28 @@ impl faer::matrix_free::LinOp<f64> for LaggedLu<'_> {
         // Each column on one thread, the columns side by side: faer's parallel supernodal
         // triangular solve is slower on two cores than on one (the implicit benchmark at 1e5:
         // 1.50 s against 1.28 s of solve per step), and a column's result does not depend on
-        // the threads.
-        fn each_column(lu: LuRef<'_, usize, f64>, m: faer::MatMut<'_, f64>) {
+        // the threads. Each column has its own part of the scratch.
+        let per = column_scratch_bytes(self.lu);
+        fn each_column(
+            lu: LuRef<'_, usize, f64>,
+            m: faer::MatMut<'_, f64>,
+            per: usize,
+            stack: &mut MemStack,
+        ) {
             if m.ncols() <= 1 {
-                lu_solve_in_place(lu, m, faer::Par::Seq);
+                lu.solve_in_place_with_conj(faer::Conj::No, m, faer::Par::Seq, stack);
             } else {
                 let half = m.ncols() / 2;
                 let (l, r) = m.split_at_col_mut(half);
-                rayon::join(|| each_column(lu, l), || each_column(lu, r));
+                let (mine, rest) = stack.make_aligned_uninit::<u8>(per * half, 1);
+                let mine = MemStack::new(mine);
+                rayon::join(
+                    || each_column(lu, l, per, mine),
+                    || each_column(lu, r, per, rest),
+                );
             }
         }
-        each_column(self.lu, tmp.as_mut());
+        each_column(self.lu, tmp.as_mut(), per, stack);
         for c in 0..k {
             for (u, &o) in self.old.iter().enumerate() {
                 out[(u, c)] = if o != usize::MAX {
@@ -563,7 +699,7 @@ impl faer::matrix_free::LinOp<f64> for LaggedLu<'_> {
         out: faer::MatMut<'_, f64>,
         rhs: faer::MatRef<'_, f64>,
         par: faer::Par,
-        stack: &mut faer::dyn_stack::MemStack,
+        stack: &mut MemStack,
     ) {
         // Real: the conjugate is the operator itself.
         self.apply(out, rhs, par, stack)
@@ -574,7 +710,13 @@ impl faer::matrix_free::Precond<f64> for LaggedLu<'_> {}
 
 /// ‖b − A x‖.
 pub fn residual(a: &SparseColMat<usize, f64>, x: &[f64], b: &[f64]) -> f64 {
-    let mut r = b.to_vec();
+    residual_with(a, x, b, &mut Vec::new())
+}
+
+/// ‖b − A x‖ with `r` as the work vector.
+fn residual_with(a: &SparseColMat<usize, f64>, x: &[f64], b: &[f64], r: &mut Vec<f64>) -> f64 {
+    r.clear();
+    r.extend_from_slice(b);
     let a = a.as_ref();
     for j in 0..x.len() {
         for (i, v) in a.row_idx_of_col(j).zip(a.val_of_col(j)) {
@@ -582,6 +724,126 @@ pub fn residual(a: &SparseColMat<usize, f64>, x: &[f64], b: &[f64]) -> f64 {
         }
     }
     r.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+/// The matrix's storage, kept between steps: [`CscStore::build`] assembles a matrix from
+/// triplets into these vectors (no allocation once they have grown), [`CscStore::recycle`]
+/// takes them back from a matrix no longer needed.
+#[derive(Default)]
+pub(crate) struct CscStore {
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    val: Vec<f64>,
+    /// The triplets in column order (faer's "argsort", the top bit marking a duplicate).
+    order: Vec<usize>,
+}
+
+impl CscStore {
+    /// The m × m matrix of `trips`, duplicates summed: the same matrix, bit for bit, as
+    /// faer's `SparseColMat::try_new_from_triplets` (faer 0.24.4, `try_new_from_indices_impl`
+    /// and `new_from_argsort_impl`), whose steps it repeats: the triplets bucketed by column
+    /// in their order, each column's bucket sorted by `sort_unstable_by_key` on (row, col),
+    /// duplicates summed in that sorted order (the order of a sum of three or more duplicates,
+    /// the mirror images of one neighbour, sets its rounding). A unit test compares the two.
+    pub(crate) fn build(
+        &mut self,
+        m: usize,
+        trips: &[Triplet<usize, usize, f64>],
+    ) -> Result<SparseColMat<usize, f64>> {
+        let top = 1usize << (usize::BITS - 1);
+        let n = trips.len();
+        if let Some(t) = trips.iter().find(|t| t.row >= m || t.col >= m) {
+            return Err(SolverFailure::error(
+                "assembly",
+                m,
+                SolverFailureKind::Assembly(format!(
+                    "entry ({}, {}) outside the {m} × {m} matrix",
+                    t.row, t.col
+                )),
+            ));
+        }
+        let mut col_ptr = std::mem::take(&mut self.col_ptr);
+        let mut row_idx = std::mem::take(&mut self.row_idx);
+        let mut val = std::mem::take(&mut self.val);
+        let order = &mut self.order;
+        col_ptr.clear();
+        col_ptr.resize(m + 1, 0);
+        row_idx.clear();
+        val.clear();
+        order.clear();
+        if n > 0 {
+            for t in trips {
+                col_ptr[t.col + 1] += 1;
+            }
+            let mut prev = 0;
+            for c in col_ptr.iter_mut() {
+                let start = prev;
+                prev += *c;
+                *c = start;
+            }
+            order.resize(n, 0);
+            for (i, t) in trips.iter().enumerate() {
+                let off = &mut col_ptr[t.col + 1];
+                order[*off] = i;
+                *off += 1;
+            }
+            for c in 0..m {
+                order[col_ptr[c]..col_ptr[c + 1]]
+                    .sort_unstable_by_key(|&i| (trips[i].row, trips[i].col));
+            }
+            let mut prev = (usize::MAX, usize::MAX);
+            for o in order.iter_mut() {
+                let t = &trips[*o];
+                let key = (t.row, t.col);
+                if key == prev {
+                    *o |= top;
+                }
+                prev = key;
+            }
+            let mut reader = 0;
+            for c in 0..m {
+                let mut unique = 0;
+                let mut prev = usize::MAX;
+                while reader < n {
+                    let t = &trips[order[reader] & !top];
+                    if t.col != c {
+                        break;
+                    }
+                    reader += 1;
+                    if t.row == prev {
+                        continue;
+                    }
+                    prev = t.row;
+                    row_idx.push(t.row);
+                    unique += 1;
+                }
+                col_ptr[c + 1] = col_ptr[c] + unique;
+            }
+            for &o in order.iter() {
+                let v = trips[o & !top].val;
+                if o & top != 0 {
+                    let last = val.len() - 1;
+                    val[last] += v;
+                } else {
+                    val.push(v);
+                }
+            }
+        }
+        // SAFETY-free: `new_checked` verifies the structure faer's solvers rely on (sorted,
+        // in-bounds row indices per column).
+        let symbolic =
+            faer::sparse::SymbolicSparseColMat::new_checked(m, m, col_ptr, None, row_idx);
+        Ok(SparseColMat::new(symbolic, val))
+    }
+
+    /// Takes back the storage of a matrix built by [`CscStore::build`].
+    pub(crate) fn recycle(&mut self, a: SparseColMat<usize, f64>) {
+        let (symbolic, val) = a.into_parts();
+        let (_, _, col_ptr, _, row_idx) = symbolic.into_parts();
+        self.col_ptr = col_ptr;
+        self.row_idx = row_idx;
+        self.val = val;
+    }
 }
 
 /// One sparse LU solve of the matrix given by triplets (duplicates summed), with the true
@@ -613,6 +875,20 @@ pub fn lu_solve(m: usize, trips: &[Triplet<usize, usize, f64>], b: &[f64]) -> Re
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// [`solve`], its solutions copied out of the state (the second only when asked for).
+    fn solved(
+        st: &mut IsphState,
+        a: &SparseColMat<usize, f64>,
+        b: &[f64],
+        guess: &[f64],
+        unknowns: &[usize],
+        second: Option<(&[f64], &[f64])>,
+    ) -> Result<(Vec<f64>, Option<Vec<f64>>)> {
+        solve(st, a, b, guess, unknowns, second)?;
+        let w = &st.solved;
+        Ok((w.sol.clone(), second.map(|_| w.sol_q.clone())))
+    }
 
     /// A 1D Laplacian-like matrix of `n` unknowns, diagonal `d` and off-diagonals −1, scaled
     /// by `s` off the diagonal (the same pattern for every `d`, `s`).
@@ -652,7 +928,7 @@ mod tests {
     /// `st` after solving b with the first matrix (`tridiagonal(n, 2.5, 1.0)`, factorised).
     fn after_first_matrix(mut st: IsphState, n: usize) -> IsphState {
         let (unknowns, b, _, zero) = sides(n);
-        solve(
+        solved(
             &mut st,
             &tridiagonal(n, 2.5, 1.0),
             &b,
@@ -678,7 +954,7 @@ mod tests {
     ) -> [f64; 2] {
         let n = b.len();
         let (unknowns, zero) = ((0..n).collect::<Vec<usize>>(), vec![0.0; n]);
-        let (x, xq) = solve(st, a, b, &zero, &unknowns, Some((bq, &zero))).unwrap();
+        let (x, xq) = solved(st, a, b, &zero, &unknowns, Some((bq, &zero))).unwrap();
         [
             relative_residual(a, &x, b),
             relative_residual(a, &xq.unwrap(), bq),
@@ -698,7 +974,7 @@ mod tests {
         let bq: Vec<f64> = (0..n).map(|i| (0.3 * i as f64).cos()).collect();
         let zero = vec![0.0; n];
         let a1 = tridiagonal(n, 2.5, 1.0);
-        let (x, xq) = solve(&mut st, &a1, &b, &zero, &unknowns, Some((&bq, &zero))).unwrap();
+        let (x, xq) = solved(&mut st, &a1, &b, &zero, &unknowns, Some((&bq, &zero))).unwrap();
         let xq = xq.unwrap();
         let r = [
             relative_residual(&a1, &x, &b),
@@ -713,7 +989,7 @@ mod tests {
         assert!(r[0] < 1e-14 && r[1] < 1e-14, "{r:?}");
         // 5 % off: the old factors are a good preconditioner.
         let a2 = tridiagonal(n, 2.5, 1.05);
-        let (x, xq) = solve(&mut st, &a2, &b, &x, &unknowns, Some((&bq, &xq))).unwrap();
+        let (x, xq) = solved(&mut st, &a2, &b, &x, &unknowns, Some((&bq, &xq))).unwrap();
         let xq = xq.unwrap();
         let r = [
             relative_residual(&a2, &x, &b),
@@ -735,7 +1011,7 @@ mod tests {
         // More iterations than allowed: the next matrix is factorised.
         st.spec.refactor_iterations = k - 1;
         let a3 = tridiagonal(n, 2.5, 1.1);
-        let (x, _) = solve(&mut st, &a3, &b, &x, &unknowns, None).unwrap();
+        let (x, _) = solved(&mut st, &a3, &b, &x, &unknowns, None).unwrap();
         assert_eq!(
             st.stats.factorisations, 2,
             "not renewed after {k} iterations"
@@ -754,10 +1030,10 @@ mod tests {
         assert_eq!(st.stats.factorisations, 1);
         let (unknowns, b, _, zero) = sides(41);
         let a = tridiagonal(41, 2.5, 1.02);
-        let (x, _) = solve(&mut st, &a, &b, &zero, &unknowns, None).unwrap();
+        let (x, _) = solved(&mut st, &a, &b, &zero, &unknowns, None).unwrap();
         let renewed = st.stats.factorisations;
         let a2 = tridiagonal(41, 2.5, 1.04);
-        solve(&mut st, &a2, &b, &x, &unknowns, None).unwrap();
+        solved(&mut st, &a2, &b, &x, &unknowns, None).unwrap();
         println!(
             "40 → 41 unknowns: {renewed} factorisations; the next 41: {}",
             st.stats.factorisations
@@ -778,7 +1054,7 @@ mod tests {
             let a = tridiagonal(n, 2.5, 1.0);
             let b: Vec<f64> = (0..n).map(|i| 1.0 + i as f64).collect();
             let unknowns: Vec<usize> = (0..n).collect();
-            let (x, _) = solve(&mut st, &a, &b, &vec![0.0; n], &unknowns, None).unwrap();
+            let (x, _) = solved(&mut st, &a, &b, &vec![0.0; n], &unknowns, None).unwrap();
             let r = relative_residual(&a, &x, &b);
             println!("n = {n}: residual {r:.2e}");
             assert!(r < 1e-14, "n = {n}: {r}");
@@ -791,7 +1067,7 @@ mod tests {
         let a = tridiagonal(25, 2.9, 1.2);
         let b: Vec<f64> = (0..25).map(|i| 1.0 + i as f64).collect();
         let unknowns: Vec<usize> = (0..25).collect();
-        let (x, _) = solve(&mut st, &a, &b, &[0.0; 25], &unknowns, None).unwrap();
+        let (x, _) = solved(&mut st, &a, &b, &[0.0; 25], &unknowns, None).unwrap();
         let r = relative_residual(&a, &x, &b);
         println!(
             "same pattern, new values: residual {r:.2e}, symbolic reused {}",
@@ -810,7 +1086,7 @@ mod tests {
         let mut st = after_first_matrix(lagged(1), n);
         // Far from the first matrix: one iteration does not reach 1e-9.
         let a2 = tridiagonal(n, 2.1, 1.0);
-        let (x, _) = solve(&mut st, &a2, &b, &zero, &unknowns, None).unwrap();
+        let (x, _) = solved(&mut st, &a2, &b, &zero, &unknowns, None).unwrap();
         let r = relative_residual(&a2, &x, &b);
         println!("fallbacks {}, residual {r:.2e}", st.stats.lagged_fallbacks);
         assert_eq!((st.stats.lagged_fallbacks, st.stats.factorisations), (1, 2));
@@ -846,8 +1122,13 @@ mod tests {
                 // The premise: the old factors' BiCGSTAB reports convergence with a true
                 // residual far above the tolerance.
                 let lu = factors(&st).unwrap();
-                let pre = LaggedLu::new(lu, &st.lu_unknowns, &unknowns, &a2);
-                let (xs, res, _) = krylov_one(&st.spec, &a2, &b, &zero, &pre, false);
+                let (mut old, mut dinv) = (Vec::new(), Vec::new());
+                let pre = LaggedLu::new(lu, &st.lu_unknowns, &unknowns, &a2, &mut old, &mut dinv);
+                let mut xs = zero.clone();
+                let (mut r, mut h, mut mem) = (Vec::new(), Vec::new(), None);
+                let res = krylov(
+                    &st.spec, &a2, &b, &mut xs, 1, &pre, false, &mut r, &mut h, &mut mem,
+                );
                 let r = relative_residual(&a2, &xs, &b);
                 println!("old factors' BiCGSTAB: {res:?} iterations, true residual {r:.2e}");
                 assert!(res.is_ok() && r > 10.0 * st.spec.tolerance, "{res:?} {r:e}");
@@ -856,13 +1137,13 @@ mod tests {
         };
         // The fresh factors' solutions are the `lu` solver's, bit for bit.
         let mut lu = IsphState::with(crate::scene::IsphSpec::default(), None);
-        let (x_lu, xq_lu) = solve(&mut lu, &a2, &b, &zero, &unknowns, Some((&bq, &zero))).unwrap();
+        let (x_lu, xq_lu) = solved(&mut lu, &a2, &b, &zero, &unknowns, Some((&bq, &zero))).unwrap();
         let xq_lu = xq_lu.unwrap();
         let mut st = fresh(false);
-        let (x1, _) = solve(&mut st, &a2, &b, &zero, &unknowns, None).unwrap();
+        let (x1, _) = solved(&mut st, &a2, &b, &zero, &unknowns, None).unwrap();
         let one = (st.stats.lagged_fallbacks, st.stats.factorisations);
         let mut st = fresh(true);
-        let (x2, xq2) = solve(&mut st, &a2, &b, &zero, &unknowns, Some((&bq, &zero))).unwrap();
+        let (x2, xq2) = solved(&mut st, &a2, &b, &zero, &unknowns, Some((&bq, &zero))).unwrap();
         println!(
             "LU's true residuals {:.2e}, {:.2e}; (fallbacks, factorisations): one side {one:?}, pair {:?}, pair solves {}",
             relative_residual(&a2, &x_lu, &b),
@@ -918,7 +1199,7 @@ mod tests {
         };
         let mut st = IsphState::with(spec, None);
         let a = tridiagonal(n, 2.5, 1.5);
-        let run = |st: &mut IsphState| solve(st, &a, &b, &zero, &unknowns, None);
+        let run = |st: &mut IsphState| solved(st, &a, &b, &zero, &unknowns, None);
         let e = run(&mut st).unwrap_err().to_string();
         println!("{e}");
         assert!(
@@ -940,7 +1221,7 @@ mod tests {
         let a2 = tridiagonal(n, 2.5, 1.05);
         for zero_first in [true, false] {
             let (p, q) = if zero_first { (&zero, &b) } else { (&b, &zero) };
-            let (x, xq) = solve(&mut st, &a2, p, &zero, &unknowns, Some((q, &zero))).unwrap();
+            let (x, xq) = solved(&mut st, &a2, p, &zero, &unknowns, Some((q, &zero))).unwrap();
             let xq = xq.unwrap();
             let (xz, xb) = if zero_first { (&x, &xq) } else { (&xq, &x) };
             assert!(xz.iter().all(|v| *v == 0.0), "{xz:?}");
@@ -963,12 +1244,75 @@ mod tests {
         let mut st =
             after_first_matrix(IsphState::with(crate::scene::IsphSpec::default(), None), n);
         let a2 = tridiagonal(n, 2.5, 1.05);
-        let (x, xq) = solve(&mut st, &a2, &zero, &zero, &unknowns, Some((&b, &zero))).unwrap();
+        let (x, xq) = solved(&mut st, &a2, &zero, &zero, &unknowns, Some((&b, &zero))).unwrap();
         let r = relative_residual(&a2, &xq.unwrap(), &b);
         println!("second side after a zero first: residual {r:.2e}");
         assert!(x.iter().all(|v| *v == 0.0));
         assert!(r < 1e-14, "{r}");
         assert_eq!(st.stats.factorisations, 2);
+    }
+
+    /// The kept-storage assembly is faer's `try_new_from_triplets`, bit for bit: the same
+    /// column pointers, row indices and values (compared as bits) on triplets with up to six
+    /// duplicates of an entry, of magnitudes 1e-8 to 1e8 so that any other order of a
+    /// duplicate sum rounds differently; the store reused for a smaller and a larger matrix
+    /// after the first, and for one with no entries. (With the duplicates summed in triplet
+    /// order instead, a stable sort, 91 of the first matrix's 358 values differ.)
+    #[test]
+    fn the_kept_assembly_is_faers_bit_for_bit() {
+        let mut store = CscStore::default();
+        let mut seed = 12345u64;
+        let mut rand = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 33) as usize
+        };
+        for (m, nt) in [(60, 2400), (25, 300), (90, 5000), (7, 0), (40, 1600)] {
+            let trips: Vec<Triplet<usize, usize, f64>> = (0..nt)
+                .map(|_| {
+                    let (r, c) = (rand() % m, rand() % m);
+                    // Few distinct columns per row, so that entries repeat.
+                    let c = (r + c % 6) % m;
+                    let mag = 10f64.powi((rand() % 17) as i32 - 8);
+                    let v = mag * (1.0 + (rand() % 1000) as f64 / 997.0);
+                    Triplet::new(r, c, if rand() % 2 == 0 { v } else { -v })
+                })
+                .collect();
+            let ours = store.build(m, &trips).unwrap();
+            let theirs = SparseColMat::<usize, f64>::try_new_from_triplets(m, m, &trips).unwrap();
+            assert_eq!(
+                ours.symbolic().col_ptr(),
+                theirs.symbolic().col_ptr(),
+                "m = {m}"
+            );
+            assert_eq!(
+                ours.symbolic().row_idx(),
+                theirs.symbolic().row_idx(),
+                "m = {m}"
+            );
+            let bits = |a: &SparseColMat<usize, f64>| {
+                (0..m)
+                    .flat_map(|j| {
+                        a.as_ref()
+                            .val_of_col(j)
+                            .iter()
+                            .map(|v| v.to_bits())
+                            .collect::<Vec<_>>()
+                    })
+                    .collect::<Vec<u64>>()
+            };
+            let (ob, tb) = (bits(&ours), bits(&theirs));
+            let nnz = ob.len();
+            let dups = nt - nnz;
+            let differ = ob.iter().zip(&tb).filter(|(a, b)| a != b).count();
+            println!("m = {m}: {nt} triplets, {nnz} entries ({dups} duplicates summed), {differ} values differ");
+            assert_eq!(differ, 0, "m = {m}");
+            store.recycle(ours);
+        }
+        // An entry outside the matrix is an error, not a panic.
+        let bad = [Triplet::new(3, 0, 1.0)];
+        assert!(store.build(3, &bad).is_err());
     }
 
     /// A second side of the last matrix (the extended surface condition's volume correction)
@@ -987,9 +1331,9 @@ mod tests {
                 ..Default::default()
             };
             let mut st = IsphState::with(spec, None);
-            solve(&mut st, &a, &b, &zero, &unknowns, None).unwrap();
-            let xq = solve_second(&mut st, &a, &bq, &zero, &unknowns).unwrap();
-            let r = relative_residual(&a, &xq, &bq);
+            solved(&mut st, &a, &b, &zero, &unknowns, None).unwrap();
+            solve_second(&mut st, &a, &bq, &zero, &unknowns).unwrap();
+            let r = relative_residual(&a, &st.solved.sol_q, &bq);
             println!("{solver:?}: second side residual {r:.2e}");
             assert!(r < 1e-14, "{solver:?}: {r}");
             assert_eq!(st.stats.factorisations, 1, "{solver:?}");
@@ -1011,7 +1355,7 @@ mod tests {
                 ..Default::default()
             };
             let mut st = IsphState::with(spec, None);
-            solve(&mut st, &a, &b, &vec![0.0; n], &unknowns, None).unwrap();
+            solved(&mut st, &a, &b, &vec![0.0; n], &unknowns, None).unwrap();
             st.stats.last_history
         };
         let (h1, h1000) = (history(1.0), history(1000.0));
@@ -1051,7 +1395,7 @@ mod tests {
                     ..Default::default()
                 };
                 let mut st = IsphState::with(spec, None);
-                solve(&mut st, &a, &b, &vec![0.0; n], &unknowns, None).map(|_| st.stats.iterations)
+                solved(&mut st, &a, &b, &vec![0.0; n], &unknowns, None).map(|_| st.stats.iterations)
             };
             let (loose, tight) = (run(1e-3, 2000).unwrap(), run(1e-12, 2000).unwrap());
             println!("{solver:?}: {loose} iterations at 1e-3, {tight} at 1e-12");
@@ -1074,9 +1418,17 @@ mod tests {
         // Particles 0, 1, 2 are the old unknowns; 1, 2, 3 the new ones (in another order).
         let old = [0, 1, 2, usize::MAX];
         let new = [usize::MAX, 2, 0, 1];
-        solve(&mut st, &a_old, &[1.0, 1.0, 1.0], &[0.0; 3], &old, None).unwrap();
+        solved(&mut st, &a_old, &[1.0, 1.0, 1.0], &[0.0; 3], &old, None).unwrap();
         let a_new = tridiagonal(3, 4.0, 1.0);
-        let pre = LaggedLu::new(factors(&st).unwrap(), &st.lu_unknowns, &new, &a_new);
+        let (mut old_of_new, mut dinv) = (Vec::new(), Vec::new());
+        let pre = LaggedLu::new(
+            factors(&st).unwrap(),
+            &st.lu_unknowns,
+            &new,
+            &a_new,
+            &mut old_of_new,
+            &mut dinv,
+        );
         // A square operator of the new system's size (faer's `LinOp` contract; faer 0.24's
         // BiCGSTAB reads the matrix's dimensions, not the preconditioner's, so no solve shows
         // it: sample 5/7 of src/implicit missed `nrows` → 0).
@@ -1084,7 +1436,7 @@ mod tests {
         let v = [5.0, 7.0, 11.0]; // new unknowns 0 (particle 2), 1 (particle 3), 2 (particle 1)
         let mut out = faer::Mat::<f64>::zeros(3, 1);
         let rhs = faer::Mat::<f64>::from_fn(3, 1, |i, _| v[i]);
-        let mut mem = faer::dyn_stack::MemBuffer::new(faer::dyn_stack::StackReq::EMPTY);
+        let mut mem = MemBuffer::new(pre.apply_scratch(1, faer::Par::Seq));
         pre.apply(
             out.as_mut(),
             rhs.as_ref(),

@@ -129,7 +129,9 @@ pub struct IsphState {
     pub rho_sum: Vec<f64>,
     /// Free-surface flags of the last step.
     pub surface: Vec<bool>,
-    pub(crate) pattern: Option<(Vec<usize>, Vec<usize>)>,
+    /// The column pointers and row indices of the last factorised matrix (meaningful while
+    /// `symbolic` is set).
+    pub(crate) pattern: (Vec<usize>, Vec<usize>),
     pub(crate) symbolic: Option<std::sync::Arc<SymbolicLu<usize>>>,
     /// The numeric LU factors of the last factorised matrix (of `symbolic`'s pattern).
     pub(crate) lu: Option<NumericLu<usize, f64>>,
@@ -143,6 +145,8 @@ pub struct IsphState {
     pub q: Vec<f64>,
     /// The step's reused buffers.
     pub(crate) work: super::Work,
+    /// The solves' reused buffers and their solutions.
+    pub(crate) solved: super::solve::SolveWork,
     /// The most solves of a step's active set: [`ACTIVE_SET_PASSES`] (a field so that a test
     /// can reach the limit).
     pub(crate) active_set_limit: u64,
@@ -191,7 +195,7 @@ impl IsphState {
             stats: IsphStats::default(),
             rho_sum: Vec::new(),
             surface: Vec::new(),
-            pattern: None,
+            pattern: (Vec::new(), Vec::new()),
             symbolic: None,
             lu: None,
             lu_unknowns: Vec::new(),
@@ -199,6 +203,7 @@ impl IsphState {
             lagged_iterations: 0,
             q: Vec::new(),
             work: Default::default(),
+            solved: Default::default(),
             active_set_limit: ACTIVE_SET_PASSES,
         }
     }
