@@ -11,6 +11,7 @@ static PEAK: AtomicUsize = AtomicUsize::new(0);
 static BASE: AtomicUsize = AtomicUsize::new(0);
 static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
 static REQUESTED: AtomicU64 = AtomicU64::new(0);
+static REALLOCATIONS: AtomicU64 = AtomicU64::new(0);
 static INSTALLED: AtomicBool = AtomicBool::new(false);
 
 /// The system allocator, counting live bytes, their peak and the number of allocations.
@@ -59,6 +60,7 @@ unsafe impl GlobalAlloc for CountingAlloc {
         if !p.is_null() {
             CURRENT.fetch_sub(layout.size(), Ordering::Relaxed);
             grew(new_size);
+            REALLOCATIONS.fetch_add(1, Ordering::Relaxed);
         }
         p
     }
@@ -82,7 +84,7 @@ pub fn peak_bytes() -> Option<u64> {
     })
 }
 
-/// Allocations made so far (`None` when not installed).
+/// Allocations made so far, reallocations included (`None` when not installed).
 pub fn allocations() -> Option<u64> {
     INSTALLED
         .load(Ordering::Relaxed)
@@ -94,4 +96,13 @@ pub fn requested_bytes() -> Option<u64> {
     INSTALLED
         .load(Ordering::Relaxed)
         .then(|| REQUESTED.load(Ordering::Relaxed))
+}
+
+/// Of [`allocations`], the reallocations: a buffer that already existed grown (or shrunk) in
+/// place or moved, e.g. a kept vector growing past its capacity (`None` when not installed).
+/// The rest are fresh allocations.
+pub fn reallocations() -> Option<u64> {
+    INSTALLED
+        .load(Ordering::Relaxed)
+        .then(|| REALLOCATIONS.load(Ordering::Relaxed))
 }

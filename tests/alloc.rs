@@ -4,7 +4,7 @@
 //! rayon job (`for_each_init(Vec::new, …)`, what they had) allocates at every evaluation. The
 //! whole explicit step allocates nothing either, its list rebuilds and cell sorts included.
 
-use verisph::alloc_stats::{allocations, requested_bytes, CountingAlloc};
+use verisph::alloc_stats::{allocations, reallocations, requested_bytes, CountingAlloc};
 use verisph::scene::Scene;
 use verisph::sim::state::Simulation;
 
@@ -105,23 +105,31 @@ fn explicit_step_allocations(scheme: &str, threads: usize) {
     assert_eq!(n, 0, "{scheme}: {n} allocations in {steps} steps");
 }
 
-/// The implicit step's allocations do not grow with the particle count: the mirror images and
-/// the matrix rows are written into buffers kept between steps (per chunk of 256, joined), and
-/// what a step still allocates is a fixed set of per-step vectors, the matrix, the solver's
-/// work and the neighbour search, whose vectors collected from filters grow by doubling
-/// (O(log n) reallocations). A per-particle or per-row allocation adds at least one per
-/// particle (there were ~4: 3 321 per step at 800 particles); so from the smaller to the larger
-/// run the count may grow by at most 0.1 per added particle. The bytes requested per step are
-/// printed: the step's vectors and matrix are O(n), new each step.
+/// The implicit step makes no fresh allocation, except inside faer's LU factorisation: the
+/// mirror images, the matrix rows and the matrix itself (assembled into kept storage), the
+/// per-particle vectors of the projection and the shifting, and the solvers' right sides,
+/// iterates, preconditioners and scratch are all kept between steps. What remains are
+/// reallocations of those kept buffers when a step needs more than any step before (the
+/// unknowns, the pairs and the grid grow as the column spreads; each growth at least doubles
+/// the capacity, so they are O(log n) over a run, not per step; nothing in the step shrinks a
+/// kept buffer, and one taken and rebuilt would be a fresh allocation). So BiCGSTAB and CG (ghost and
+/// dynamic walls) make 0 fresh allocations in 10 steps, and `lu` and `lagged-lu` make fresh
+/// ones only in the steps that factorise: at most `PER_FACTORISATION` for each (faer's
+/// symbolic and numeric factorisation, a fixed set of vectors per factorisation: 15 to 16 at
+/// 200 to 1 916 particles when first measured, 2026-12-24; a per-particle allocation would add
+/// hundreds). Before 2026-12-24 a step made 114 to 249 allocations.
 fn implicit_step_allocations() {
+    const PER_FACTORISATION: f64 = 64.0;
     for (solver, wall) in [
+        ("bicgstab", "ghost"),
+        ("bicgstab", "dynamic"),
+        ("cg", "ghost"),
         ("lu", "ghost"),
         ("lagged-lu", "ghost"),
         ("lagged-lu", "dynamic"),
     ] {
-        let mut counts = Vec::new();
         for dx in ["0.01", "0.005"] {
-            let sets = [
+            let mut sets = vec![
                 "integrator.scheme=\"isph\"".to_string(),
                 format!("boundary.model=\"{wall}\""),
                 "boundary.lennard-jones=".into(),
@@ -129,26 +137,45 @@ fn implicit_step_allocations() {
                 format!("particles.dx={dx}"),
                 format!("integrator.isph.solver=\"{solver}\""),
             ];
+            if solver == "cg" {
+                sets.push("integrator.isph.laplacian=\"cleary-monaghan\"".into());
+            }
             let mut s = sim(&sets.iter().map(|s| s.as_str()).collect::<Vec<_>>());
-            let (a0, b0) = (allocations().unwrap(), requested_bytes().unwrap());
-            for _ in 0..10 {
+            let stats = |s: &Simulation| s.isph.as_ref().unwrap().stats.clone();
+            let f0 = stats(&s).factorisations;
+            let (a0, r0, b0) = (
+                allocations().unwrap(),
+                reallocations().unwrap(),
+                requested_bytes().unwrap(),
+            );
+            let steps = 10;
+            for _ in 0..steps {
                 s.step(1.0).unwrap();
             }
-            let per = (allocations().unwrap() - a0) as f64 / 10.0;
-            let bytes = (requested_bytes().unwrap() - b0) as f64 / 10.0;
+            let grown = reallocations().unwrap() - r0;
+            let fresh = allocations().unwrap() - a0 - grown;
+            let bytes = (requested_bytes().unwrap() - b0) as f64 / steps as f64;
+            let st = stats(&s);
+            let factorisations = st.factorisations - f0;
             let n = s.parts.len();
             println!(
-                "implicit dam break, {solver}, {wall} walls, {n} particles: {per:.1} allocations, {:.2} MB requested per step ({:.0} B per particle)",
+                "implicit dam break, {solver}, {wall} walls, {n} particles: {fresh} fresh allocations and {grown} buffers grown in {steps} steps, {factorisations} LU factorisations, {:.3} MB requested per step",
                 bytes / 1e6,
-                bytes / n as f64
             );
-            counts.push((n, per));
+            if factorisations == 0 {
+                assert_eq!(fresh, 0, "{solver}, {wall}, {n} particles");
+            } else {
+                let per = fresh as f64 / factorisations as f64;
+                assert!(
+                    per <= PER_FACTORISATION,
+                    "{solver}, {wall}, {n} particles: {per:.1} allocations per factorisation"
+                );
+            }
+            if solver != "lu" && (solver != "lagged-lu" || dx == "0.005") {
+                // The premise of each line: the iterative solvers never factorise, and the
+                // lagged factors are reused over most of the window.
+                assert!(factorisations < steps / 2, "{solver}: {factorisations} factorisations");
+            }
         }
-        let ((n0, c0), (n1, c1)) = (counts[0], counts[1]);
-        let bound = 0.1 * (n1 - n0) as f64;
-        assert!(
-            c1 - c0 <= bound,
-            "{solver}, {wall}: {c0} allocations per step at {n0} particles, {c1} at {n1} (growth bound {bound})"
-        );
     }
 }

@@ -8,6 +8,7 @@ use crate::scene::PpeSolver;
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::sparse::linalg::lu::{LuRef, NumericLu};
 use faer::sparse::{SparseColMat, Triplet};
+use std::mem::MaybeUninit;
 use std::sync::Arc;
 
 /// The iterative solvers log the true residual at every this many iterations.
@@ -15,9 +16,10 @@ pub const HISTORY_EVERY: usize = 10;
 
 /// The solves' buffers, kept in [`IsphState`] between steps (cleared, their capacity kept), so
 /// that a solve by BiCGSTAB or CG, and by `lagged-lu` with its old factors, allocates nothing:
-/// faer's matrix-free solvers take their scratch from a [`MemBuffer`] grown to the largest
+/// faer's matrix-free solvers take their scratch from a kept buffer grown to the largest
 /// request so far, and the right sides, iterates and preconditioners are views of these
-/// vectors. (faer's LU factorisation allocates its factors: a step that factorises does.)
+/// vectors, the scratch a kept byte buffer. (faer's LU factorisation allocates its factors: a
+/// step that factorises does.)
 #[derive(Default)]
 pub(crate) struct SolveWork {
     /// The solutions of the last [`solve`]: the pressure and the volume-correction potential
@@ -39,15 +41,18 @@ struct Buffers {
     /// b − A x of the true residual.
     r: Vec<f64>,
     history: Vec<f64>,
-    mem: Option<MemBuffer>,
+    mem: Vec<MaybeUninit<u8>>,
 }
 
-/// faer's scratch for `req`: the kept buffer, replaced by a larger one when it cannot hold it.
-fn scratch(mem: &mut Option<MemBuffer>, req: StackReq) -> &mut MemStack {
-    let kept = mem
-        .take()
-        .and_then(|mut m| MemStack::new(&mut m).can_hold(req).then_some(m));
-    MemStack::new(mem.insert(kept.unwrap_or_else(|| MemBuffer::new(req))))
+/// faer's scratch for `req` in the kept buffer `mem`, grown (a reallocation, at least doubling)
+/// when it is too small: its length leaves room to align the request wherever the buffer
+/// starts.
+fn scratch(mem: &mut Vec<MaybeUninit<u8>>, req: StackReq) -> &mut MemStack {
+    let need = req.size_bytes() + req.align_bytes();
+    if mem.len() < need {
+        mem.resize(need, MaybeUninit::uninit());
+    }
+    MemStack::new(mem)
 }
 
 /// The PPE solutions for the matrix `a`, into `st.solved.sol` (and `sol_q`): the pressure for
@@ -472,7 +477,7 @@ fn lu_apply(
     st: &IsphState,
     b: &[f64],
     out: &mut Vec<f64>,
-    mem: &mut Option<MemBuffer>,
+    mem: &mut Vec<MaybeUninit<u8>>,
 ) -> Result<()> {
     let lu = factors(st).ok_or(Error::Internal("no LU factors to solve with"))?;
     let par = faer::get_global_parallelism();
@@ -516,7 +521,7 @@ fn krylov<P: faer::matrix_free::Precond<f64>>(
     cg: bool,
     rbuf: &mut Vec<f64>,
     history: &mut Vec<f64>,
-    mem: &mut Option<MemBuffer>,
+    mem: &mut Vec<MaybeUninit<u8>>,
 ) -> std::result::Result<usize, String> {
     use faer::matrix_free::{bicgstab, conjugate_gradient, IdentityPrecond};
     let n = rhs.len() / k;
@@ -1125,7 +1130,7 @@ mod tests {
                 let (mut old, mut dinv) = (Vec::new(), Vec::new());
                 let pre = LaggedLu::new(lu, &st.lu_unknowns, &unknowns, &a2, &mut old, &mut dinv);
                 let mut xs = zero.clone();
-                let (mut r, mut h, mut mem) = (Vec::new(), Vec::new(), None);
+                let (mut r, mut h, mut mem) = (Vec::new(), Vec::new(), Vec::new());
                 let res = krylov(
                     &st.spec, &a2, &b, &mut xs, 1, &pre, false, &mut r, &mut h, &mut mem,
                 );
