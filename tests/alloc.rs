@@ -2,7 +2,8 @@
 //! installed in this test binary. The wall forces that every step evaluates for every fluid
 //! particle (Lennard-Jones, Monaghan–Kos, Monaghan 2005) must allocate nothing: a buffer per
 //! rayon job (`for_each_init(Vec::new, …)`, what they had) allocates at every evaluation. The
-//! whole explicit step allocates nothing either, its list rebuilds and cell sorts included.
+//! whole explicit step allocates nothing either, its list rebuilds and cell sorts included;
+//! the implicit step allocates only inside faer's LU factorisation.
 
 use verisph::alloc_stats::{allocations, reallocations, requested_bytes, CountingAlloc};
 use verisph::scene::Scene;
