@@ -175,7 +175,10 @@ fn implicit_step_allocations() {
             if solver != "lu" && (solver != "lagged-lu" || dx == "0.005") {
                 // The premise of each line: the iterative solvers never factorise, and the
                 // lagged factors are reused over most of the window.
-                assert!(factorisations < steps / 2, "{solver}: {factorisations} factorisations");
+                assert!(
+                    factorisations < steps / 2,
+                    "{solver}: {factorisations} factorisations"
+                );
             }
         }
     }

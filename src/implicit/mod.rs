@@ -889,6 +889,19 @@ mod tests {
     use crate::kernel::CubicSpline;
     use crate::scene::Scene;
 
+    /// The solves' initial guesses are the values of the particles that are unknowns, in
+    /// unknown order, 0 beyond the values given (a particle new since the last step). A guess
+    /// only sets where an iterative solve starts, so no solve's result shows a wrong one
+    /// (a mutant that took the other particles survived the solver tests).
+    #[test]
+    fn the_initial_guesses_are_the_unknowns_values() {
+        let m = usize::MAX;
+        let mut out = vec![9.0; 7];
+        of_unknowns(&[m, 0, m, 1, 2], &[1.0, 2.0, 3.0, 4.0], &mut out);
+        println!("guesses {out:?}");
+        assert_eq!(out, [2.0, 4.0, 0.0]);
+    }
+
     /// The implicit prediction's laminar term on the Taylor–Green field u = (−cos kx sin ky,
     /// sin kx cos ky), k = 2π: ν∇²u = −2k²ν u, each component. The SPH Laplacian of a Fourier
     /// mode is the exact one times the kernel's smoothing factor, 1 − μ₂(kh)²/(2d) + O((kh)⁴)

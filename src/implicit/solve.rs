@@ -1080,6 +1080,29 @@ mod tests {
         );
         assert!(r < 1e-14, "{r}");
         assert_eq!((st.stats.factorisations, st.stats.symbolic_reused), (4, 1));
+        // The same column pointers with other row indices (the rows reversed: every column
+        // keeps its count) are another pattern: factorised anew, not with the old symbolic
+        // factorisation. (A mutant that compared the column pointers only survived.)
+        let reversed: Vec<Triplet<usize, usize, f64>> = (0..25)
+            .flat_map(|j| {
+                let a = a.as_ref();
+                a.row_idx_of_col(j)
+                    .zip(a.val_of_col(j))
+                    .map(move |(i, &v)| Triplet::new(24 - i, j, v))
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        let ar = SparseColMat::<usize, f64>::try_new_from_triplets(25, 25, &reversed).unwrap();
+        assert_eq!(ar.symbolic().col_ptr(), a.symbolic().col_ptr());
+        assert_ne!(ar.symbolic().row_idx(), a.symbolic().row_idx());
+        let (x, _) = solved(&mut st, &ar, &b, &[0.0; 25], &unknowns, None).unwrap();
+        let r = relative_residual(&ar, &x, &b);
+        println!(
+            "rows reversed: residual {r:.2e}, symbolic reused {}",
+            st.stats.symbolic_reused
+        );
+        assert!(r < 1e-14, "{r}");
+        assert_eq!((st.stats.factorisations, st.stats.symbolic_reused), (5, 1));
     }
 
     /// When BiCGSTAB does not converge with the old factors, the matrix is factorised and
