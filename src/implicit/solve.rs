@@ -1492,6 +1492,76 @@ mod tests {
         }
     }
 
+    /// The lagged preconditioner's scratch (`apply_scratch`) is enough wherever faer's stack
+    /// hands it over: applied to 1, 2 and 4 columns from a buffer of exactly the requested
+    /// bytes starting 0, 1, 3 and 7 bytes past an aligned address, every column comes out as
+    /// the one-column application from a roomy buffer, bit for bit. (Mutants that shrank the
+    /// alignment slack or one half's share of a split survived the solver tests, whose stacks
+    /// faer aligns.)
+    #[test]
+    fn the_lagged_preconditioner_fits_its_scratch_at_any_alignment() {
+        use faer::matrix_free::LinOp;
+        let n = 30;
+        let (unknowns, b, _, zero) = sides(n);
+        let mut st = lagged(2000);
+        solved(
+            &mut st,
+            &tridiagonal(n, 3.0, 1.0),
+            &b,
+            &zero,
+            &unknowns,
+            None,
+        )
+        .unwrap();
+        let a_new = tridiagonal(n, 3.5, 1.1);
+        let (mut old, mut dinv) = (Vec::new(), Vec::new());
+        let pre = LaggedLu::new(
+            factors(&st).unwrap(),
+            &st.lu_unknowns,
+            &unknowns,
+            &a_new,
+            &mut old,
+            &mut dinv,
+        );
+        let col = |c: usize| -> Vec<f64> {
+            (0..n)
+                .map(|i| ((i * 7 + c * 3) % 11) as f64 - 5.0)
+                .collect()
+        };
+        let one = |c: usize| {
+            let mut out = faer::Mat::<f64>::zeros(n, 1);
+            let rhs = faer::Mat::<f64>::from_fn(n, 1, |i, _| col(c)[i]);
+            let mut mem = MemBuffer::new(pre.apply_scratch(1, faer::Par::Seq));
+            pre.apply(
+                out.as_mut(),
+                rhs.as_ref(),
+                faer::Par::Seq,
+                MemStack::new(&mut mem),
+            );
+            (0..n).map(|i| out[(i, 0)].to_bits()).collect::<Vec<u64>>()
+        };
+        for k in [1, 2, 4] {
+            let req = pre.apply_scratch(k, faer::Par::Seq);
+            for offset in [0, 1, 3, 7] {
+                let mut mem = MemBuffer::new(StackReq::new::<u8>(req.size_bytes() + offset + 128));
+                let bytes: &mut [MaybeUninit<u8>] = &mut mem;
+                let start = bytes.as_ptr().align_offset(128) + offset;
+                let stack = MemStack::new(&mut bytes[start..start + req.size_bytes()]);
+                let mut out = faer::Mat::<f64>::zeros(n, k);
+                let rhs = faer::Mat::<f64>::from_fn(n, k, |i, c| col(c)[i]);
+                pre.apply(out.as_mut(), rhs.as_ref(), faer::Par::Seq, stack);
+                for c in 0..k {
+                    let got: Vec<u64> = (0..n).map(|i| out[(i, c)].to_bits()).collect();
+                    assert_eq!(got, one(c), "{k} columns, offset {offset}, column {c}");
+                }
+            }
+            println!(
+                "{k} columns: {} bytes of scratch, fits at offsets 0, 1, 3, 7",
+                req.size_bytes()
+            );
+        }
+    }
+
     /// The reference solve refuses an answer whose true residual is not small: a well-posed
     /// 2 × 2 system solves to round-off; a singular, inconsistent one (no solution: the pivot
     /// is 0, x is not finite, so is the residual) is an error, not a silently wrong reference.
