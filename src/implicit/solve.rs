@@ -776,66 +776,64 @@ impl CscStore {
         row_idx.clear();
         val.clear();
         order.clear();
-        if n > 0 {
-            for t in trips {
-                col_ptr[t.col + 1] += 1;
+        for t in trips {
+            col_ptr[t.col + 1] += 1;
+        }
+        let mut prev = 0;
+        for c in col_ptr.iter_mut() {
+            let start = prev;
+            prev += *c;
+            *c = start;
+        }
+        order.resize(n, 0);
+        for (i, t) in trips.iter().enumerate() {
+            let off = &mut col_ptr[t.col + 1];
+            order[*off] = i;
+            *off += 1;
+        }
+        for c in 0..m {
+            order[col_ptr[c]..col_ptr[c + 1]]
+                .sort_unstable_by_key(|&i| (trips[i].row, trips[i].col));
+        }
+        let mut prev = (usize::MAX, usize::MAX);
+        for o in order.iter_mut() {
+            let t = &trips[*o];
+            let key = (t.row, t.col);
+            if key == prev {
+                *o |= top;
             }
-            let mut prev = 0;
-            for c in col_ptr.iter_mut() {
-                let start = prev;
-                prev += *c;
-                *c = start;
-            }
-            order.resize(n, 0);
-            for (i, t) in trips.iter().enumerate() {
-                let off = &mut col_ptr[t.col + 1];
-                order[*off] = i;
-                *off += 1;
-            }
-            for c in 0..m {
-                order[col_ptr[c]..col_ptr[c + 1]]
-                    .sort_unstable_by_key(|&i| (trips[i].row, trips[i].col));
-            }
-            let mut prev = (usize::MAX, usize::MAX);
-            for o in order.iter_mut() {
-                let t = &trips[*o];
-                let key = (t.row, t.col);
-                if key == prev {
-                    *o |= top;
+            prev = key;
+        }
+        let mut reader = 0;
+        for c in 0..m {
+            let mut unique = 0;
+            let mut prev = usize::MAX;
+            while reader < n {
+                let t = &trips[order[reader] & !top];
+                if t.col != c {
+                    break;
                 }
-                prev = key;
-            }
-            let mut reader = 0;
-            for c in 0..m {
-                let mut unique = 0;
-                let mut prev = usize::MAX;
-                while reader < n {
-                    let t = &trips[order[reader] & !top];
-                    if t.col != c {
-                        break;
-                    }
-                    reader += 1;
-                    if t.row == prev {
-                        continue;
-                    }
-                    prev = t.row;
-                    row_idx.push(t.row);
-                    unique += 1;
+                reader += 1;
+                if t.row == prev {
+                    continue;
                 }
-                col_ptr[c + 1] = col_ptr[c] + unique;
+                prev = t.row;
+                row_idx.push(t.row);
+                unique += 1;
             }
-            for &o in order.iter() {
-                let v = trips[o & !top].val;
-                if o & top != 0 {
-                    let last = val.len() - 1;
-                    val[last] += v;
-                } else {
-                    val.push(v);
-                }
+            col_ptr[c + 1] = col_ptr[c] + unique;
+        }
+        for &o in order.iter() {
+            let v = trips[o & !top].val;
+            if o & top != 0 {
+                let last = val.len() - 1;
+                val[last] += v;
+            } else {
+                val.push(v);
             }
         }
-        // SAFETY-free: `new_checked` verifies the structure faer's solvers rely on (sorted,
-        // in-bounds row indices per column).
+        // `new_checked` verifies the structure faer's solvers rely on (sorted, in-bounds row
+        // indices per column). No triplets: the column pointers are all 0, as faer's.
         let symbolic =
             faer::sparse::SymbolicSparseColMat::new_checked(m, m, col_ptr, None, row_idx);
         Ok(SparseColMat::new(symbolic, val))
@@ -1207,6 +1205,36 @@ mod tests {
             );
             assert_eq!((st.stats.pair_solves, st.stats.lagged_fallbacks), (1, 0));
             assert!(r.iter().all(|&r| r <= 10.0 * st.spec.tolerance), "{r:?}");
+        }
+    }
+
+    /// The pair's warm start is its guesses, each scaled by its side's norm like the side: a
+    /// pair solved again from its own solutions converges at once (0 block iterations, against
+    /// the first solve's), at both scales of the sides. (A mutant that scaled the guesses by
+    /// `%` instead of `/` survived: a wrong start still converges, in more iterations.)
+    #[test]
+    fn a_pair_started_from_its_solution_takes_no_iterations() {
+        let n = 40;
+        let (unknowns, b, bq, zero) = sides(n);
+        let a2 = tridiagonal(n, 2.5, 1.05);
+        for scale in [1e-3, 1e3] {
+            let mut st = after_first_matrix(lagged(2000), n);
+            let (bs, bqs): (Vec<f64>, Vec<f64>) = b
+                .iter()
+                .zip(&bq)
+                .map(|(v, w)| (v * scale, w * scale))
+                .unzip();
+            let (x, xq) = solved(&mut st, &a2, &bs, &zero, &unknowns, Some((&bqs, &zero))).unwrap();
+            let first = st.lagged_iterations;
+            let xq = xq.unwrap();
+            solved(&mut st, &a2, &bs, &x, &unknowns, Some((&bqs, &xq))).unwrap();
+            println!(
+                "sides × {scale:e}: {first} block iterations from 0, {} from the solution; pair solves {}",
+                st.lagged_iterations, st.stats.pair_solves
+            );
+            assert_eq!(st.stats.pair_solves, 2);
+            assert!(first > 0);
+            assert_eq!(st.lagged_iterations, 0);
         }
     }
 
