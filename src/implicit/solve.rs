@@ -1412,11 +1412,15 @@ mod tests {
             };
             let mut st = IsphState::with(spec, None);
             solved(&mut st, &a, &b, &vec![0.0; n], &unknowns, None).unwrap();
-            st.stats.last_history
+            (st.stats.last_history, st.stats.iterations as usize)
         };
-        let (h1, h1000) = (history(1.0), history(1000.0));
-        println!("history {h1:?}; ×1000: {h1000:?}");
+        let ((h1, iters), (h1000, _)) = (history(1.0), history(1000.0));
+        println!("history over {iters} iterations {h1:?}; ×1000: {h1000:?}");
         assert_eq!(h1.len(), h1000.len());
+        // One entry at every HISTORY_EVERY-th iteration, the first at iteration 0. (A mutant
+        // that logged the first ten iterations instead survived.)
+        assert!(iters > HISTORY_EVERY, "{iters}");
+        assert_eq!(h1.len(), iters.div_ceil(HISTORY_EVERY), "{iters} iterations");
         assert!(h1.len() >= 2 && h1[h1.len() - 1] < h1[0], "{h1:?}");
         for (x, y) in h1.iter().zip(&h1000) {
             assert!(
