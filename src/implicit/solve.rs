@@ -1420,7 +1420,11 @@ mod tests {
         // One entry at every HISTORY_EVERY-th iteration, the first at iteration 0. (A mutant
         // that logged the first ten iterations instead survived.)
         assert!(iters > HISTORY_EVERY, "{iters}");
-        assert_eq!(h1.len(), iters.div_ceil(HISTORY_EVERY), "{iters} iterations");
+        assert_eq!(
+            h1.len(),
+            iters.div_ceil(HISTORY_EVERY),
+            "{iters} iterations"
+        );
         assert!(h1.len() >= 2 && h1[h1.len() - 1] < h1[0], "{h1:?}");
         for (x, y) in h1.iter().zip(&h1000) {
             assert!(
