@@ -2,7 +2,7 @@
 //! Jacobi preconditioner, the true residual checked after every solve. faer's API changes
 //! between 0.x releases: every faer call of the implicit mode is in this file.
 
-use super::state::IsphState;
+use super::state::{Buffers, IsphState, SolveWork};
 use crate::error::{Error, Result, SolverFailure, SolverFailureKind};
 use crate::scene::PpeSolver;
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
@@ -13,36 +13,6 @@ use std::sync::Arc;
 
 /// The iterative solvers log the true residual at every this many iterations.
 pub const HISTORY_EVERY: usize = 10;
-
-/// The solves' buffers, kept in [`IsphState`] between steps (cleared, their capacity kept), so
-/// that a solve by BiCGSTAB or CG, and by `lagged-lu` with its old factors, allocates nothing:
-/// faer's matrix-free solvers take their scratch from a kept buffer grown to the largest
-/// request so far, and the right sides, iterates and preconditioners are views of these
-/// vectors, the scratch a kept byte buffer. (faer's LU factorisation allocates its factors: a
-/// step that factorises does.)
-#[derive(Default)]
-pub(crate) struct SolveWork {
-    /// The solutions of the last [`solve`]: the pressure and the volume-correction potential
-    /// (the second only when a second right side was given, or after [`solve_second`]).
-    pub(crate) sol: Vec<f64>,
-    pub(crate) sol_q: Vec<f64>,
-    bufs: Buffers,
-}
-
-#[derive(Default)]
-struct Buffers {
-    /// Right sides and iterates of the Krylov solves, column-major n × k.
-    rhs: Vec<f64>,
-    x: Vec<f64>,
-    /// 1/diag(A): the Jacobi preconditioner (and `lagged-lu`'s step for new unknowns).
-    dinv: Vec<f64>,
-    /// `lagged-lu`: each new unknown's index in the factorised system.
-    old: Vec<usize>,
-    /// b − A x of the true residual.
-    r: Vec<f64>,
-    history: Vec<f64>,
-    mem: Vec<MaybeUninit<u8>>,
-}
 
 /// faer's scratch for `req` in the kept buffer `mem`, grown (a reallocation, at least doubling)
 /// when it is too small: its length leaves room to align the request wherever the buffer

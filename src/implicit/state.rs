@@ -5,6 +5,7 @@ use crate::boundary::mirror::{Mirror, Shape};
 use crate::neighbours::Domain;
 use crate::scene::{IsphSpec, Scene};
 use faer::sparse::linalg::lu::{NumericLu, SymbolicLu};
+use std::mem::MaybeUninit;
 
 /// Counters and timers of the implicit mode.
 #[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
@@ -121,6 +122,36 @@ fn relative_change(x: f64, x0: f64) -> f64 {
     (x / x0 - 1.0).abs()
 }
 
+/// The solves' buffers, kept in [`IsphState`] between steps (cleared, their capacity kept), so
+/// that a solve by BiCGSTAB or CG, and by `lagged-lu` with its old factors, allocates nothing:
+/// faer's matrix-free solvers take their scratch from a kept byte buffer grown to the largest
+/// request so far, and the right sides, iterates and preconditioners are views of these
+/// vectors. (faer's LU factorisation allocates its factors: a step that factorises does.)
+/// Here, not in `solve`, so that the state does not import the solver that imports it.
+#[derive(Default)]
+pub(crate) struct SolveWork {
+    /// The solutions of the last `solve::solve`: the pressure and the volume-correction potential
+    /// (the second only when a second right side was given, or after `solve::solve_second`).
+    pub(crate) sol: Vec<f64>,
+    pub(crate) sol_q: Vec<f64>,
+    pub(super) bufs: Buffers,
+}
+
+#[derive(Default)]
+pub(crate) struct Buffers {
+    /// Right sides and iterates of the Krylov solves, column-major n × k.
+    pub(super) rhs: Vec<f64>,
+    pub(super) x: Vec<f64>,
+    /// 1/diag(A): the Jacobi preconditioner (and `lagged-lu`'s step for new unknowns).
+    pub(super) dinv: Vec<f64>,
+    /// `lagged-lu`: each new unknown's index in the factorised system.
+    pub(super) old: Vec<usize>,
+    /// b − A x of the true residual.
+    pub(super) r: Vec<f64>,
+    pub(super) history: Vec<f64>,
+    pub(super) mem: Vec<MaybeUninit<u8>>,
+}
+
 pub struct IsphState {
     pub spec: IsphSpec,
     pub mirror: Option<Mirror>,
@@ -146,7 +177,7 @@ pub struct IsphState {
     /// The step's reused buffers.
     pub(crate) work: super::Work,
     /// The solves' reused buffers and their solutions.
-    pub(crate) solved: super::solve::SolveWork,
+    pub(crate) solved: SolveWork,
     /// The most solves of a step's active set: [`ACTIVE_SET_PASSES`] (a field so that a test
     /// can reach the limit).
     pub(crate) active_set_limit: u64,
