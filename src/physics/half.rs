@@ -31,6 +31,7 @@ use crate::pairs::terms;
 use crate::pairs::{sub, Neighbours};
 use crate::particles::Particles;
 use rayon::prelude::*;
+use std::time::{Duration, Instant};
 
 /// The fallback threshold: Σ over chunks of their buffer spans, in fluid particles.
 pub const MAX_SPAN: usize = 4;
@@ -56,6 +57,17 @@ pub struct HalfScratch {
     pub span: f64,
     /// A chunk length other than [`chunk_len`]'s (tests: several chunks on a small scene).
     pub chunk: Option<usize>,
+    /// The chunks' own time in the last evaluation (each chunk's pairs, timed by the thread
+    /// that ran it).
+    busy: Vec<Duration>,
+    /// Σ over the evaluations of the chunks' time, of the wall time of the loop over the
+    /// chunks, and of that wall time times the pool's threads: `busy / capacity` is the share
+    /// of the threads' time the loop kept busy (1 on one thread, up to the imbalance and the
+    /// hand-offs below 1 on two), a figure of the scaling that does not depend on how fast the
+    /// shared machine ran that minute.
+    pub busy_total: Duration,
+    pub wall_total: Duration,
+    pub capacity: Duration,
     /// The upper rows: for each fluid particle i, the j > i of its row of the neighbour list,
     /// in the list's order (so the sums are those of a pass over the whole rows that skips
     /// j ≤ i, bit for bit), renewed when the list is rebuilt.
@@ -185,12 +197,18 @@ pub fn pair_rates_half<K, Dd, const FS: bool>(
     let coeff = dd.coeff();
     let (sound, press, vol) = (&out.sound, &out.press, &out.vol);
     scratch.bufs.resize_with(n_chunks, Vec::new);
+    scratch.busy.resize(n_chunks, Duration::ZERO);
     let hi = &scratch.hi;
+    let wall = Instant::now();
+    // One chunk per job (`with_max_len(1)`, see [`super::PAIR_JOB`]).
     scratch
         .bufs
         .par_iter_mut()
+        .zip(scratch.busy.par_iter_mut())
+        .with_max_len(1)
         .enumerate()
-        .for_each(|(c, buf)| {
+        .for_each(|(c, (buf, busy))| {
+            let start = Instant::now();
             let (a, b) = (c * len, ((c + 1) * len).min(n_fluid));
             buf.clear();
             buf.resize(hi[c] - a, Slot::default());
@@ -246,12 +264,18 @@ pub fn pair_rates_half<K, Dd, const FS: bool>(
                     }
                 }
             }
+            *busy = start.elapsed();
         });
+    let wall = wall.elapsed();
+    scratch.wall_total += wall;
+    scratch.capacity += wall * rayon::current_num_threads() as u32;
+    scratch.busy_total += scratch.busy.iter().sum::<Duration>();
     // Every particle adds the buffers that cover it, in chunk order.
     let (bufs, reach) = (&scratch.bufs, &scratch.reach);
     out.accel
         .par_iter_mut()
         .zip(out.visc.par_iter_mut().zip(out.drho.par_iter_mut()))
+        .with_max_len(super::PAIR_JOB)
         .enumerate()
         .for_each(|(i, (acc_i, (visc_i, drho_i)))| {
             if i >= n_fluid {

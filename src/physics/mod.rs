@@ -9,6 +9,16 @@
 pub mod half;
 pub mod rates;
 
+/// The most particles in one job of a per-particle pair loop (and one chunk per job in the
+/// half-pair pass, [`half`]). Rayon splits a loop adaptively: on two threads into four quarters,
+/// a quarter further only where the other thread stole it, so the thread that keeps its last
+/// quarter runs it alone while the other waits, and a pair loop's cost per particle is not
+/// uniform (the free surface, the walls, the wall particles' own sums at the end of the arrays).
+/// Jobs of at most this many particles (~12 000 pairs at 24 neighbours, a fraction of a
+/// millisecond) let the two threads end within one job of each other. The sums do not depend
+/// on it: each particle's slot is written by one job.
+pub const PAIR_JOB: usize = 512;
+
 use serde::{Deserialize, Serialize};
 
 /// x^e by repeated multiplication (`powi`, a few ulps) when e is a small integer — γ = 7 and

@@ -93,6 +93,7 @@ pub fn pair_rates<
     out.accel
         .par_iter_mut()
         .zip(out.visc.par_iter_mut().zip(out.drho.par_iter_mut()))
+        .with_max_len(super::PAIR_JOB)
         .enumerate()
         .for_each(|(i, (acc_i, (visc_i, drho_i)))| {
             let (vi, rhoi, fi) = (&vel[i], rho[i], press[i]);
@@ -259,9 +260,12 @@ pub fn continuity_rate<K: Kernel<D>, Dd: super::DensityDiffusion<D>, const D: us
         volumes(mass, rho, vol);
     }
     let vol = &vol[..];
-    out.par_iter_mut().enumerate().for_each(|(i, d)| {
-        *d = continuity_of(&src, i, vel, mass, rho, n_fluid, eta2, &dd, vol);
-    });
+    out.par_iter_mut()
+        .with_max_len(super::PAIR_JOB)
+        .enumerate()
+        .for_each(|(i, d)| {
+            *d = continuity_of(&src, i, vel, mass, rho, n_fluid, eta2, &dd, vol);
+        });
 }
 
 /// The renormalised density gradient of δ-SPH (Antuono et al. 2010) for the fluid particles:
@@ -317,13 +321,16 @@ pub fn summation_density<K: Kernel<D>, const D: usize>(
     out: &mut [f64],
 ) {
     let src = Neighbours::new(kernel, h, domain, &parts.position, nl);
-    out.par_iter_mut().enumerate().for_each(|(i, rho)| {
-        let mut s = 0.0;
-        for p in src.value_pairs(i) {
-            s += terms::summation(parts.mass[p.j], &p);
-        }
-        *rho = s;
-    });
+    out.par_iter_mut()
+        .with_max_len(super::PAIR_JOB)
+        .enumerate()
+        .for_each(|(i, rho)| {
+            let mut s = 0.0;
+            for p in src.value_pairs(i) {
+                s += terms::summation(parts.mass[p.j], &p);
+            }
+            *rho = s;
+        });
 }
 
 /// XSPH velocity correction (Monaghan 1989): Δv_i = ε Σ_j (m_j/ρ̄_ij)(v_j − v_i) W_ij, fluid only.
@@ -464,6 +471,7 @@ pub fn pair_rates_gradh<K, const AV: bool, const LV: bool, const D: usize>(
     out.accel
         .par_iter_mut()
         .zip(out.visc.par_iter_mut())
+        .with_max_len(super::PAIR_JOB)
         .enumerate()
         .for_each(|(i, (acc_i, visc_i))| {
             let mut acc = [0.0; D];

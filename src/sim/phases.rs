@@ -20,6 +20,10 @@ pub struct PhaseTimes {
     /// fluid count (its mean is how far the particle order keeps neighbours in index; the
     /// pass falls back above [`crate::physics::half::MAX_SPAN`]).
     pub half_span: f64,
+    /// Σ of the half-pair pass's chunk times and of its loop's wall time times the threads
+    /// (`HalfScratch::busy_total`, `capacity`): the share of the threads' time it kept busy.
+    pub half_busy: Duration,
+    pub half_capacity: Duration,
     /// Cell sorts of the fluid ([`super::reorder`]).
     pub reorders: u64,
     /// Variable h: the most Newton iterations one particle's h took in any solve (0 without
@@ -83,7 +87,14 @@ impl PhaseTimes {
                     self.half_evaluations,
                     self.half_fallbacks,
                     self.half_span / self.half_evaluations as f64
-                )
+                ) + &if self.half_capacity.is_zero() {
+                    String::new()
+                } else {
+                    format!(
+                        "; its chunks kept the threads {:.1} % busy",
+                        100.0 * self.half_busy.as_secs_f64() / self.half_capacity.as_secs_f64()
+                    )
+                }
             } else {
                 String::new()
             }
@@ -114,6 +125,8 @@ mod tests {
             half_evaluations: 0,
             half_fallbacks: 0,
             half_span: 0.0,
+            half_busy: Duration::ZERO,
+            half_capacity: Duration::ZERO,
             reorders: 0,
             h_newton_max: 0,
         };
@@ -157,6 +170,17 @@ mod tests {
             ),
             "{}",
             h.summary()
+        );
+        let busy = PhaseTimes {
+            half_busy: Duration::from_millis(19),
+            half_capacity: Duration::from_millis(20),
+            ..h
+        };
+        assert!(
+            busy.summary()
+                .ends_with("the fluid on average); its chunks kept the threads 95.0 % busy"),
+            "{}",
+            busy.summary()
         );
     }
 }

@@ -345,6 +345,8 @@ where
         sim.phases.half_evaluations = sim.half_pairs.evaluations;
         sim.phases.half_fallbacks = sim.half_pairs.fallbacks;
         sim.phases.half_span = sim.half_pairs.span;
+        sim.phases.half_busy = sim.half_pairs.busy_total;
+        sim.phases.half_capacity = sim.half_pairs.capacity;
     } else {
         pair_rates::<K, P, Dd, AV, LV, FS, CONT, 2>(
             &k,
@@ -1886,6 +1888,16 @@ mod tests {
                 s.half_pairs.chunk = Some(97);
                 let r = rates_by(&mut s, Some(true));
                 assert_eq!(s.half_pairs.fallbacks, 0);
+                // The busy share: the chunks' times fit in the loop's wall time on each of
+                // the threads (a chunk is timed inside the loop, at most `threads` at once).
+                let hp = &s.half_pairs;
+                let share = hp.busy_total.as_secs_f64() / hp.capacity.as_secs_f64();
+                println!(
+                    "{threads} thread(s): the chunks kept them {:.1} % busy",
+                    100.0 * share
+                );
+                assert!(hp.busy_total > std::time::Duration::ZERO && hp.busy_total <= hp.capacity);
+                assert_eq!(hp.capacity, hp.wall_total * threads as u32);
                 (r, rayon::current_num_threads())
             })
         };
