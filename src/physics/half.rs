@@ -48,6 +48,10 @@ pub struct HalfScratch {
     bufs: Vec<Vec<Slot<2>>>,
     /// Per chunk, one past its largest fluid index reached.
     hi: Vec<usize>,
+    /// What `hi` was found for: the upper rows' source, the chunk length, the fluid count.
+    hi_for: Option<(Option<(u64, usize, usize)>, usize, usize)>,
+    /// Evaluations that reused `hi` (the upper rows and chunks unchanged).
+    pub hi_kept: u64,
     /// The running maximum of `hi` (to find the first chunk that reaches a particle).
     reach: Vec<usize>,
     /// Evaluations by half pairs, and those that fell back to the two-sided pass.
@@ -72,6 +76,13 @@ pub struct HalfScratch {
     /// in the list's order (so the sums are those of a pass over the whole rows that skips
     /// j ≤ i, bit for bit), renewed when the list is rebuilt.
     upper: Upper,
+}
+
+impl HalfScratch {
+    /// Per chunk, one past the largest fluid index its pairs reach (as last found).
+    pub(crate) fn chunk_reach(&self) -> &[usize] {
+        &self.hi
+    }
 }
 
 /// Rows i < `n_fluid` of a neighbour list cut to their j > i, and the list they were cut from.
@@ -156,20 +167,28 @@ pub fn pair_rates_half<K, Dd, const FS: bool>(
     let n_chunks = n_fluid.div_ceil(len);
     scratch.upper.refresh(nl, build, n_fluid);
     let upper = &scratch.upper;
-    // Each chunk's reach, and the fallback where the order has degraded.
-    scratch.hi.resize(n_chunks, 0);
-    scratch.hi.par_iter_mut().enumerate().for_each(|(c, hi)| {
-        let (a, b) = (c * len, ((c + 1) * len).min(n_fluid));
-        // A plain loop over the chunk's upper rows (CSR: its rows a..b are one run).
-        let mut reach = b;
-        for &j in &upper.indices[upper.offsets[a]..upper.offsets[b]] {
-            let j = j as usize;
-            if j < n_fluid && j >= reach {
-                reach = j + 1;
+    // Each chunk's reach, and the fallback where the order has degraded: functions of the
+    // upper rows and the chunk length only, so found again only when either changed (a list
+    // lasts tens of evaluations).
+    let hi_key = (upper.from, len, n_fluid);
+    if scratch.hi_for == Some(hi_key) && scratch.hi.len() == n_chunks {
+        scratch.hi_kept += 1;
+    } else {
+        scratch.hi.resize(n_chunks, 0);
+        scratch.hi.par_iter_mut().enumerate().for_each(|(c, hi)| {
+            let (a, b) = (c * len, ((c + 1) * len).min(n_fluid));
+            // A plain loop over the chunk's upper rows (CSR: its rows a..b are one run).
+            let mut reach = b;
+            for &j in &upper.indices[upper.offsets[a]..upper.offsets[b]] {
+                let j = j as usize;
+                if j < n_fluid && j >= reach {
+                    reach = j + 1;
+                }
             }
-        }
-        *hi = reach;
-    });
+            *hi = reach;
+        });
+        scratch.hi_for = Some(hi_key);
+    }
     let span: usize = (0..n_chunks).map(|c| scratch.hi[c] - c * len).sum();
     scratch.evaluations += 1;
     scratch.span += span as f64 / n_fluid.max(1) as f64;

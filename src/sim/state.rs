@@ -1873,6 +1873,54 @@ mod tests {
         }
     }
 
+    /// The chunks' reach is found again only when the upper rows or the chunks change: kept
+    /// (and the same bits) for a second evaluation on the same list; found again for another
+    /// chunk length and after a rebuild of the list at moved positions, where it differs from
+    /// the kept one (a stale reach would leave a chunk's buffer short of its partners: an
+    /// index out of range, or the two-sided pass's rates missed).
+    #[test]
+    fn the_chunks_reach_is_kept_until_the_list_or_the_chunks_change() {
+        let mut s = fused_state("dam-break-dynamic", FUSED_CASES[2].1);
+        s.half_pairs.chunk = Some(97);
+        let first = rates_by(&mut s, Some(true));
+        let reach = s.half_pairs.chunk_reach().to_vec();
+        assert_eq!(s.half_pairs.hi_kept, 0);
+        let again = rates_by(&mut s, Some(true));
+        assert_eq!(s.half_pairs.hi_kept, 1, "the same list and chunks: kept");
+        assert!(first == again);
+        s.half_pairs.chunk = Some(61);
+        let other = rates_by(&mut s, Some(true));
+        assert_eq!(s.half_pairs.hi_kept, 1, "another chunk length: found again");
+        assert_ne!(s.half_pairs.chunk_reach().len(), reach.len());
+        let two = rates_by(&mut s, Some(false));
+        assert!(rel_diff(&other, &two).iter().all(|&d| d < 1e-11));
+        // Move the fluid (a shear of up to a spacing and a half), rebuild the list there.
+        s.half_pairs.chunk = Some(97);
+        let dx = s.scene.particles.dx;
+        for i in 0..s.parts.n_fluid {
+            let y = s.parts.position[i][1];
+            s.parts.position[i][0] += 1.5 * dx * (7.0 * y).sin();
+        }
+        let builds = s.verlet.builds;
+        let moved = rates_by(&mut s, Some(true));
+        assert!(s.verlet.builds > builds, "the list was not rebuilt");
+        assert_eq!(s.half_pairs.hi_kept, 1, "a rebuilt list: found again");
+        let new_reach = s.half_pairs.chunk_reach().to_vec();
+        let changed = reach.iter().zip(&new_reach).filter(|(a, b)| a != b).count();
+        println!(
+            "after the shear: {changed} of {} chunks reach elsewhere",
+            reach.len()
+        );
+        assert!(
+            changed > 0,
+            "the shear must move some chunk's reach for this test to see it"
+        );
+        let two = rates_by(&mut s, Some(false));
+        let d = rel_diff(&moved, &two);
+        println!("moved: half against two-sided {:.1e} {:.1e} {:.1e}", d[0], d[1], d[2]);
+        assert!(d.iter().all(|&d| d < 1e-11));
+    }
+
     /// The half-pair pass with several chunks (97 particles each, 33 chunks for the 3 200
     /// fluid particles) gives the same bits on one thread and on two: the chunks' sums are in
     /// the order of their particles, the gather in chunk order, whatever thread runs them.
