@@ -1888,14 +1888,7 @@ mod tests {
         let again = rates_by(&mut s, Some(true));
         assert_eq!(s.half_pairs.hi_kept, 1, "the same list and chunks: kept");
         assert!(first == again);
-        s.half_pairs.chunk = Some(61);
-        let other = rates_by(&mut s, Some(true));
-        assert_eq!(s.half_pairs.hi_kept, 1, "another chunk length: found again");
-        assert_ne!(s.half_pairs.chunk_reach().len(), reach.len());
-        let two = rates_by(&mut s, Some(false));
-        assert!(rel_diff(&other, &two).iter().all(|&d| d < 1e-11));
         // Move the fluid (a shear of up to a spacing and a half), rebuild the list there.
-        s.half_pairs.chunk = Some(97);
         let dx = s.scene.particles.dx;
         for i in 0..s.parts.n_fluid {
             let y = s.parts.position[i][1];
@@ -1917,8 +1910,18 @@ mod tests {
         );
         let two = rates_by(&mut s, Some(false));
         let d = rel_diff(&moved, &two);
-        println!("moved: half against two-sided {:.1e} {:.1e} {:.1e}", d[0], d[1], d[2]);
+        println!(
+            "moved: half against two-sided {:.1e} {:.1e} {:.1e}",
+            d[0], d[1], d[2]
+        );
         assert!(d.iter().all(|&d| d < 1e-11));
+        // Another chunk length on the same list: found again.
+        s.half_pairs.chunk = Some(61);
+        let other = rates_by(&mut s, Some(true));
+        assert_eq!(s.half_pairs.hi_kept, 1, "another chunk length: found again");
+        assert_ne!(s.half_pairs.chunk_reach().len(), reach.len());
+        let two = rates_by(&mut s, Some(false));
+        assert!(rel_diff(&other, &two).iter().all(|&d| d < 1e-11));
     }
 
     /// The half-pair pass with several chunks (97 particles each, 33 chunks for the 3 200
