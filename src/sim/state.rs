@@ -1915,11 +1915,13 @@ mod tests {
             d[0], d[1], d[2]
         );
         assert!(d.iter().all(|&d| d < 1e-11));
-        // Another chunk length on the same list: found again.
-        s.half_pairs.chunk = Some(61);
+        // Another chunk length on the same list, with as many chunks (3 200 fluid: 33 of
+        // 97 or of 98 particles): found again.
+        s.half_pairs.chunk = Some(98);
         let other = rates_by(&mut s, Some(true));
         assert_eq!(s.half_pairs.hi_kept, 1, "another chunk length: found again");
-        assert_ne!(s.half_pairs.chunk_reach().len(), reach.len());
+        assert_eq!(s.half_pairs.chunk_reach().len(), new_reach.len());
+        assert_ne!(s.half_pairs.chunk_reach(), &new_reach[..]);
         let two = rates_by(&mut s, Some(false));
         assert!(rel_diff(&other, &two).iter().all(|&d| d < 1e-11));
     }
