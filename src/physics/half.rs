@@ -49,7 +49,7 @@ pub struct HalfScratch {
     /// Per chunk, one past its largest fluid index reached.
     hi: Vec<usize>,
     /// What `hi` was found for: the upper rows' source, the chunk length, the fluid count.
-    hi_for: Option<(Option<(u64, usize, usize)>, usize, usize)>,
+    hi_for: Option<ReachKey>,
     /// Evaluations that reused `hi` (the upper rows and chunks unchanged).
     pub hi_kept: u64,
     /// The running maximum of `hi` (to find the first chunk that reaches a particle).
@@ -78,8 +78,15 @@ pub struct HalfScratch {
     upper: Upper,
 }
 
+/// What an upper-row cut was made from: (the list's build count, its row count, its entries).
+type UpperKey = (u64, usize, usize);
+
+/// What the chunks' reach was found for: the upper rows' key, the chunk length, the fluid count.
+type ReachKey = (Option<UpperKey>, usize, usize);
+
 impl HalfScratch {
     /// Per chunk, one past the largest fluid index its pairs reach (as last found).
+    #[cfg(test)]
     pub(crate) fn chunk_reach(&self) -> &[usize] {
         &self.hi
     }
@@ -91,7 +98,7 @@ struct Upper {
     offsets: Vec<usize>,
     indices: Vec<u32>,
     /// (the list's build count, its row count, its entry count) when cut.
-    from: Option<(u64, usize, usize)>,
+    from: Option<UpperKey>,
 }
 
 impl Upper {
