@@ -1885,6 +1885,22 @@ mod tests {
         let first = rates_by(&mut s, Some(true));
         let reach = s.half_pairs.chunk_reach().to_vec();
         assert_eq!(s.half_pairs.hi_kept, 0);
+        // The reach by its definition, from the list's whole rows: one past the largest fluid
+        // partner j > i of the chunk's particles, at least the chunk's end.
+        let by_definition = |s: &Simulation, len: usize| -> Vec<usize> {
+            let nf = s.parts.n_fluid;
+            (0..nf.div_ceil(len))
+                .map(|c| {
+                    let (a, b) = (c * len, ((c + 1) * len).min(nf));
+                    (a..b)
+                        .flat_map(|i| s.nl.of(i).iter().map(move |&j| (i, j as usize)))
+                        .filter(|&(i, j)| j > i && j < nf)
+                        .map(|(_, j)| j + 1)
+                        .fold(b, usize::max)
+                })
+                .collect()
+        };
+        assert_eq!(reach, by_definition(&s, 97));
         let again = rates_by(&mut s, Some(true));
         assert_eq!(s.half_pairs.hi_kept, 1, "the same list and chunks: kept");
         assert!(first == again);
@@ -1899,6 +1915,7 @@ mod tests {
         assert!(s.verlet.builds > builds, "the list was not rebuilt");
         assert_eq!(s.half_pairs.hi_kept, 1, "a rebuilt list: found again");
         let new_reach = s.half_pairs.chunk_reach().to_vec();
+        assert_eq!(new_reach, by_definition(&s, 97));
         let changed = reach.iter().zip(&new_reach).filter(|(a, b)| a != b).count();
         println!(
             "after the shear: {changed} of {} chunks reach elsewhere",
@@ -1922,6 +1939,7 @@ mod tests {
         assert_eq!(s.half_pairs.hi_kept, 1, "another chunk length: found again");
         assert_eq!(s.half_pairs.chunk_reach().len(), new_reach.len());
         assert_ne!(s.half_pairs.chunk_reach(), &new_reach[..]);
+        assert_eq!(s.half_pairs.chunk_reach(), &by_definition(&s, 98)[..]);
         let two = rates_by(&mut s, Some(false));
         assert!(rel_diff(&other, &two).iter().all(|&d| d < 1e-11));
     }
