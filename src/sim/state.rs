@@ -1942,6 +1942,22 @@ mod tests {
         assert_eq!(s.half_pairs.chunk_reach(), &by_definition(&s, 98)[..]);
         let two = rates_by(&mut s, Some(false));
         assert!(rel_diff(&other, &two).iter().all(|&d| d < 1e-11));
+        // Two particles far apart in index swapped (particle 5 and 2 000): chunk 0's rows now
+        // reach chunk 20's particles, and a chunk between them reaches only its own partners,
+        // not the earlier rows' (which a scan from row 0 instead of the chunk's first would take).
+        let p = &mut s.parts;
+        p.position.swap(5, 2000);
+        p.velocity.swap(5, 2000);
+        p.density.swap(5, 2000);
+        p.pressure.swap(5, 2000);
+        p.mass.swap(5, 2000);
+        let swapped = rates_by(&mut s, Some(true));
+        let r = s.half_pairs.chunk_reach().to_vec();
+        println!("swapped: reach of chunks 0, 1, 2: {:?}", &r[..3]);
+        assert!(r[0] > 2000 && r[1] < 2000, "{:?}", &r[..3]);
+        assert_eq!(r, by_definition(&s, 98));
+        let two = rates_by(&mut s, Some(false));
+        assert!(rel_diff(&swapped, &two).iter().all(|&d| d < 1e-11));
     }
 
     /// The half-pair pass with several chunks (97 particles each, 33 chunks for the 3 200
