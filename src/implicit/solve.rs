@@ -898,6 +898,14 @@ mod tests {
         )
     }
 
+    /// The two right sides, each times `scale`.
+    fn scaled(b: &[f64], bq: &[f64], scale: f64) -> (Vec<f64>, Vec<f64>) {
+        (
+            b.iter().map(|v| v * scale).collect(),
+            bq.iter().map(|v| v * scale).collect(),
+        )
+    }
+
     /// `st` after solving b with the first matrix (`tridiagonal(n, 2.5, 1.0)`, factorised).
     fn after_first_matrix(mut st: IsphState, n: usize) -> IsphState {
         let (unknowns, b, _, zero) = sides(n);
@@ -1166,8 +1174,7 @@ mod tests {
         let a2 = tridiagonal(n, 2.5, 1.05);
         for scale in [1e-8, 1e8] {
             let mut st = after_first_matrix(lagged(2000), n);
-            let bs: Vec<f64> = b.iter().map(|v| v * scale).collect();
-            let bqs: Vec<f64> = bq.iter().map(|v| v * scale).collect();
+            let (bs, bqs) = scaled(&b, &bq, scale);
             let r = pair_residuals(&mut st, &a2, &bs, &bqs);
             println!(
                 "sides × {scale:e}: relative residuals {:.2e}, {:.2e}; pair solves {}, fallbacks {}",
@@ -1189,11 +1196,7 @@ mod tests {
         let a2 = tridiagonal(n, 2.5, 1.05);
         for scale in [1e-3, 1e3] {
             let mut st = after_first_matrix(lagged(2000), n);
-            let (bs, bqs): (Vec<f64>, Vec<f64>) = b
-                .iter()
-                .zip(&bq)
-                .map(|(v, w)| (v * scale, w * scale))
-                .unzip();
+            let (bs, bqs) = scaled(&b, &bq, scale);
             let (x, xq) = solved(&mut st, &a2, &bs, &zero, &unknowns, Some((&bqs, &zero))).unwrap();
             let first = st.lagged_iterations;
             let xq = xq.unwrap();
