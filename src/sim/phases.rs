@@ -91,7 +91,8 @@ impl PhaseTimes {
                     String::new()
                 } else {
                     format!(
-                        "; its chunks kept the threads {:.1} % busy",
+                        "; its chunks took {:.2} s of the threads' time and kept them {:.1} % busy",
+                        self.half_busy.as_secs_f64(),
                         100.0 * self.half_busy.as_secs_f64() / self.half_capacity.as_secs_f64()
                     )
                 }
@@ -178,7 +179,7 @@ mod tests {
         };
         assert!(
             busy.summary()
-                .ends_with("the fluid on average); its chunks kept the threads 95.0 % busy"),
+                .ends_with("the fluid on average); its chunks took 0.02 s of the threads' time and kept them 95.0 % busy"),
             "{}",
             busy.summary()
         );
