@@ -100,6 +100,15 @@ pub trait RadialKernel: Copy + Default + Send + Sync + 'static {
     }
 }
 
+/// The factors of a kernel's gradient that depend on h only ([`Kernel::grad_consts`]).
+#[derive(Clone, Copy, Debug)]
+pub struct GradConsts {
+    pub h: f64,
+    pub inv_h: f64,
+    /// σ/h^(d+2) for a radial kernel (unused, NaN, for the others).
+    pub scale: f64,
+}
+
 /// A kernel as the SPH operators see it in `D` dimensions: value and derivatives of
 /// `W(x_ij, h)` for a pair separated by `x_ij` (with `r = |x_ij|` precomputed).
 pub trait Kernel<const D: usize>: Send + Sync {
@@ -109,6 +118,22 @@ pub trait Kernel<const D: usize>: Send + Sync {
     fn value(&self, x_ij: &[f64; D], r: f64, h: f64) -> f64;
     /// ∇_i W_ij.
     fn grad(&self, x_ij: &[f64; D], r: f64, h: f64) -> [f64; D];
+    /// The factors of ∇W that depend on h only, for [`Kernel::grad_with`]. A pair loop takes
+    /// them once: the compiler does not hoist their divisions out of a loop that stores
+    /// through other references (two divisions per pair in the fused pass before).
+    #[inline(always)]
+    fn grad_consts(&self, h: f64) -> GradConsts {
+        GradConsts {
+            h,
+            inv_h: 1.0 / h,
+            scale: f64::NAN,
+        }
+    }
+    /// ∇_i W_ij from `c = grad_consts(h)`: `grad(x_ij, r, h)` bit for bit.
+    #[inline(always)]
+    fn grad_with(&self, x_ij: &[f64; D], r: f64, c: &GradConsts) -> [f64; D] {
+        self.grad(x_ij, r, c.h)
+    }
     /// ∇²W_ij.
     fn laplacian(&self, x_ij: &[f64; D], r: f64, h: f64) -> f64;
     /// ∂W_ij/∂h.
@@ -129,12 +154,24 @@ impl<K: RadialKernel, const D: usize> Kernel<D> for K {
     }
     #[inline(always)]
     fn grad(&self, x_ij: &[f64; D], r: f64, h: f64) -> [f64; D] {
+        self.grad_with(x_ij, r, &Kernel::<D>::grad_consts(self, h))
+    }
+    /// 1/h and σ/h^(d+2).
+    #[inline(always)]
+    fn grad_consts(&self, h: f64) -> GradConsts {
+        GradConsts {
+            h,
+            inv_h: 1.0 / h,
+            scale: self.sigma(D) / h.powi(D as i32 + 2),
+        }
+    }
+    #[inline(always)]
+    fn grad_with(&self, x_ij: &[f64; D], r: f64, c: &GradConsts) -> [f64; D] {
         if r <= 0.0 {
             return [0.0; D];
         }
-        // (1/r) ∂W/∂r = σ/h^(d+2) · w′(q)/q, with q = r·(1/h): 1/h and σ/h^(d+2) depend on h
-        // only, so a pair loop computes them once (no division per pair).
-        let f = self.sigma(D) / h.powi(D as i32 + 2) * self.dw_over_q(D, r * (1.0 / h));
+        // (1/r) ∂W/∂r = σ/h^(d+2) · w′(q)/q, with q = r·(1/h).
+        let f = c.scale * self.dw_over_q(D, r * c.inv_h);
         x_ij.map(|x| x * f)
     }
     #[inline(always)]

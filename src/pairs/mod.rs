@@ -10,7 +10,7 @@
 
 pub mod terms;
 
-use crate::kernel::Kernel;
+use crate::kernel::{GradConsts, Kernel};
 use crate::neighbours::{Domain, NeighbourList};
 
 /// η² = `ETA2_FACTOR`·h², the regulariser of (2.45), (4.42) and (C.1).
@@ -35,6 +35,12 @@ impl<const D: usize> Pair<D> {
     /// The pair with its kernel gradient.
     #[inline(always)]
     pub fn new<K: Kernel<D>>(kernel: &K, h: f64, j: usize, x_ij: [f64; D]) -> Self {
+        Self::new_with(kernel, &kernel.grad_consts(h), j, x_ij)
+    }
+
+    /// [`Pair::new`] with the kernel's h-only factors taken once per pass.
+    #[inline(always)]
+    pub fn new_with<K: Kernel<D>>(kernel: &K, gc: &GradConsts, j: usize, x_ij: [f64; D]) -> Self {
         let r2 = dot(&x_ij, &x_ij);
         let r_ij = r2.sqrt();
         Pair {
@@ -43,7 +49,7 @@ impl<const D: usize> Pair<D> {
             r2,
             r_ij,
             w_ij: f64::NAN,
-            grad_w_ij: kernel.grad(&x_ij, r_ij, h),
+            grad_w_ij: kernel.grad_with(&x_ij, r_ij, gc),
         }
     }
 
@@ -82,6 +88,8 @@ pub struct Neighbours<'a, K, const D: usize> {
     /// The kernel support squared: a list with a skin (the Verlet list of the explicit
     /// solver) holds pairs beyond it, which the pair sources skip.
     r2_max: f64,
+    /// The kernel's h-only factors of ∇W.
+    gc: GradConsts,
 }
 
 impl<'a, K: Kernel<D>, const D: usize> Neighbours<'a, K, D> {
@@ -100,6 +108,7 @@ impl<'a, K: Kernel<D>, const D: usize> Neighbours<'a, K, D> {
             positions,
             list,
             r2_max: r * r,
+            gc: kernel.grad_consts(h),
         }
     }
 
@@ -168,7 +177,7 @@ impl<K: Kernel<D>, const D: usize, const VALUE: bool> Iterator for PairIter<'_, 
                 return Some(if VALUE {
                     Pair::value(src.kernel, src.h, j, x)
                 } else {
-                    Pair::new(src.kernel, src.h, j, x)
+                    Pair::new_with(src.kernel, &src.gc, j, x)
                 });
             }
         }

@@ -158,20 +158,21 @@ pub fn artificial_viscosity<const D: usize>(
     pair: &Pair<D>,
 ) -> [f64; D] {
     let vx = dot(v_ij, &pair.x_ij);
-    if vx < 0.0 {
-        // One division: φ = h v·x/(r² + η²) and Π = (∓α c̄ φ + β φ²)/ρ̄ from 1/((r² + η²) ρ̄).
-        let inv = 1.0 / ((pair.r2 + eta2) * rho_bar);
-        let phi_over_rho = h * vx * inv;
-        let phi = phi_over_rho * rho_bar;
-        let alpha = match av.sign {
-            ViscositySign::Dissipative => -av.alpha,
-            ViscositySign::Printed => av.alpha,
-        };
-        let pi_ij = (alpha * c_bar + av.beta * phi) * phi_over_rho;
-        pair.grad_w_ij.map(|g| -(m_j * pi_ij * g))
-    } else {
-        [0.0; D]
-    }
+    // One division: φ = h v·x/(r² + η²) and Π = (∓α c̄ φ + β φ²)/ρ̄ from 1/((r² + η²) ρ̄).
+    let inv = 1.0 / ((pair.r2 + eta2) * rho_bar);
+    let phi_over_rho = h * vx * inv;
+    let phi = phi_over_rho * rho_bar;
+    let alpha = match av.sign {
+        ViscositySign::Dissipative => -av.alpha,
+        ViscositySign::Printed => av.alpha,
+    };
+    let pi_ij = (alpha * c_bar + av.beta * phi) * phi_over_rho;
+    // Only approaching pairs (v·x < 0) are viscous; the others give +0 exactly. A mask of the
+    // bits, not a branch: the sign of v·x is a coin toss from pair to pair, and a branch on it
+    // was mispredicted about half the time.
+    let keep = if vx < 0.0 { u64::MAX } else { 0 };
+    pair.grad_w_ij
+        .map(|g| f64::from_bits((-(m_j * pi_ij * g)).to_bits() & keep))
 }
 
 /// The laminar-viscosity pair term of dv_i/dt (Cleary & Monaghan 1999, dissertation 3.31, in

@@ -240,6 +240,10 @@ pub fn pair_rates_half<K, Dd, const FS: bool>(
             buf.resize(hi[c] - a, Slot::default());
             for i in a..b {
                 let (vi, rhoi, fi, ci, mi) = (&vel[i], rho[i], press[i], sound[i], mass[i]);
+                // Particle i's slot in registers over its row: its partners are j > i, so no
+                // pair of the row writes it (the same sums in the same order as adding in
+                // place, without a store and reload per pair).
+                let mut si = buf[i - a];
                 for p in src.pairs_among(i, upper.of(i)) {
                     let j = p.j;
                     let mj = mass[j];
@@ -258,7 +262,6 @@ pub fn pair_rates_half<K, Dd, const FS: bool>(
                     } else {
                         [0.0; D]
                     };
-                    let si = &mut buf[i - a];
                     for k in 0..D {
                         si.acc[k] += mj * dp[k];
                         si.visc[k] += mj * dv[k];
@@ -289,6 +292,7 @@ pub fn pair_rates_half<K, Dd, const FS: bool>(
                         sj.diff += lap_ij * psi_ji * vol[i];
                     }
                 }
+                buf[i - a] = si;
             }
             *busy = start.elapsed();
         });
