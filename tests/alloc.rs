@@ -25,13 +25,16 @@ fn sim(sets: &[&str]) -> Simulation {
 /// One test (the counter is process-wide: tests on parallel threads would count each other's).
 #[test]
 fn the_step_loop_allocations() {
-    wall_forces_allocate_nothing();
-    allocations_per_explicit_step_are_the_neighbour_searchs();
-    // On a worker of a pool of its own, as `verisph run` steps (see below).
+    // On a worker of a pool of its own, as `verisph run` steps (see below). From outside a
+    // pool the wall forces' loops went to the global pool's injection queue, which allocates a
+    // block per 63 jobs: whether a block boundary fell inside the counted evaluations depended
+    // on how many parallel loops the set-up had run before (it did once the step had fewer).
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
         .build()
         .unwrap();
+    pool.install(wall_forces_allocate_nothing);
+    allocations_per_explicit_step_are_the_neighbour_searchs();
     pool.install(implicit_step_allocations);
 }
 

@@ -15,16 +15,9 @@ use crate::sim::state::{Limiter, Scheme, Simulation};
 /// (the fixed Δt, if any) to the sound-speed CFL limit, for the instability report.
 fn explicit_limit(sim: &mut Simulation) -> Result<(f64, Limiter)> {
     sim.ensure_rates()?;
-    let (dt_adapt, lim_adapt) = sim.adaptive_dt();
+    let ((dt_adapt, lim_adapt), c_max) = sim.adaptive_dt_and_c_max();
     let dt = sim.params.fixed_dt.unwrap_or(dt_adapt);
-    use rayon::prelude::*;
-    let cfl_limit = sim.params.cfl * sim.prm.h
-        / (sim
-            .parts
-            .density
-            .par_iter()
-            .map(|&r| sim.eos.sound_speed(r))
-            .reduce(|| 0.0, f64::max));
+    let cfl_limit = sim.params.cfl * sim.prm.h / c_max;
     sim.last_cfl_ratio = dt / cfl_limit;
     Ok((dt_adapt, lim_adapt))
 }
@@ -161,14 +154,35 @@ impl Scheme for Verlet {
         let mut partial = std::mem::take(&mut sim.kick_work);
         partial.clear();
         partial.resize(2 * nf.div_ceil(C), 0.0);
+        let (cont, drho) = (sim.params.continuity, &sim.rates.drho);
+        // ρ^(n+1) from ρ^n or ρ^(n−1) (the Euler or the Verlet step).
+        let density = |r: &mut f64, prev: &mut f64, d: f64| {
+            let rnew = if euler_all {
+                *r + dt * d
+            } else {
+                *prev + 2.0 * dt * d
+            };
+            *prev = *r;
+            *r = rnew;
+        };
+        let (rho_f, rho_w) = sim.parts.density.split_at_mut(nf);
+        let (prev_f, prev_w) = ts.density.split_at_mut(nf);
+        // The fluid's position, velocity and density in one parallel loop (one hand-off
+        // between the threads a step).
         sim.parts.position[..nf]
             .par_chunks_mut(C)
             .zip(sim.parts.velocity[..nf].par_chunks_mut(C))
             .zip(ts.velocity[..nf].par_chunks_mut(C))
             .zip(ts.written[..nf].par_chunks_mut(C))
             .zip(partial.par_chunks_mut(2))
+            .zip(rho_f.par_chunks_mut(C).zip(prev_f.par_chunks_mut(C)))
             .enumerate()
-            .for_each(|(c, ((((xs_c, vs), prev), written), w))| {
+            .for_each(|(c, (((((xs_c, vs), prev), written), w), (rs, rprev)))| {
+                if cont {
+                    for k in 0..rs.len() {
+                        density(&mut rs[k], &mut rprev[k], drho[c * C + k]);
+                    }
+                }
                 let (mut now, mut next) = (0.0, 0.0);
                 for k in 0..xs_c.len() {
                     let i = c * C + k;
@@ -201,22 +215,11 @@ impl Scheme for Verlet {
         sim.dissipated -= correction + half * p_now + half * p_next;
         ts.pending_power = half * p_next;
         ts.pending_half_dt = half;
-        if sim.params.continuity {
-            let drho = &sim.rates.drho;
-            sim.parts
-                .density
-                .par_iter_mut()
-                .zip(ts.density.par_iter_mut())
-                .zip(drho.par_iter())
-                .for_each(|((r, prev), d)| {
-                    let rnew = if euler_all {
-                        *r + dt * d
-                    } else {
-                        *prev + 2.0 * dt * d
-                    };
-                    *prev = *r;
-                    *r = rnew;
-                });
+        // The wall particles' density (a few per cent of the particles), in order.
+        if cont {
+            for (k, (r, prev)) in rho_w.iter_mut().zip(prev_w.iter_mut()).enumerate() {
+                density(r, prev, drho[nf + k]);
+            }
         }
         ts.steps += 1;
         ts.fresh = false;

@@ -177,23 +177,29 @@ pub(crate) fn particle_factors<P, Dd, const AV: bool, const CONT: bool, const D:
     P: PressureForm,
     Dd: super::DensityDiffusion<D>,
 {
-    let (rho, prs) = (&parts.density, &parts.pressure);
-    if AV {
-        out.sound.resize(rho.len(), 0.0);
-        out.sound
-            .par_iter_mut()
-            .zip(rho.par_iter())
-            .for_each(|(c, &r)| *c = eos.sound_speed(r));
-    }
-    out.press.resize(rho.len(), 0.0);
+    let (rho, prs, mass) = (&parts.density, &parts.pressure, &parts.mass);
+    let n = rho.len();
+    // One parallel loop for the three (one hand-off between the threads); a factor the pass
+    // does not use is left unset (its vector is sized, never read).
+    let vol_on = CONT && Dd::ON;
+    out.sound.resize(n, 0.0);
+    out.press.resize(n, 0.0);
+    out.vol.resize(n, 0.0);
     out.press
         .par_iter_mut()
-        .zip(rho.par_iter().zip(prs.par_iter()))
-        .for_each(|(f, (&r, &p))| *f = P::factor(p, r));
-    if CONT && Dd::ON {
-        volumes(&parts.mass, rho, &mut out.vol);
-    }
-    out.drho.resize(rho.len(), 0.0);
+        .zip(out.sound.par_iter_mut().zip(out.vol.par_iter_mut()))
+        .enumerate()
+        .for_each(|(i, (f, (c, v)))| {
+            let r = rho[i];
+            *f = P::factor(prs[i], r);
+            if AV {
+                *c = eos.sound_speed(r);
+            }
+            if vol_on {
+                *v = mass[i] / r;
+            }
+        });
+    out.drho.resize(n, 0.0);
 }
 
 /// V_j = m_j/ρ_j of every particle, into the scratch `vol`.

@@ -429,11 +429,16 @@ pub(crate) fn select_fused_as(s: &Scene, half: bool) -> Option<RatesFn> {
 /// Gravity on the fluid particles (skipped when there is none).
 fn add_gravity(sim: &mut Simulation) {
     if sim.gravity != [0.0, 0.0] {
+        use rayon::prelude::*;
         let g = sim.gravity;
-        for a in sim.rates.accel[..sim.parts.n_fluid].iter_mut() {
-            a[0] += g[0];
-            a[1] += g[1];
-        }
+        // In parallel: a serial loop here leaves the other thread idle long enough to fall
+        // asleep before the next parallel loop (waking it costs ~30 µs on this VM).
+        sim.rates.accel[..sim.parts.n_fluid]
+            .par_iter_mut()
+            .for_each(|a| {
+                a[0] += g[0];
+                a[1] += g[1];
+            });
     }
 }
 
@@ -774,23 +779,40 @@ impl Simulation {
 
     /// The adaptive step and its limiter (from the current rates), ignoring a fixed dt.
     pub fn adaptive_dt(&self) -> (f64, Limiter) {
+        self.adaptive_dt_and_c_max().0
+    }
+
+    /// The largest sound speed c(ρ) over all particles, and the largest |v| and |a| over the
+    /// fluid, in one parallel pass (one hand-off between the threads; a maximum is exact in
+    /// any order, so the same bits on any thread count).
+    fn signal_maxima(&self) -> [f64; 3] {
         use rayon::prelude::*;
         let n = self.parts.n_fluid;
-        // Maxima in parallel: a maximum is exact in any order.
-        let c_max = self
-            .parts
-            .density
-            .par_iter()
-            .map(|&r| self.eos.sound_speed(r))
-            .reduce(|| 0.0, f64::max);
-        let v_max = self.parts.velocity[..n]
-            .par_iter()
-            .map(|v| (v[0] * v[0] + v[1] * v[1]).sqrt())
-            .reduce(|| 0.0, f64::max);
-        let a_max = self.rates.accel[..n]
-            .par_iter()
-            .map(|a| (a[0] * a[0] + a[1] * a[1]).sqrt())
-            .reduce(|| 0.0, f64::max);
+        let (rho, vel, acc) = (&self.parts.density, &self.parts.velocity, &self.rates.accel);
+        (0..rho.len())
+            .into_par_iter()
+            .map(|i| {
+                let c = self.eos.sound_speed(rho[i]);
+                if i < n {
+                    let (v, a) = (vel[i], acc[i]);
+                    [
+                        c,
+                        (v[0] * v[0] + v[1] * v[1]).sqrt(),
+                        (a[0] * a[0] + a[1] * a[1]).sqrt(),
+                    ]
+                } else {
+                    [c, 0.0, 0.0]
+                }
+            })
+            .reduce(
+                || [0.0; 3],
+                |a, b| [a[0].max(b[0]), a[1].max(b[1]), a[2].max(b[2])],
+            )
+    }
+
+    /// [`Self::adaptive_dt`], and the largest sound speed it was taken with.
+    pub(crate) fn adaptive_dt_and_c_max(&self) -> ((f64, Limiter), f64) {
+        let [c_max, v_max, a_max] = self.signal_maxima();
         let ts = &self.params;
         // No acceleration (or no viscosity) makes its limit +∞ (or NaN, 0/0, with a zero
         // coefficient), which never binds: no test for zero is needed.
@@ -803,7 +825,7 @@ impl Simulation {
         if v < best.0 {
             best = (v, Limiter::Viscous);
         }
-        best
+        (best, c_max)
     }
 
     /// The report of a step too small to reach the end time within `guard.max_steps`.
@@ -1007,10 +1029,16 @@ impl Simulation {
                 ),
             });
         }
+        let n = self.parts.n_fluid;
+        // Every check in one parallel pass (one hand-off between the threads a step): the
+        // common case has nothing to put back or report. Only then the put-back and the
+        // checks one by one, in their order.
+        if !self.any_flagged() {
+            return Ok(());
+        }
         if !self.params.stop_on_crossing {
             self.put_back_crossed();
         }
-        let n = self.parts.n_fluid;
         let bad = |quantity: &str, idx: Vec<usize>, value: String, cause: String| {
             Err(Error::Unstable(Box::new(Instability {
                 step: self.step,
@@ -1021,12 +1049,7 @@ impl Simulation {
                 cause,
             })))
         };
-        let not_finite = |i: usize| {
-            !(self.parts.position[i].iter().all(|v| v.is_finite())
-                && self.parts.velocity[i].iter().all(|v| v.is_finite())
-                && self.parts.density[i].is_finite())
-        };
-        let nonfinite = offenders(self.parts.len(), not_finite);
+        let nonfinite = offenders(self.parts.len(), |i| self.not_finite(i));
         if let Some(&i) = nonfinite.first() {
             return bad(
                 "position/velocity/density",
@@ -1064,11 +1087,7 @@ impl Simulation {
             );
         }
         let band = &self.params.density_band;
-        let off_band = |i: usize| {
-            let r = self.parts.density[i] / self.eos.rho0;
-            r < band[0] || r > band[1]
-        };
-        let off = offenders(n, off_band);
+        let off = offenders(n, |i| self.off_band(i));
         if let Some(&i) = off.first() {
             return bad(
                 "density",
@@ -1085,12 +1104,74 @@ impl Simulation {
         Ok(())
     }
 
+    /// Whether any particle fails a check of [`Self::guard`] (or needs the put-back): one
+    /// parallel pass in chunks, each a loop without branches (every test evaluated, combined
+    /// by `|`), which the compiler vectorises; a rayon `any` with a short-circuit per
+    /// particle took 4–5 ns a particle, a sixth of a step's time outside the pair sums.
+    fn any_flagged(&self) -> bool {
+        use rayon::prelude::*;
+        const C: usize = 1024;
+        let (n, p) = (self.parts.n_fluid, &self.parts);
+        let (lo, hi) = self.tank;
+        // A periodic side bounds nothing: ±∞ there (a NaN is caught as not finite).
+        let side = |a: usize, b: f64, inf: f64| if self.domain.periodic[a] { inf } else { b };
+        let lo = [
+            side(0, lo[0], f64::NEG_INFINITY),
+            side(1, lo[1], f64::NEG_INFINITY),
+        ];
+        let hi = [side(0, hi[0], f64::INFINITY), side(1, hi[1], f64::INFINITY)];
+        let (band, rho0) = (self.params.density_band, self.eos.rho0);
+        let fluid = p.position[..n]
+            .par_chunks(C)
+            .zip(p.velocity[..n].par_chunks(C))
+            .zip(p.density[..n].par_chunks(C))
+            .map(|((x, v), r)| {
+                let mut bad = false;
+                for k in 0..x.len() {
+                    let (x, v, r) = (x[k], v[k], r[k]);
+                    let q = r / rho0;
+                    bad |= !(x[0].is_finite()
+                        & x[1].is_finite()
+                        & v[0].is_finite()
+                        & v[1].is_finite()
+                        & r.is_finite())
+                        | (x[0] < lo[0])
+                        | (x[0] > hi[0])
+                        | (x[1] < lo[1])
+                        | (x[1] > hi[1])
+                        | (q < band[0])
+                        | (q > band[1]);
+                }
+                bad || (self.catenary.is_some() && x.iter().any(|&x| self.behind_catenary(x)))
+            })
+            .reduce(|| false, |a, b| a | b);
+        fluid || (n..p.len()).any(|i| self.not_finite(i))
+    }
+
+    /// Particle i's position, velocity or density is NaN or ±∞.
+    fn not_finite(&self, i: usize) -> bool {
+        !(self.parts.position[i].iter().all(|v| v.is_finite())
+            && self.parts.velocity[i].iter().all(|v| v.is_finite())
+            && self.parts.density[i].is_finite())
+    }
+
+    /// Fluid particle i's ρ/ρ0 is outside the guard's band.
+    fn off_band(&self, i: usize) -> bool {
+        let band = &self.params.density_band;
+        let r = self.parts.density[i] / self.eos.rho0;
+        r < band[0] || r > band[1]
+    }
+
     fn is_outside(&self, x: [f64; 2]) -> bool {
         let (lo, hi) = self.tank;
         (0..2).any(|a| !self.domain.periodic[a] && (x[a] < lo[a] || x[a] > hi[a]))
-            || self
-                .catenary
-                .is_some_and(|c| x[0].abs() > c.half_width() || x[1] < c.f(x[0]))
+            || self.behind_catenary(x)
+    }
+
+    /// Beyond the catenary well's rim or below its curve (false without a catenary wall).
+    fn behind_catenary(&self, x: [f64; 2]) -> bool {
+        self.catenary
+            .is_some_and(|c| x[0].abs() > c.half_width() || x[1] < c.f(x[0]))
     }
 
     /// Counting mode: mark fluid particles behind a wall and reflect them back inside.
@@ -2398,6 +2479,77 @@ mod tests {
     /// A point that left the catenary well over its rim (beyond the half-width, above the
     /// curve's continuation, inside the domain's box) is outside; one just inside the rim above
     /// the curve is not.
+    /// The guard's one-pass screen flags exactly the states its checks report (so skipping
+    /// them when it flags nothing skips nothing): one value at a time made non-finite, moved
+    /// beyond each side, below the catenary or over its rim, or its density out of the band,
+    /// for a fluid particle and a wall particle (whose position and density the checks do
+    /// not bound), on a bounded, a periodic and a catenary scene.
+    #[test]
+    fn the_guards_one_pass_flags_exactly_what_its_checks_report() {
+        let reported = |s: &Simulation| {
+            (0..s.parts.len()).any(|i| {
+                s.not_finite(i)
+                    || (i < s.parts.n_fluid && (s.is_outside(s.parts.position[i]) || s.off_band(i)))
+            })
+        };
+        let (mut flagged, mut cases) = (0, 0);
+        for (name, sets) in [
+            ("dam-break", &["particles.dx=0.1"][..]),
+            ("taylor-green", &["particles.dx=0.1"][..]),
+            ("catenary-n4", &[][..]),
+        ] {
+            let mut s = scene_sim(name, sets);
+            assert!(!s.any_flagged() && !reported(&s), "{name} as set up");
+            let (lo, hi) = s.tank;
+            let band = s.params.density_band;
+            let n = s.parts.n_fluid;
+            let mut who = vec![n / 2];
+            if s.parts.len() > n {
+                who.push(n);
+            }
+            for &i in &who {
+                for what in 0..21 {
+                    let mut t = s.parts.clone();
+                    match what {
+                        0..=1 => t.position[i][what] = f64::NAN,
+                        2..=3 => t.velocity[i][what - 2] = f64::INFINITY,
+                        4 => t.density[i] = f64::NAN,
+                        5..=6 => t.position[i][what - 5] = lo[what - 5] - 1e-9,
+                        7..=8 => t.position[i][what - 7] = hi[what - 7] + 1e-9,
+                        9 => t.density[i] = band[1] * 1.001 * s.eos.rho0,
+                        10 => t.density[i] = band[0] * 0.999 * s.eos.rho0,
+                        11 => t.density[i] = band[1] * 0.999 * s.eos.rho0,
+                        12 => t.position[i][1] = f64::NEG_INFINITY,
+                        13 => t.velocity[i][0] = -f64::INFINITY,
+                        14 => t.position[i] = [0.5 * (lo[0] + hi[0]), lo[1] + 1e-9],
+                        // On a side exactly: inside (the checks are strict).
+                        17..=18 => t.position[i][what - 17] = lo[what - 17],
+                        19..=20 => t.position[i][what - 19] = hi[what - 19],
+                        15 => match s.catenary {
+                            Some(c) => t.position[i] = [0.0, c.f(0.0) - 1e-6],
+                            None => continue,
+                        },
+                        _ => match s.catenary {
+                            Some(c) => {
+                                let xr = c.half_width() * (1.0 + 1e-3);
+                                t.position[i] = [xr, c.f(xr) + 1e-6];
+                            }
+                            None => continue,
+                        },
+                    }
+                    std::mem::swap(&mut s.parts, &mut t);
+                    let (screen, checks) = (s.any_flagged(), reported(&s));
+                    assert_eq!(screen, checks, "{name}, particle {i}, case {what}");
+                    cases += 1;
+                    flagged += screen as usize;
+                    std::mem::swap(&mut s.parts, &mut t);
+                }
+            }
+        }
+        println!("guard screen: {flagged} of {cases} perturbed states flagged, each as its checks report");
+        assert!(flagged > 20 && flagged < cases, "{flagged} of {cases}");
+    }
+
     #[test]
     fn a_point_over_the_catenary_rim_is_outside() {
         let (scene, _) = Scene::load("catenary-n4", &[]).unwrap();
