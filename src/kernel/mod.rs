@@ -305,6 +305,64 @@ mod tests {
         assert!((c(1, 1, 2).to_f64() * PI * PI - 1.0).abs() < 1e-15);
     }
 
+    /// The gradient the pair layer takes (`grad_with` on the constants of `grad_consts`, once
+    /// per pass; `Pair::new`) is `grad` bit for bit, for the radial kernels (their own
+    /// `grad_with`) and a tensor-product kernel (the trait's default), and both are ∇W: a
+    /// central difference of `value` (step 1e-6 h: truncation ~1e-12 and round-off ~1e-10 of
+    /// max|∇W|) agrees within 1e-6 of max|∇W| at 200 points inside the support.
+    #[test]
+    fn the_gradient_from_the_pass_constants_is_the_gradient() {
+        fn check<K: Kernel<2>>(k: &K, h: f64) -> f64 {
+            let gc = k.grad_consts(h);
+            let reach = k.support_radius(h) / 2f64.sqrt();
+            let mut worst: f64 = 0.0;
+            let mut scale: f64 = 0.0;
+            let mut rows = Vec::new();
+            for i in 0..200 {
+                let t = 0.37 + 2.399963 * i as f64;
+                let rr = reach * (0.03 + 0.95 * ((i as f64 + 0.5) / 200.0));
+                let x = [rr * t.cos(), rr * t.sin()];
+                let r = (x[0] * x[0] + x[1] * x[1]).sqrt();
+                let a = k.grad_with(&x, r, &gc);
+                let b = k.grad(&x, r, h);
+                let p = crate::pairs::Pair::new(k, h, 1, x).grad_w_ij;
+                for c in 0..2 {
+                    assert_eq!(a[c].to_bits(), b[c].to_bits(), "{} at {x:?}", k.name());
+                    assert_eq!(p[c].to_bits(), b[c].to_bits(), "{} at {x:?}", k.name());
+                }
+                let d = 1e-6 * h;
+                let fd: [f64; 2] = std::array::from_fn(|c| {
+                    let (mut xp, mut xm) = (x, x);
+                    xp[c] += d;
+                    xm[c] -= d;
+                    let (rp, rm) = (
+                        (xp[0] * xp[0] + xp[1] * xp[1]).sqrt(),
+                        (xm[0] * xm[0] + xm[1] * xm[1]).sqrt(),
+                    );
+                    (k.value(&xp, rp, h) - k.value(&xm, rm, h)) / (2.0 * d)
+                });
+                rows.push((a, fd));
+                scale = scale.max(a[0].abs()).max(a[1].abs());
+            }
+            for (a, fd) in rows {
+                worst = worst.max((a[0] - fd[0]).abs()).max((a[1] - fd[1]).abs());
+            }
+            println!("{}: ∇W from the pass constants = grad bit for bit; against the central difference {:.1e} of max|∇W|", k.name(), worst / scale);
+            assert!(
+                scale > 0.0 && worst <= 1e-6 * scale,
+                "{}: {worst:e} of {scale:e}",
+                k.name()
+            );
+            worst / scale
+        }
+        check(&super::wendland::WendlandC2, 0.013);
+        check(&super::cubic::CubicSpline, 0.7);
+        check(
+            &super::tensor::TensorProduct(super::cubic::CubicSpline),
+            0.7,
+        );
+    }
+
     /// w′(q)/q of every kernel (the polynomial overrides and the default) times q is w′(q), and
     /// its value at 0 is w″(0); so ∇W = σ/h^(d+2) (w′/q) x is the (x/r) ∂W/∂r it replaced.
     fn check_dw_over_q<K: RadialKernel>(k: K) {
