@@ -410,6 +410,55 @@ pub fn apply<const D: usize>(l: &[[f64; D]; D], v: &[f64; D]) -> [f64; D] {
 mod tests {
     use super::*;
 
+    /// Monaghan's viscosity against its formula (2.44–2.45) written out apart, with β ≠ 0 so
+    /// the φ² term counts, for both signs of α: an approaching pair gets −m_j Π ∇W to
+    /// round-off; a receding pair and one moving at right angles (v·x = 0 exactly) get +0
+    /// exactly, bit for bit the `[0.0; D]` of the branch the mask replaced.
+    #[test]
+    fn the_artificial_viscosity_is_its_formula_and_exactly_zero_unless_approaching() {
+        let (h, eta2, m, c, rho) = (0.05, 0.01 * 0.05 * 0.05, 0.3, 12.0, 1010.0);
+        let x = [0.031, -0.012];
+        let pair = crate::pairs::Pair::new(&crate::kernel::CubicSpline, h, 1, x);
+        let mut worst: f64 = 0.0;
+        for sign in [ViscositySign::Dissipative, ViscositySign::Printed] {
+            let av = ArtificialViscosity {
+                alpha: 0.7,
+                beta: 1.5,
+                sign,
+            };
+            let v = [-2.0, 0.4];
+            let vx = v[0] * x[0] + v[1] * x[1];
+            assert!(vx < 0.0);
+            let mu = h * vx / (x[0] * x[0] + x[1] * x[1] + eta2);
+            let a = if sign == ViscositySign::Dissipative {
+                -0.7
+            } else {
+                0.7
+            };
+            let pi = (a * c * mu + 1.5 * mu * mu) / rho;
+            let got = artificial_viscosity(&av, h, eta2, m, &v, c, rho, &pair);
+            for d in 0..2 {
+                let want = -m * pi * pair.grad_w_ij[d];
+                worst = worst.max(((got[d] - want) / want).abs());
+            }
+            for v in [[2.0, -0.4], [0.0, 0.0], [x[1], 0.0]] {
+                let p0 = crate::pairs::Pair {
+                    x_ij: [x[0], 0.0],
+                    ..pair
+                };
+                let (p, v) = if v == [x[1], 0.0] {
+                    (&p0, [0.0, 1.0])
+                } else {
+                    (&pair, v)
+                };
+                let got = artificial_viscosity(&av, h, eta2, m, &v, c, rho, p);
+                assert_eq!(got.map(f64::to_bits), [0u64; 2], "v = {v:?}: {got:?}");
+            }
+        }
+        println!("artificial viscosity against (2.44–2.45): {worst:.1e} relative");
+        assert!(worst < 1e-14, "{worst:e}");
+    }
+
     /// Each gradient form's coefficient depends on the masses and densities only through the
     /// volumes V_j = m_j/ρ_j (Plain and Difference: V_j f_j, V_j (f_j − f_i); Symmetric:
     /// ρ_i m_j (f_i/ρ_i² + f_j/ρ_j²), of degree 0 in (m, ρ)): scaling every mass and density
