@@ -2479,6 +2479,41 @@ mod tests {
     /// A point that left the catenary well over its rim (beyond the half-width, above the
     /// curve's continuation, inside the domain's box) is outside; one just inside the rim above
     /// the curve is not.
+    /// The Δt limit reads |v| and |a| of the fluid only (a wall particle's are the wall's
+    /// motion, not the flow's) and c(ρ) of every particle: a wall particle's speed and
+    /// acceleration leave it bit for bit, a fluid particle's or a wall particle's density move it.
+    #[test]
+    fn the_step_limit_reads_the_fluid_speed_and_every_sound_speed() {
+        let mut s = scene_sim("dam-break-dynamic", &["particles.dx=0.1"]);
+        s.ensure_rates().unwrap();
+        let n = s.parts.n_fluid;
+        assert!(s.parts.len() > n);
+        let base = s.adaptive_dt().0;
+        let mut t = s.parts.clone();
+        t.velocity[n] = [300.0, -400.0];
+        std::mem::swap(&mut s.parts, &mut t);
+        s.rates.accel[n] = [1e9, 1e9];
+        assert_eq!(
+            s.adaptive_dt().0.to_bits(),
+            base.to_bits(),
+            "a wall's motion"
+        );
+        s.rates.accel[n] = [0.0, 0.0];
+        std::mem::swap(&mut s.parts, &mut t);
+        let moved = |s: &mut Simulation, f: &dyn Fn(&mut Particles<2>)| {
+            let mut t = s.parts.clone();
+            f(&mut t);
+            std::mem::swap(&mut s.parts, &mut t);
+            let dt = s.adaptive_dt().0;
+            std::mem::swap(&mut s.parts, &mut t);
+            dt
+        };
+        let fluid_v = moved(&mut s, &|p| p.velocity[n - 1] = [30.0, -40.0]);
+        let wall_rho = moved(&mut s, &|p| p.density[n] *= 1.5);
+        println!("Δt {base:.4e}; a fluid particle at 50 m/s: {fluid_v:.4e}; a wall particle at 1.5 ρ: {wall_rho:.4e}");
+        assert!(fluid_v < base && wall_rho < base);
+    }
+
     /// The guard's one-pass screen flags exactly the states its checks report (so skipping
     /// them when it flags nothing skips nothing): one value at a time made non-finite, moved
     /// beyond each side, below the catenary or over its rim, or its density out of the band,
@@ -2508,7 +2543,7 @@ mod tests {
                 who.push(n);
             }
             for &i in &who {
-                for what in 0..21 {
+                for what in 0..27 {
                     let mut t = s.parts.clone();
                     match what {
                         0..=1 => t.position[i][what] = f64::NAN,
@@ -2525,6 +2560,12 @@ mod tests {
                         // On a side exactly: inside (the checks are strict).
                         17..=18 => t.position[i][what - 17] = lo[what - 17],
                         19..=20 => t.position[i][what - 19] = hi[what - 19],
+                        // Two checks failing at once (an infinite coordinate is also beyond
+                        // a side; an infinite density also outside the band).
+                        21..=22 => t.position[i][what - 21] = f64::NEG_INFINITY,
+                        23..=24 => t.position[i][what - 23] = f64::INFINITY,
+                        25 => t.density[i] = f64::INFINITY,
+                        26 => t.density[i] = f64::NEG_INFINITY,
                         15 => match s.catenary {
                             Some(c) => t.position[i] = [0.0, c.f(0.0) - 1e-6],
                             None => continue,
