@@ -105,7 +105,8 @@ pub trait RadialKernel: Copy + Default + Send + Sync + 'static {
 pub struct GradConsts {
     pub h: f64,
     pub inv_h: f64,
-    /// σ/h^(d+2) for a radial kernel (unused, NaN, for the others).
+    /// σ/h^(d+2) for a radial kernel (this and `inv_h` unused, NaN, for the others: the
+    /// default `grad_with` calls `grad` with `h`).
     pub scale: f64,
 }
 
@@ -125,7 +126,7 @@ pub trait Kernel<const D: usize>: Send + Sync {
     fn grad_consts(&self, h: f64) -> GradConsts {
         GradConsts {
             h,
-            inv_h: 1.0 / h,
+            inv_h: f64::NAN,
             scale: f64::NAN,
         }
     }

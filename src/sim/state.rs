@@ -2543,7 +2543,7 @@ mod tests {
                 who.push(n);
             }
             for &i in &who {
-                for what in 0..27 {
+                for what in 0..29 {
                     let mut t = s.parts.clone();
                     match what {
                         0..=1 => t.position[i][what] = f64::NAN,
@@ -2566,6 +2566,14 @@ mod tests {
                         23..=24 => t.position[i][what - 23] = f64::INFINITY,
                         25 => t.density[i] = f64::INFINITY,
                         26 => t.density[i] = f64::NEG_INFINITY,
+                        // On the band's ends exactly: inside (strict), where ρ/ρ0 is the end.
+                        27..=28 => {
+                            let end = band[what - 27];
+                            if (end * s.eos.rho0) / s.eos.rho0 != end {
+                                continue;
+                            }
+                            t.density[i] = end * s.eos.rho0;
+                        }
                         15 => match s.catenary {
                             Some(c) => t.position[i] = [0.0, c.f(0.0) - 1e-6],
                             None => continue,
