@@ -1699,6 +1699,43 @@ mod tests {
         assert!(walls, "a wall particle moved");
     }
 
+    /// Verlet's density (Crespo et al. 2015, eqs. 21–23): the first step is the Euler step
+    /// ρ^1 = ρ^0 + Δt Dρ^0, the next the leapfrog ρ^2 = ρ^0 + 2Δt Dρ^1, for the fluid and the
+    /// wall particles alike (dynamic walls evolve their density by continuity), each with the
+    /// rates evaluated before its step; the same arithmetic, so the same bits.
+    #[test]
+    fn verlet_densities_are_the_euler_then_the_leapfrog_step() {
+        let mut s = fused_state("dam-break-dynamic", &[]);
+        let n = s.parts.n_fluid;
+        assert!(s.parts.len() > n);
+        s.evaluate_together().unwrap();
+        let (r0, d0) = (s.parts.density.clone(), s.rates.drho.clone());
+        let (dt1, _) = s.step(f64::INFINITY).unwrap();
+        s.evaluate_together().unwrap();
+        let (r1, d1) = (s.parts.density.clone(), s.rates.drho.clone());
+        let (dt2, _) = s.step(f64::INFINITY).unwrap();
+        let r2 = &s.parts.density;
+        let mut moved: f64 = 0.0;
+        for i in 0..s.parts.len() {
+            assert_eq!(
+                r1[i].to_bits(),
+                (r0[i] + dt1 * d0[i]).to_bits(),
+                "Euler, particle {i}"
+            );
+            assert_eq!(
+                r2[i].to_bits(),
+                (r0[i] + 2.0 * dt2 * d1[i]).to_bits(),
+                "Verlet, particle {i}"
+            );
+            moved = moved.max((r2[i] - r0[i]).abs());
+        }
+        let walls: f64 = (n..s.parts.len())
+            .map(|i| (r2[i] - r0[i]).abs())
+            .fold(0.0, f64::max);
+        println!("Verlet density: max |ρ² − ρ⁰| {moved:.3e} kg/m³ ({walls:.3e} on the walls)");
+        assert!(moved > 0.0 && walls > 0.0, "the densities did not move");
+    }
+
     /// The largest sound speed c(ρ) over every particle, as the CFL limit reads it.
     fn max_sound_speed(s: &Simulation) -> f64 {
         let c = s.parts.density.iter().map(|&r| s.eos.sound_speed(r));
