@@ -1107,7 +1107,8 @@ impl Simulation {
     /// Whether any particle fails a check of [`Self::guard`] (or needs the put-back): one
     /// parallel pass in chunks, each a loop without branches (every test evaluated, combined
     /// by `|`), which the compiler vectorises; a rayon `any` with a short-circuit per
-    /// particle took 4–5 ns a particle, a sixth of a step's time outside the pair sums.
+    /// particle took 4–5 ns a particle, a ninth of a step's time outside the pair sums
+    /// (0.32 of 2.9 s in the benchmark dam break).
     fn any_flagged(&self) -> bool {
         use rayon::prelude::*;
         const C: usize = 1024;
