@@ -29,6 +29,7 @@ pub mod geometry;
 pub mod implicit;
 pub mod integrate;
 pub mod kernel;
+pub mod lanes;
 pub mod lattice;
 pub mod neighbours;
 pub mod ops;

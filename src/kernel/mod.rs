@@ -24,6 +24,7 @@ pub use tensor::TensorProduct;
 pub use wendland::WendlandC2;
 
 use crate::exact::PiecewisePoly;
+use crate::lanes::{Pack, Real};
 use std::f64::consts::PI;
 use std::fmt;
 use std::str::FromStr;
@@ -65,6 +66,13 @@ pub trait RadialKernel: Copy + Default + Send + Sync + 'static {
             self.d2w(dim, 0.0)
         }
     }
+    /// [`Self::dw_over_q`] in L lanes: lane by lane by default; a kernel whose w′/q is a
+    /// polynomial writes both from one generic function, so that the lanes vectorise.
+    #[inline(always)]
+    fn dw_over_q_lanes<const L: usize, P: Pack<L>>(&self, dim: usize, q: P) -> P {
+        let q = q.to_array();
+        P::from_fn(|l| self.dw_over_q(dim, q[l]))
+    }
     /// σ_d such that ∫ W dV = 1 (for the Gaussian: of the untruncated kernel).
     fn sigma(&self, dim: usize) -> f64;
     /// Exact rational pieces of w(q) for this dimension, when the kernel is piecewise polynomial.
@@ -98,6 +106,15 @@ pub trait RadialKernel: Copy + Default + Send + Sync + 'static {
         -self.sigma(dim) / h.powi(dim as i32 + 1)
             * (dim as f64 * self.w(dim, q) + q * self.dw(dim, q))
     }
+}
+
+/// ∇_i W_ij of a radial kernel from w′(q)/q at q = r·(1/h): (1/r) ∂W/∂r = σ/h^(d+2) · w′(q)/q
+/// times x_ij, and exactly +0 at r ≤ 0 (a mask, not a branch, so that lanes share it).
+#[inline(always)]
+fn radial_grad<R: Real, const D: usize>(x_ij: &[R; D], r: R, c: &GradConsts, dwq: R) -> [R; D] {
+    let f = R::splat(c.scale) * dwq;
+    let at_zero = r.le(R::splat(0.0));
+    x_ij.map(|x| (x * f).zero_where(at_zero))
 }
 
 /// The factors of a kernel's gradient that depend on h only ([`Kernel::grad_consts`]).
@@ -135,6 +152,18 @@ pub trait Kernel<const D: usize>: Send + Sync {
     fn grad_with(&self, x_ij: &[f64; D], r: f64, c: &GradConsts) -> [f64; D] {
         self.grad(x_ij, r, c.h)
     }
+    /// [`Self::grad_with`] for L pairs in lanes, bit for bit lane by lane (by default it is
+    /// called lane by lane; the radial kernels compute the lanes together).
+    #[inline(always)]
+    fn grad_lanes<const L: usize, P: Pack<L>>(&self, x_ij: &[P; D], r: P, c: &GradConsts) -> [P; D]
+    where
+        Self: Sized,
+    {
+        let (x, r) = (x_ij.map(P::to_array), r.to_array());
+        let g: [[f64; D]; L] =
+            std::array::from_fn(|l| self.grad_with(&std::array::from_fn(|k| x[k][l]), r[l], c));
+        std::array::from_fn(|k| P::from_fn(|l| g[l][k]))
+    }
     /// ∇²W_ij.
     fn laplacian(&self, x_ij: &[f64; D], r: f64, h: f64) -> f64;
     /// ∂W_ij/∂h.
@@ -168,12 +197,17 @@ impl<K: RadialKernel, const D: usize> Kernel<D> for K {
     }
     #[inline(always)]
     fn grad_with(&self, x_ij: &[f64; D], r: f64, c: &GradConsts) -> [f64; D] {
-        if r <= 0.0 {
-            return [0.0; D];
-        }
-        // (1/r) ∂W/∂r = σ/h^(d+2) · w′(q)/q, with q = r·(1/h).
-        let f = c.scale * self.dw_over_q(D, r * c.inv_h);
-        x_ij.map(|x| x * f)
+        radial_grad(x_ij, r, c, self.dw_over_q(D, r * c.inv_h))
+    }
+    #[inline(always)]
+    fn grad_lanes<const L: usize, P: Pack<L>>(
+        &self,
+        x_ij: &[P; D],
+        r: P,
+        c: &GradConsts,
+    ) -> [P; D] {
+        let q = r * P::splat(c.inv_h);
+        radial_grad(x_ij, r, c, self.dw_over_q_lanes(D, q))
     }
     #[inline(always)]
     fn laplacian(&self, _x_ij: &[f64; D], r: f64, h: f64) -> f64 {
@@ -304,6 +338,75 @@ mod tests {
         assert!((c(21, 16, 1).to_f64() * 16.0 * PI - 21.0).abs() < 1e-13);
         assert_eq!(c(5, 8, 0).to_f64(), 0.625);
         assert!((c(1, 1, 2).to_f64() * PI * PI - 1.0).abs() < 1e-15);
+    }
+
+    /// The gradient in lanes (`grad_lanes`, what the half pass calls with four pairs at
+    /// once) is `grad_with` lane by lane, bit for bit: every radial kernel (Wendland's w′/q
+    /// in lanes, the others lane by lane) and a tensor-product kernel (the trait's default),
+    /// in 1, 2 and 3 dimensions, at r = 0, inside the support, at its edge and beyond it.
+    #[test]
+    fn the_gradient_in_lanes_is_the_gradient_lane_by_lane() {
+        use crate::lanes::{Lanes, Pack, Pack4};
+        fn check<K: Kernel<D>, P: Pack<4>, const D: usize>(k: &K, h: f64) -> usize {
+            let c = k.grad_consts(h);
+            let support = k.support_radius(h);
+            let mut n = 0;
+            for s in 0..40 {
+                // Four separations per pack: one at r = 0 or at the support's edge, three
+                // spread over [0, 1.2 support].
+                let x: [[f64; D]; 4] = std::array::from_fn(|l| {
+                    std::array::from_fn(|a| {
+                        let t = ((s * 4 + l) * 7 + a * 3) as f64;
+                        match (s % 5, l) {
+                            (0, 0) => 0.0,
+                            (1, 0) => {
+                                if a == 0 {
+                                    support
+                                } else {
+                                    0.0
+                                }
+                            }
+                            _ => 1.2 * support * ((0.37 * t).sin()) / (D as f64).sqrt(),
+                        }
+                    })
+                });
+                let r: [f64; 4] = x.map(|x| crate::pairs::dot(&x, &x).sqrt());
+                let xl: [P; D] = std::array::from_fn(|a| P::from_fn(|l| x[l][a]));
+                let got = k
+                    .grad_lanes::<4, P>(&xl, P::from_array(r), &c)
+                    .map(P::to_array);
+                for l in 0..4 {
+                    let want = k.grad_with(&x[l], r[l], &c);
+                    for a in 0..D {
+                        assert_eq!(
+                            got[a][l].to_bits(),
+                            want[a].to_bits(),
+                            "{} x {:?}",
+                            k.name(),
+                            x[l]
+                        );
+                        n += 1;
+                    }
+                }
+            }
+            n
+        }
+        fn all<P: Pack<4>, const D: usize>() -> usize {
+            let h = 0.013;
+            check::<_, P, D>(&WendlandC2, h)
+                + check::<_, P, D>(&CubicSpline, h)
+                + check::<_, P, D>(&QuinticSpline, h)
+                + check::<_, P, D>(&Lucy, h)
+                + check::<_, P, D>(&Gaussian, h)
+                + check::<_, P, D>(&TensorProduct(CubicSpline), h)
+        }
+        let n = all::<Lanes<4>, 1>()
+            + all::<Lanes<4>, 2>()
+            + all::<Lanes<4>, 3>()
+            + all::<Pack4, 2>()
+            + all::<Pack4, 3>();
+        println!("{n} gradient components in lanes equal to grad_with's");
+        assert_eq!(n, 6 * 160 * (1 + 2 + 3 + 2 + 3));
     }
 
     /// The gradient the pair layer takes (`grad_with` on the constants of `grad_consts`, once

@@ -5,10 +5,24 @@
 
 use super::{PublishedConstant, RadialKernel};
 use crate::exact::{q, Piece, PiecewisePoly, Poly};
+use crate::lanes::{Pack, Real};
 use std::f64::consts::PI;
 
 #[derive(Clone, Copy, Debug, Default)]
 pub struct WendlandC2;
+
+/// w′(q)/q: −3(1 − q/2)² in 1D, −5(1 − q/2)³ in 2D and 3D, +0 for q ≥ 2 (one function for a
+/// pair and for lanes of pairs).
+#[inline(always)]
+fn dw_over_q<R: Real>(dim: usize, q: R) -> R {
+    let t = R::splat(1.0) - R::splat(0.5) * q;
+    let v = if dim == 1 {
+        R::splat(-3.0) * t * t
+    } else {
+        R::splat(-5.0) * t * t * t
+    };
+    v.zero_where(q.ge(R::splat(2.0)))
+}
 
 impl RadialKernel for WendlandC2 {
     const NAME: &'static str = "wendland-c2";
@@ -43,15 +57,12 @@ impl RadialKernel for WendlandC2 {
 
     #[inline(always)]
     fn dw_over_q(&self, dim: usize, q: f64) -> f64 {
-        if q >= 2.0 {
-            return 0.0;
-        }
-        let t = 1.0 - 0.5 * q;
-        if dim == 1 {
-            -3.0 * t * t
-        } else {
-            -5.0 * t * t * t
-        }
+        dw_over_q(dim, q)
+    }
+
+    #[inline(always)]
+    fn dw_over_q_lanes<const L: usize, P: Pack<L>>(&self, dim: usize, q: P) -> P {
+        dw_over_q(dim, q)
     }
 
     #[inline(always)]

@@ -11,6 +11,7 @@
 pub mod terms;
 
 use crate::kernel::{GradConsts, Kernel};
+use crate::lanes::Real;
 use crate::neighbours::{Domain, NeighbourList};
 
 /// η² = `ETA2_FACTOR`·h², the regulariser of (2.45), (4.42) and (C.1).
@@ -18,17 +19,40 @@ pub const ETA2_FACTOR: f64 = 0.01;
 
 /// The geometry of one pair (i, j): `x_ij = x_i − x_j`, `r_ij = |x_ij|`, `r2 = x_ij·x_ij` and
 /// `∇_i W_ij`. The kernel value `w_ij` is computed only where a term needs it ([`Pair::full`]).
+/// `R` = [`crate::lanes::Lanes`]: L pairs of one particle i side by side ([`Pair::lanes`]).
 #[derive(Clone, Copy, Debug)]
-pub struct Pair<const D: usize> {
-    /// The source particle (for a mirror image: the particle it images).
+pub struct Pair<const D: usize, R = f64> {
+    /// The source particle (for a mirror image: the particle it images; `usize::MAX` for
+    /// pairs in lanes, whose j's their pass keeps).
     pub j: usize,
-    pub x_ij: [f64; D],
-    pub r2: f64,
-    pub r_ij: f64,
+    pub x_ij: [R; D],
+    pub r2: R,
+    pub r_ij: R,
     /// W_ij; NaN unless the pair was made by [`Pair::full`], so that a term that reads it by
     /// mistake poisons its sum (and the stability guard stops the run) instead of reading 0.
-    pub w_ij: f64,
-    pub grad_w_ij: [f64; D],
+    pub w_ij: R,
+    pub grad_w_ij: [R; D],
+}
+
+impl<const D: usize, R: Real> Pair<D, R> {
+    /// L pairs side by side with their gradients: [`Pair::new_with`] lane by lane, bit for
+    /// bit (`Kernel::grad_lanes`).
+    #[inline(always)]
+    pub fn lanes<K: Kernel<D>, const L: usize>(kernel: &K, gc: &GradConsts, x_ij: [R; D]) -> Self
+    where
+        R: crate::lanes::Pack<L>,
+    {
+        let r2 = dot(&x_ij, &x_ij);
+        let r_ij = Real::sqrt(r2);
+        Pair {
+            j: usize::MAX,
+            x_ij,
+            r2,
+            r_ij,
+            w_ij: Real::splat(f64::NAN),
+            grad_w_ij: kernel.grad_lanes::<L, R>(&x_ij, r_ij, gc),
+        }
+    }
 }
 
 impl<const D: usize> Pair<D> {
@@ -112,10 +136,23 @@ impl<'a, K: Kernel<D>, const D: usize> Neighbours<'a, K, D> {
         }
     }
 
+    /// x_i − x_j through the domain's (periodic) separation.
     #[inline(always)]
-    fn x_ij(&self, i: usize, j: usize) -> [f64; D] {
+    pub fn x_ij(&self, i: usize, j: usize) -> [f64; D] {
         self.domain
             .separation(&self.positions[i], &self.positions[j])
+    }
+
+    /// The kernel support squared: the pair sources keep the pairs with r² below it.
+    #[inline(always)]
+    pub fn support2(&self) -> f64 {
+        self.r2_max
+    }
+
+    /// The kernel's h-only factors of ∇W ([`Pair::new_with`], [`Pair::lanes`]).
+    #[inline(always)]
+    pub fn grad_consts(&self) -> &GradConsts {
+        &self.gc
     }
 
     /// The pairs (i, j ≠ i) within the support, with their gradients.
@@ -186,15 +223,15 @@ impl<K: Kernel<D>, const D: usize, const VALUE: bool> Iterator for PairIter<'_, 
 }
 
 #[inline(always)]
-pub fn dot<const D: usize>(a: &[f64; D], b: &[f64; D]) -> f64 {
-    let mut s = 0.0;
+pub fn dot<R: Real, const D: usize>(a: &[R; D], b: &[R; D]) -> R {
+    let mut s = R::splat(0.0);
     for k in 0..D {
-        s += a[k] * b[k];
+        s = s + a[k] * b[k];
     }
     s
 }
 
 #[inline(always)]
-pub fn sub<const D: usize>(a: &[f64; D], b: &[f64; D]) -> [f64; D] {
+pub fn sub<R: Real, const D: usize>(a: &[R; D], b: &[R; D]) -> [R; D] {
     std::array::from_fn(|k| a[k] - b[k])
 }

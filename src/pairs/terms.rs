@@ -11,6 +11,7 @@
 //! `∇_i W_ij = (x_ij/r_ij) ∂W/∂r` (4.22).
 
 use super::{dot, Pair};
+use crate::lanes::Real;
 
 // --- Summation sums --------------------------------------------------------------------
 
@@ -29,8 +30,8 @@ pub trait PressureForm: Copy + Default + Send + Sync + 'static {
     /// The per-particle factor of the form (P/ρ² or P/ρ), computed once per particle by the
     /// rate loops.
     fn factor(p: f64, rho: f64) -> f64;
-    /// c_ij from the two factors.
-    fn combine(f_i: f64, f_j: f64) -> f64;
+    /// c_ij from the two factors (one pair's, or lanes of pairs').
+    fn combine<R: Real>(f_i: R, f_j: R) -> R;
     #[inline(always)]
     fn coeff(p_i: f64, rho_i: f64, p_j: f64, rho_j: f64) -> f64 {
         Self::combine(Self::factor(p_i, rho_i), Self::factor(p_j, rho_j))
@@ -47,7 +48,7 @@ impl PressureForm for Symmetric {
         p / (rho * rho)
     }
     #[inline(always)]
-    fn combine(f_i: f64, f_j: f64) -> f64 {
+    fn combine<R: Real>(f_i: R, f_j: R) -> R {
         -(f_i + f_j)
     }
 }
@@ -62,7 +63,7 @@ impl PressureForm for Printed242 {
         p / rho
     }
     #[inline(always)]
-    fn combine(f_i: f64, f_j: f64) -> f64 {
+    fn combine<R: Real>(f_i: R, f_j: R) -> R {
         -(f_i - f_j)
     }
 }
@@ -76,7 +77,7 @@ impl PressureForm for PrintedD2 {
         p / (rho * rho)
     }
     #[inline(always)]
-    fn combine(f_i: f64, f_j: f64) -> f64 {
+    fn combine<R: Real>(f_i: R, f_j: R) -> R {
         f_i + f_j
     }
 }
@@ -84,12 +85,12 @@ impl PressureForm for PrintedD2 {
 /// The pressure pair term from the two per-particle factors of the form `P`
 /// ([`PressureForm::factor`]): m_j c_ij ∇_i W_ij, bit for bit [`pressure_acceleration`].
 #[inline(always)]
-pub fn pressure_acceleration_factors<P: PressureForm, const D: usize>(
-    m_j: f64,
-    f_i: f64,
-    f_j: f64,
-    pair: &Pair<D>,
-) -> [f64; D] {
+pub fn pressure_acceleration_factors<P: PressureForm, R: Real, const D: usize>(
+    m_j: R,
+    f_i: R,
+    f_j: R,
+    pair: &Pair<D, R>,
+) -> [R; D] {
     let c = P::combine(f_i, f_j);
     pair.grad_w_ij.map(|g| m_j * c * g)
 }
@@ -104,7 +105,12 @@ pub fn pressure_acceleration<P: PressureForm, const D: usize>(
     rho_j: f64,
     pair: &Pair<D>,
 ) -> [f64; D] {
-    pressure_acceleration_factors::<P, D>(m_j, P::factor(p_i, rho_i), P::factor(p_j, rho_j), pair)
+    pressure_acceleration_factors::<P, f64, D>(
+        m_j,
+        P::factor(p_i, rho_i),
+        P::factor(p_j, rho_j),
+        pair,
+    )
 }
 
 /// The grad-h pressure pair term (dissertation 2.36–2.40; Springel & Hernquist 2002, Price
@@ -147,32 +153,31 @@ pub struct ArtificialViscosity {
 /// prediction).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub fn artificial_viscosity<const D: usize>(
+pub fn artificial_viscosity<R: Real, const D: usize>(
     av: &ArtificialViscosity,
     h: f64,
     eta2: f64,
-    m_j: f64,
-    v_ij: &[f64; D],
-    c_bar: f64,
-    rho_bar: f64,
-    pair: &Pair<D>,
-) -> [f64; D] {
+    m_j: R,
+    v_ij: &[R; D],
+    c_bar: R,
+    rho_bar: R,
+    pair: &Pair<D, R>,
+) -> [R; D] {
     let vx = dot(v_ij, &pair.x_ij);
     // One division: φ = h v·x/(r² + η²) and Π = (∓α c̄ φ + β φ²)/ρ̄ from 1/((r² + η²) ρ̄).
-    let inv = 1.0 / ((pair.r2 + eta2) * rho_bar);
-    let phi_over_rho = h * vx * inv;
+    let inv = R::splat(1.0) / ((pair.r2 + R::splat(eta2)) * rho_bar);
+    let phi_over_rho = R::splat(h) * vx * inv;
     let phi = phi_over_rho * rho_bar;
     let alpha = match av.sign {
         ViscositySign::Dissipative => -av.alpha,
         ViscositySign::Printed => av.alpha,
     };
-    let pi_ij = (alpha * c_bar + av.beta * phi) * phi_over_rho;
+    let pi_ij = (R::splat(alpha) * c_bar + R::splat(av.beta) * phi) * phi_over_rho;
     // Only approaching pairs (v·x < 0) are viscous; the others give +0 exactly. A mask of the
     // bits, not a branch: the sign of v·x is a coin toss from pair to pair, and a branch on it
     // was mispredicted about half the time.
-    let keep = if vx < 0.0 { u64::MAX } else { 0 };
-    pair.grad_w_ij
-        .map(|g| f64::from_bits((-(m_j * pi_ij * g)).to_bits() & keep))
+    let keep = vx.lt(R::splat(0.0));
+    pair.grad_w_ij.map(|g| (-(m_j * pi_ij * g)).keep(keep))
 }
 
 /// The laminar-viscosity pair term of dv_i/dt (Cleary & Monaghan 1999, dissertation 3.31, in
@@ -227,7 +232,7 @@ pub fn concentration_gradient<const D: usize>(
 
 /// The continuity pair term dρ_i/dt ∋ m_j v_ij·∇_i W_ij (2.50).
 #[inline(always)]
-pub fn continuity<const D: usize>(m_j: f64, v_ij: &[f64; D], pair: &Pair<D>) -> f64 {
+pub fn continuity<R: Real, const D: usize>(m_j: R, v_ij: &[R; D], pair: &Pair<D, R>) -> R {
     m_j * dot(v_ij, &pair.grad_w_ij)
 }
 
@@ -237,13 +242,13 @@ pub fn continuity<const D: usize>(m_j: f64, v_ij: &[f64; D], pair: &Pair<D>) -> 
 /// (Fourtakas et al. 2019) or less the renormalised-gradient part (Antuono et al. 2010): see
 /// [`crate::physics::DensityDiffusion`]. `coeff` = δ h c0.
 #[inline(always)]
-pub fn density_diffusion<const D: usize>(
-    coeff: f64,
-    vol_j: f64,
-    psi_ij: f64,
-    pair: &Pair<D>,
+pub fn density_diffusion<R: Real, const D: usize>(
+    coeff: R,
+    vol_j: R,
+    psi_ij: R,
+    pair: &Pair<D, R>,
     eta2: f64,
-) -> f64 {
+) -> R {
     coeff * psi_ij * cleary_monaghan(ClearyMonaghan::Correct, vol_j, pair, eta2)
 }
 
@@ -312,15 +317,17 @@ pub enum ClearyMonaghan {
 /// `2 w_j (x_ij·∇_i W_ij)/(r_ij² + η²)`, or without the 2 as printed. `w_j` = V_j for ∇²f and
 /// V_j/ρ for ∇·(∇P/ρ) — the PPE coefficient of (C.1) ([`crate::implicit`]).
 #[inline(always)]
-pub fn cleary_monaghan<const D: usize>(
+pub fn cleary_monaghan<R: Real, const D: usize>(
     variant: ClearyMonaghan,
-    w_j: f64,
-    pair: &Pair<D>,
+    w_j: R,
+    pair: &Pair<D, R>,
     eta2: f64,
-) -> f64 {
+) -> R {
+    let xg = dot(&pair.x_ij, &pair.grad_w_ij);
+    let den = pair.r2 + R::splat(eta2);
     match variant {
-        ClearyMonaghan::Correct => 2.0 * w_j * dot(&pair.x_ij, &pair.grad_w_ij) / (pair.r2 + eta2),
-        ClearyMonaghan::Printed => w_j * dot(&pair.x_ij, &pair.grad_w_ij) / (pair.r2 + eta2),
+        ClearyMonaghan::Correct => R::splat(2.0) * w_j * xg / den,
+        ClearyMonaghan::Printed => w_j * xg / den,
     }
 }
 

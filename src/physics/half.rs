@@ -25,10 +25,13 @@
 
 use super::rates::{continuity_of, particle_factors, Rates};
 use super::{PairParams, Symmetric, Tait};
-use crate::kernel::Kernel;
+use crate::kernel::{GradConsts, Kernel};
+#[cfg(test)]
+use crate::lanes::Lanes;
+use crate::lanes::{Pack, Pack4};
 use crate::neighbours::{Domain, NeighbourList};
 use crate::pairs::terms;
-use crate::pairs::{sub, Neighbours};
+use crate::pairs::{dot, Neighbours, Pair};
 use crate::particles::Particles;
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
@@ -72,6 +75,9 @@ pub struct HalfScratch {
     pub busy_total: Duration,
     pub wall_total: Duration,
     pub capacity: Duration,
+    /// Pairs per pack (tests: 1, the pairs one at a time; else [`LANES`]).
+    #[cfg(test)]
+    pub lanes: Option<usize>,
     /// The upper rows: for each fluid particle i, the j > i of its row of the neighbour list,
     /// in the list's order (so the sums are those of a pass over the whole rows that skips
     /// j ≤ i, bit for bit), renewed when the list is rebuilt.
@@ -122,6 +128,173 @@ impl Upper {
     #[inline(always)]
     fn of(&self, i: usize) -> &[u32] {
         &self.indices[self.offsets[i]..self.offsets[i + 1]]
+    }
+}
+
+/// The pairs evaluated side by side ([`crate::lanes`]): four f64 lanes, one AVX2 register.
+pub const LANES: usize = 4;
+
+/// What a chunk's rows read: the particles' fields and factors, the pass's constants.
+struct Row<'x, K, Dd> {
+    kernel: &'x K,
+    gc: GradConsts,
+    vel: &'x [[f64; 2]],
+    rho: &'x [f64],
+    mass: &'x [f64],
+    press: &'x [f64],
+    sound: &'x [f64],
+    vol: &'x [f64],
+    n_fluid: usize,
+    prm: &'x PairParams,
+    dd: Dd,
+    coeff: f64,
+}
+
+impl<K: Kernel<2>, Dd: super::DensityDiffusion<2>> Row<'_, K, Dd> {
+    /// The chunk [a, b)'s rows into its buffer (which starts at particle a): each row's
+    /// partners within the support in packs of L, the last pack padded with copies of its
+    /// first pair (computed, not added).
+    #[inline(always)]
+    fn chunk<const L: usize, P: Pack<L>, const FS: bool>(
+        &self,
+        src: &Neighbours<'_, K, 2>,
+        upper: &Upper,
+        a: usize,
+        b: usize,
+        buf: &mut [Slot<2>],
+    ) {
+        let r2_max = src.support2();
+        for i in a..b {
+            // Particle i's slot in registers over its row: its partners are j > i, so no
+            // pair of the row writes it (the same sums in the same order as adding in
+            // place, without a store and reload per pair).
+            let mut si = buf[i - a];
+            let (mut js, mut xs, mut m) = ([0usize; L], [[0.0; 2]; L], 0);
+            for &j in upper.of(i) {
+                let j = j as usize;
+                let x = src.x_ij(i, j);
+                if dot(&x, &x) < r2_max {
+                    (js[m], xs[m]) = (j, x);
+                    m += 1;
+                    if m == L {
+                        self.pack::<L, P, FS>(i, &js, &xs, L, &mut si, buf, a);
+                        m = 0;
+                    }
+                }
+            }
+            if m > 0 {
+                for l in m..L {
+                    (js[l], xs[l]) = (js[0], xs[0]);
+                }
+                self.pack::<L, P, FS>(i, &js, &xs, m, &mut si, buf, a);
+            }
+            buf[i - a] = si;
+        }
+    }
+
+    /// The pairs (i, js[l]) at x_ij = xs[l], l < m, added to i's slot `si` and to each fluid
+    /// j's slot, pair by pair in the row's order; the terms computed in L lanes.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn pack<const L: usize, P: Pack<L>, const FS: bool>(
+        &self,
+        i: usize,
+        js: &[usize; L],
+        xs: &[[f64; 2]; L],
+        m: usize,
+        si: &mut Slot<2>,
+        buf: &mut [Slot<2>],
+        a: usize,
+    ) {
+        const D: usize = 2;
+        let (vi, rhoi, fi, ci, mi) = (
+            &self.vel[i],
+            self.rho[i],
+            self.press[i],
+            self.sound[i],
+            self.mass[i],
+        );
+        let at = |f: &[f64]| P::from_fn(|l| f[js[l]]);
+        let s = P::splat;
+        let x: [P; D] = std::array::from_fn(|k| P::from_fn(|l| xs[l][k]));
+        let p = Pair::lanes::<K, L>(self.kernel, &self.gc, x);
+        let vij: [P; D] = std::array::from_fn(|k| s(vi[k]) - P::from_fn(|l| self.vel[js[l]][k]));
+        let (mj, rhoj) = (at(self.mass), at(self.rho));
+        let fluid: [bool; L] = std::array::from_fn(|l| js[l] < self.n_fluid);
+        // Per unit mass: the continuity term, the pressure term, the viscous term.
+        let cont = terms::continuity(s(1.0), &vij, &p);
+        let dp = terms::pressure_acceleration_factors::<Symmetric, P, D>(
+            s(1.0),
+            s(fi),
+            at(self.press),
+            &p,
+        );
+        let cbar = s(0.5) * (s(ci) + at(self.sound));
+        let rhobar = s(0.5) * (s(rhoi) + rhoj);
+        let mut dv = terms::artificial_viscosity(
+            &self.prm.av,
+            self.prm.h,
+            self.prm.eta2,
+            s(1.0),
+            &vij,
+            cbar,
+            rhobar,
+            &p,
+        );
+        if FS {
+            // No viscous term with a free-slip wall particle: exactly +0.
+            let keep = P::mask(fluid);
+            dv = dv.map(|d| d.keep(keep));
+        }
+        let arr = |v: [P; D]| v.map(P::to_array);
+        let (mdp, mdv, mcont) = (
+            arr(dp.map(|d| mj * d)),
+            arr(dv.map(|d| mj * d)),
+            (mj * cont).to_array(),
+        );
+        let (idp, idv, icont) = (
+            arr(dp.map(|d| s(mi) * d)),
+            arr(dv.map(|d| s(mi) * d)),
+            (s(mi) * cont).to_array(),
+        );
+        // The Cleary–Monaghan factor x_ij·∇_i W_ij/(r² + η²) is symmetric; ψ is taken from
+        // each side (Fourtakas' ψ_ji ≠ −ψ_ij beyond first order). A wall lane reads ψ of
+        // (i, i) (its value is not added: the diffusion acts between fluid particles).
+        let (diff_i, diff_j) = if Dd::ON {
+            let lap = terms::density_diffusion(s(self.coeff), s(1.0), s(1.0), &p, self.prm.eta2);
+            let jd: [usize; L] = std::array::from_fn(|l| if fluid[l] { js[l] } else { i });
+            let (psi_ij, psi_ji) = self.dd.psi_pair_lanes::<L, P>(i, &jd, rhoi, rhoj, &p.x_ij);
+            (
+                (lap * psi_ij * at(self.vol)).to_array(),
+                (lap * psi_ji * s(self.vol[i])).to_array(),
+            )
+        } else {
+            ([0.0; L], [0.0; L])
+        };
+        for l in 0..m {
+            for k in 0..D {
+                si.acc[k] += mdp[k][l];
+                si.visc[k] += mdv[k][l];
+            }
+            si.cont += mcont[l];
+            if Dd::ON && fluid[l] {
+                si.diff += diff_i[l];
+            }
+            if !fluid[l] {
+                continue;
+            }
+            // Particle j's side: ∇_j W_ji = −∇_i W_ij, v_ji·∇_j W_ji = v_ij·∇_i W_ij, the
+            // pressure and viscous coefficients symmetric in (i, j).
+            let sj = &mut buf[js[l] - a];
+            for k in 0..D {
+                sj.acc[k] -= idp[k][l];
+                sj.visc[k] -= idv[k][l];
+            }
+            sj.cont += icont[l];
+            if Dd::ON {
+                sj.diff += diff_j[l];
+            }
+        }
     }
 }
 
@@ -225,6 +398,22 @@ pub fn pair_rates_half<K, Dd, const FS: bool>(
     scratch.bufs.resize_with(n_chunks, Vec::new);
     scratch.busy.resize(n_chunks, Duration::ZERO);
     let hi = &scratch.hi;
+    #[cfg(test)]
+    let lanes = scratch.lanes;
+    let row = Row {
+        kernel,
+        gc: *src.grad_consts(),
+        vel,
+        rho,
+        mass,
+        press,
+        sound,
+        vol,
+        n_fluid,
+        prm,
+        dd,
+        coeff,
+    };
     let wall = Instant::now();
     // One chunk per job (`with_max_len(1)`, see [`super::PAIR_JOB`]).
     scratch
@@ -238,62 +427,13 @@ pub fn pair_rates_half<K, Dd, const FS: bool>(
             let (a, b) = (c * len, ((c + 1) * len).min(n_fluid));
             buf.clear();
             buf.resize(hi[c] - a, Slot::default());
-            for i in a..b {
-                let (vi, rhoi, fi, ci, mi) = (&vel[i], rho[i], press[i], sound[i], mass[i]);
-                // Particle i's slot in registers over its row: its partners are j > i, so no
-                // pair of the row writes it (the same sums in the same order as adding in
-                // place, without a store and reload per pair).
-                let mut si = buf[i - a];
-                for p in src.pairs_among(i, upper.of(i)) {
-                    let j = p.j;
-                    let mj = mass[j];
-                    let vij = sub(vi, &vel[j]);
-                    // Per unit mass: the continuity term, the pressure term, the viscous term.
-                    let cont = terms::continuity(1.0, &vij, &p);
-                    let dp =
-                        terms::pressure_acceleration_factors::<Symmetric, D>(1.0, fi, press[j], &p);
-                    let fluid_j = j < n_fluid;
-                    let dv = if !FS || fluid_j {
-                        let cbar = 0.5 * (ci + sound[j]);
-                        let rhobar = 0.5 * (rhoi + rho[j]);
-                        terms::artificial_viscosity(
-                            &prm.av, prm.h, prm.eta2, 1.0, &vij, cbar, rhobar, &p,
-                        )
-                    } else {
-                        [0.0; D]
-                    };
-                    for k in 0..D {
-                        si.acc[k] += mj * dp[k];
-                        si.visc[k] += mj * dv[k];
-                    }
-                    si.cont += mj * cont;
-                    let (lap_ij, psi_ji) = if Dd::ON && fluid_j {
-                        // The Cleary–Monaghan factor x_ij·∇_i W_ij/(r² + η²) is symmetric; ψ
-                        // is taken from each side (Fourtakas' ψ_ji ≠ −ψ_ij beyond first order).
-                        let lap = terms::density_diffusion(coeff, 1.0, 1.0, &p, prm.eta2);
-                        let (psi_ij, psi_ji) = dd.psi_pair(i, j, rhoi, rho[j], &p.x_ij);
-                        si.diff += lap * psi_ij * vol[j];
-                        (lap, psi_ji)
-                    } else {
-                        (0.0, 0.0)
-                    };
-                    if !fluid_j {
-                        continue;
-                    }
-                    // Particle j's side: ∇_j W_ji = −∇_i W_ij, v_ji·∇_j W_ji = v_ij·∇_i W_ij,
-                    // the pressure and viscous coefficients symmetric in (i, j).
-                    let sj = &mut buf[j - a];
-                    for k in 0..D {
-                        sj.acc[k] -= mi * dp[k];
-                        sj.visc[k] -= mi * dv[k];
-                    }
-                    sj.cont += mi * cont;
-                    if Dd::ON {
-                        sj.diff += lap_ij * psi_ji * vol[i];
-                    }
-                }
-                buf[i - a] = si;
+            #[cfg(test)]
+            if lanes == Some(1) {
+                row.chunk::<1, Lanes<1>, FS>(&src, upper, a, b, buf);
+                *busy = start.elapsed();
+                return;
             }
+            row.chunk::<LANES, Pack4, FS>(&src, upper, a, b, buf);
             *busy = start.elapsed();
         });
     let wall = wall.elapsed();

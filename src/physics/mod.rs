@@ -19,6 +19,7 @@ pub mod rates;
 /// on it: each particle's slot is written by one job.
 pub const PAIR_JOB: usize = 512;
 
+use crate::lanes::{Pack, Real};
 use serde::{Deserialize, Serialize};
 
 /// x^e by repeated multiplication ([`powi`], a few ulps) when e is a small integer — γ = 7 and
@@ -146,6 +147,23 @@ pub trait DensityDiffusion<const D: usize>: Copy + Send + Sync {
             self.psi(j, i, rho_j, rho_i, &x_ji),
         )
     }
+    /// [`Self::psi_pair`] for the pairs (i, j_l) of L lanes, bit for bit lane by lane (by
+    /// default it is called lane by lane).
+    #[inline(always)]
+    fn psi_pair_lanes<const L: usize, P: Pack<L>>(
+        &self,
+        i: usize,
+        j: &[usize; L],
+        rho_i: f64,
+        rho_j: P,
+        x_ij: &[P; D],
+    ) -> (P, P) {
+        let (rho_j, x) = (rho_j.to_array(), x_ij.map(P::to_array));
+        let p: [(f64, f64); L] = std::array::from_fn(|l| {
+            self.psi_pair(i, j[l], rho_i, rho_j[l], &std::array::from_fn(|k| x[k][l]))
+        });
+        (P::from_fn(|l| p[l].0), P::from_fn(|l| p[l].1))
+    }
 }
 
 /// No density diffusion.
@@ -180,6 +198,18 @@ impl<const D: usize> DensityDiffusion<D> for MolteniColagrossi {
     fn psi(&self, _: usize, _: usize, rho_i: f64, rho_j: f64, _: &[f64; D]) -> f64 {
         rho_i - rho_j
     }
+    #[inline(always)]
+    fn psi_pair_lanes<const L: usize, P: Pack<L>>(
+        &self,
+        _: usize,
+        _: &[usize; L],
+        rho_i: f64,
+        rho_j: P,
+        _: &[P; D],
+    ) -> (P, P) {
+        let rho_i = P::splat(rho_i);
+        (rho_i - rho_j, rho_j - rho_i)
+    }
 }
 
 /// Fourtakas et al. 2019 (Comput. Fluids 190:346; DualSPHysics' "DDT2"): ψ_ij = (ρ_i − ρ_j) −
@@ -212,12 +242,38 @@ impl<const D: usize> DensityDiffusion<D> for Fourtakas<D> {
     /// and odd parts give (1 + a)^e − 1 and (1 − a)^e − 1 together ([`PowM1::eval_pair`]).
     #[inline(always)]
     fn psi_pair(&self, _: usize, _: usize, rho_i: f64, rho_j: f64, x_ij: &[f64; D]) -> (f64, f64) {
-        let gz: f64 = (0..D).map(|k| self.g_over_b[k] * x_ij[k]).sum();
-        let (up, down) = self.hydro.eval_pair(gz);
-        (
-            rho_i - rho_j - self.rho0 * up,
-            rho_j - rho_i - self.rho0 * down,
-        )
+        let (up, down) = self.hydro.eval_pair(self.gz(x_ij));
+        self.psi_both(rho_i, rho_j, up, down)
+    }
+    #[inline(always)]
+    fn psi_pair_lanes<const L: usize, P: Pack<L>>(
+        &self,
+        _: usize,
+        _: &[usize; L],
+        rho_i: f64,
+        rho_j: P,
+        x_ij: &[P; D],
+    ) -> (P, P) {
+        let (up, down) = self.hydro.eval_pair_lanes::<L, P>(self.gz(x_ij));
+        self.psi_both(P::splat(rho_i), rho_j, up, down)
+    }
+}
+
+impl<const D: usize> Fourtakas<D> {
+    /// a = ρ0 g·x_ij/B, summed as `psi`'s iterator sum does (its first term exact).
+    #[inline(always)]
+    fn gz<R: Real>(&self, x_ij: &[R; D]) -> R {
+        let mut s = R::splat(self.g_over_b[0]) * x_ij[0];
+        for k in 1..D {
+            s = s + R::splat(self.g_over_b[k]) * x_ij[k];
+        }
+        s
+    }
+    /// (ψ_ij, ψ_ji) from the two sides' hydrostatic series.
+    #[inline(always)]
+    fn psi_both<R: Real>(&self, rho_i: R, rho_j: R, up: R, down: R) -> (R, R) {
+        let rho0 = R::splat(self.rho0);
+        (rho_i - rho_j - rho0 * up, rho_j - rho_i - rho0 * down)
     }
 }
 
@@ -253,8 +309,8 @@ impl PowM1 {
     /// C(e,3)a³ + C(e,5)a⁵, each by Horner's rule in a². At −a the odd part is exactly the
     /// negative and the even part the same.
     #[inline(always)]
-    fn parts(&self, a: f64) -> (f64, f64) {
-        let [b1, b2, b3, b4, b5, b6] = self.b;
+    fn parts<R: Real>(&self, a: R) -> (R, R) {
+        let [b1, b2, b3, b4, b5, b6] = self.b.map(R::splat);
         let a2 = a * a;
         (
             a2 * (b2 + a2 * (b4 + a2 * b6)),
@@ -283,6 +339,27 @@ impl PowM1 {
         } else {
             (self.eval(a), self.eval(-a))
         }
+    }
+
+    /// [`Self::eval_pair`] in L lanes, bit for bit lane by lane: the series in every lane,
+    /// then the rare lane beyond it (|a| ≥ 10⁻³) by [`Self::eval`].
+    #[inline(always)]
+    pub fn eval_pair_lanes<const L: usize, P: Pack<L>>(&self, a: P) -> (P, P) {
+        let (even, odd) = self.parts(a);
+        let (up, down) = (even + odd, even - odd);
+        // The series' lanes: |a| < 10⁻³, false for a NaN (as in `eval_pair`).
+        let inside = a.to_array().map(|a| a.abs() < 1e-3);
+        if inside.iter().all(|&i| i) {
+            return (up, down);
+        }
+        let al = a.to_array();
+        let (mut u, mut d) = (up.to_array(), down.to_array());
+        for l in 0..L {
+            if !inside[l] {
+                (u[l], d[l]) = (self.eval(al[l]), self.eval(-al[l]));
+            }
+        }
+        (P::from_array(u), P::from_array(d))
     }
 }
 
@@ -531,6 +608,85 @@ mod tests {
                 "a = {a}: {second:e} vs {want:e}"
             );
         }
+    }
+
+    /// The series in lanes (`PowM1::eval_pair_lanes`, the half pass's Fourtakas term four
+    /// pairs at once) is `eval_pair` lane by lane, bit for bit, for packs wholly inside the
+    /// series' range and for packs with lanes beyond it (|a| ≥ 10⁻³, by `eval`), and each
+    /// model's `psi_pair_lanes` is its `psi_pair` lane by lane.
+    #[test]
+    fn the_diffusion_terms_in_lanes_are_their_pairs_lane_by_lane() {
+        use super::{Antuono, DensityDiffusion, Fourtakas, MolteniColagrossi, PowM1};
+        use crate::lanes::{Lanes, Pack, Pack4};
+        fn series<P: Pack<4>>() -> usize {
+            let s = PowM1::new(1.0 / 7.0);
+            let mut beyond = 0;
+            for k in 0..200 {
+                let a: [f64; 4] = std::array::from_fn(|l| {
+                    let t = ((4 * k + l) as f64 * 0.61).sin();
+                    if k % 3 == 0 && l == 2 {
+                        3e-3 * t
+                    } else {
+                        9e-4 * t
+                    }
+                });
+                let (u, d) = s.eval_pair_lanes::<4, P>(P::from_array(a));
+                let (u, d) = (u.to_array(), d.to_array());
+                for l in 0..4 {
+                    let (wu, wd) = s.eval_pair(a[l]);
+                    assert_eq!(
+                        (u[l].to_bits(), d[l].to_bits()),
+                        (wu.to_bits(), wd.to_bits()),
+                        "a = {}",
+                        a[l]
+                    );
+                    beyond += (a[l].abs() >= 1e-3) as usize;
+                }
+            }
+            beyond
+        }
+        fn model<M: DensityDiffusion<2>, P: Pack<4>>(m: &M) {
+            for k in 0..50 {
+                let f = |o: f64| ((k as f64 + o) * 0.83).sin();
+                let x = [
+                    P::from_fn(|l| 0.02 * f(l as f64)),
+                    P::from_fn(|l| 0.02 * f(l as f64 + 0.5)),
+                ];
+                let rj = P::from_fn(|l| 1000.0 + 3.0 * f(2.0 * l as f64));
+                let j = [1, 0, 1, 0];
+                let (pij, pji) = m.psi_pair_lanes::<4, P>(0, &j, 1001.5, rj, &x);
+                let (pij, pji, rj) = (pij.to_array(), pji.to_array(), rj.to_array());
+                let xa = x.map(P::to_array);
+                for l in 0..4 {
+                    let (a, b) = m.psi_pair(0, j[l], 1001.5, rj[l], &[xa[0][l], xa[1][l]]);
+                    assert_eq!(
+                        (pij[l].to_bits(), pji[l].to_bits()),
+                        (a.to_bits(), b.to_bits())
+                    );
+                }
+            }
+        }
+        let (b1, b2) = (series::<Lanes<4>>(), series::<Pack4>());
+        println!("series in lanes: {b1} and {b2} of 800 lanes beyond the series' range, every lane bit for bit");
+        assert!(b1 > 50 && b1 == b2);
+        let g_over_b = [0.0, -1000.0 * 9.81 / (1000.0 * 20.0 * 20.0 / 7.0)];
+        let f = Fourtakas::<2> {
+            coeff: 0.1,
+            rho0: 1000.0,
+            g_over_b,
+            hydro: PowM1::new(1.0 / 7.0),
+        };
+        let grad = [[0.3, -2.0], [1.1, 0.4]];
+        let a = Antuono::<2> {
+            coeff: 0.1,
+            grad: &grad,
+        };
+        let m = MolteniColagrossi { coeff: 0.1 };
+        model::<_, Lanes<4>>(&f);
+        model::<_, Pack4>(&f);
+        model::<_, Pack4>(&a);
+        model::<_, Pack4>(&m);
+        model::<_, Lanes<4>>(&m);
     }
 
     /// `psi_pair` is (ψ_ij, ψ_ji) of `psi` for every model, bit for bit: Fourtakas' shared

@@ -121,7 +121,7 @@ pub fn pair_rates<
                         diff += terms::density_diffusion(coeff, vol[j], psi, &p, prm.eta2);
                     }
                 }
-                let dp = terms::pressure_acceleration_factors::<P, D>(mj, fi, press[j], &p);
+                let dp = terms::pressure_acceleration_factors::<P, f64, D>(mj, fi, press[j], &p);
                 for k in 0..D {
                     acc[k] += dp[k];
                 }

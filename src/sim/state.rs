@@ -1992,6 +1992,59 @@ mod tests {
         }
     }
 
+    /// The half pass evaluates a row's pairs four at a time in lanes (`physics::half::LANES`,
+    /// one AVX register where the build targets AVX): its rates are those of the same pass
+    /// with one pair at a time, bit for bit, since each lane does the scalar operations in
+    /// their order and the sums stay pair by pair. The cases: bounded dynamic walls without
+    /// and with each diffusion model, the Buchner tank's free-slip walls (no viscous term
+    /// with a wall lane), and each radial kernel (Wendland's w′/q in lanes, the others lane
+    /// by lane); rows of any length, so every pack size from 1 to 4 of the last pack.
+    #[test]
+    fn the_half_pass_in_lanes_is_its_pairs_one_at_a_time_bit_for_bit() {
+        let kernels: [&[&str]; 5] = [
+            &["particles.kernel=\"wendland-c2\""],
+            &["particles.kernel=\"cubic-spline\""],
+            &["particles.kernel=\"quintic-spline\""],
+            &["particles.kernel=\"lucy\""],
+            &["particles.kernel=\"gaussian\""],
+        ];
+        let cases = FUSED_CASES
+            .iter()
+            .map(|(n, e)| (*n, e.to_vec()))
+            .chain(kernels.iter().map(|k| ("dam-break-dynamic", k.to_vec())));
+        for (name, extra) in cases {
+            let mut s = fused_state(name, &extra);
+            s.half_pairs.chunk = Some(97);
+            let lanes = rates_by(&mut s, Some(true));
+            s.half_pairs.lanes = Some(1);
+            let one = rates_by(&mut s, Some(true));
+            assert_eq!(s.half_pairs.fallbacks, 0, "{name}: fell back");
+            let bits = |r: &RateSet| -> Vec<u64> {
+                r.0.iter()
+                    .chain(&r.1)
+                    .flat_map(|a| a.iter().map(|x| x.to_bits()))
+                    .chain(r.2.iter().map(|x| x.to_bits()))
+                    .collect()
+            };
+            let (a, b) = (bits(&lanes), bits(&one));
+            let differ = a.iter().zip(&b).filter(|(x, y)| x != y).count();
+            let nonzero = a.iter().filter(|&&x| f64::from_bits(x) != 0.0).count();
+            println!(
+                "{name} {extra:?}: {} fluid, {differ} of {} values differ ({nonzero} nonzero)",
+                s.parts.n_fluid,
+                a.len()
+            );
+            assert!(
+                nonzero > s.parts.n_fluid,
+                "{name} {extra:?}: fewer nonzero rates than fluid particles (the wall particles' a is 0)"
+            );
+            assert_eq!(
+                differ, 0,
+                "{name} {extra:?}: lanes and pairs one at a time differ"
+            );
+        }
+    }
+
     /// The chunks' reach is found again only when the upper rows or the chunks change: kept
     /// (and the same bits) for a second evaluation on the same list; found again for another
     /// chunk length and after a rebuild of the list at moved positions, where it differs from
