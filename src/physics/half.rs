@@ -26,9 +26,7 @@
 use super::rates::{continuity_of, particle_factors, Rates};
 use super::{PairParams, Symmetric, Tait};
 use crate::kernel::{GradConsts, Kernel};
-#[cfg(test)]
-use crate::lanes::Lanes;
-use crate::lanes::{Pack, Pack4};
+use crate::lanes::Pack;
 use crate::neighbours::{Domain, NeighbourList};
 use crate::pairs::terms;
 use crate::pairs::{dot, Neighbours, Pair};
@@ -75,7 +73,7 @@ pub struct HalfScratch {
     pub busy_total: Duration,
     pub wall_total: Duration,
     pub capacity: Duration,
-    /// Pairs per pack (tests: 1, the pairs one at a time; else [`LANES`]).
+    /// Pairs per pack (tests: 1, the pairs one at a time, or 4 as arrays; else [`LANES`]).
     #[cfg(test)]
     pub lanes: Option<usize>,
     /// The upper rows: for each fluid particle i, the j > i of its row of the neighbour list,
@@ -131,8 +129,18 @@ impl Upper {
     }
 }
 
-/// The pairs evaluated side by side ([`crate::lanes`]): four f64 lanes, one AVX2 register.
+/// The pairs evaluated side by side ([`crate::lanes`]): four f64 lanes in one AVX register
+/// where the build targets AVX (`.cargo/config.toml`); else one pair at a time, since four
+/// lanes as an array of f64 compiled to slower code than the scalar pass (SSE2 has two
+/// lanes, and LLVM did not keep the array in registers).
+#[cfg(all(target_arch = "x86_64", target_feature = "avx"))]
 pub const LANES: usize = 4;
+#[cfg(all(target_arch = "x86_64", target_feature = "avx"))]
+type Wide = crate::lanes::Pack4;
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx")))]
+pub const LANES: usize = 1;
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx")))]
+type Wide = crate::lanes::Lanes<1>;
 
 /// What a chunk's rows read: the particles' fields and factors, the pass's constants.
 struct Row<'x, K, Dd> {
@@ -428,12 +436,13 @@ pub fn pair_rates_half<K, Dd, const FS: bool>(
             buf.clear();
             buf.resize(hi[c] - a, Slot::default());
             #[cfg(test)]
-            if lanes == Some(1) {
-                row.chunk::<1, Lanes<1>, FS>(&src, upper, a, b, buf);
-                *busy = start.elapsed();
-                return;
+            match lanes {
+                Some(1) => row.chunk::<1, crate::lanes::Lanes<1>, FS>(&src, upper, a, b, buf),
+                Some(4) => row.chunk::<4, crate::lanes::Lanes<4>, FS>(&src, upper, a, b, buf),
+                _ => row.chunk::<LANES, Wide, FS>(&src, upper, a, b, buf),
             }
-            row.chunk::<LANES, Pack4, FS>(&src, upper, a, b, buf);
+            #[cfg(not(test))]
+            row.chunk::<LANES, Wide, FS>(&src, upper, a, b, buf);
             *busy = start.elapsed();
         });
     let wall = wall.elapsed();

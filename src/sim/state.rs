@@ -1993,8 +1993,9 @@ mod tests {
     }
 
     /// The half pass evaluates a row's pairs four at a time in lanes (`physics::half::LANES`,
-    /// one AVX register where the build targets AVX): its rates are those of the same pass
-    /// with one pair at a time, bit for bit, since each lane does the scalar operations in
+    /// one AVX register where the build targets AVX; one at a time otherwise): its rates are
+    /// those of the same pass with one pair at a time, and with four lanes as arrays, bit for
+    /// bit, since each lane does the scalar operations in
     /// their order and the sums stay pair by pair. The cases: bounded dynamic walls without
     /// and with each diffusion model, the Buchner tank's free-slip walls (no viscous term
     /// with a wall lane), and each radial kernel (Wendland's w′/q in lanes, the others lane
@@ -2018,6 +2019,8 @@ mod tests {
             let lanes = rates_by(&mut s, Some(true));
             s.half_pairs.lanes = Some(1);
             let one = rates_by(&mut s, Some(true));
+            s.half_pairs.lanes = Some(4);
+            let arrays = rates_by(&mut s, Some(true));
             assert_eq!(s.half_pairs.fallbacks, 0, "{name}: fell back");
             let bits = |r: &RateSet| -> Vec<u64> {
                 r.0.iter()
@@ -2026,12 +2029,15 @@ mod tests {
                     .chain(r.2.iter().map(|x| x.to_bits()))
                     .collect()
             };
-            let (a, b) = (bits(&lanes), bits(&one));
+            let (a, b, c) = (bits(&lanes), bits(&one), bits(&arrays));
             let differ = a.iter().zip(&b).filter(|(x, y)| x != y).count();
+            let differ_arrays = c.iter().zip(&b).filter(|(x, y)| x != y).count();
             let nonzero = a.iter().filter(|&&x| f64::from_bits(x) != 0.0).count();
             println!(
-                "{name} {extra:?}: {} fluid, {differ} of {} values differ ({nonzero} nonzero)",
+                "{name} {extra:?}: {} fluid ({} lanes), {differ} of {} values differ from one \
+                 pair at a time, {differ_arrays} with four lanes as arrays ({nonzero} nonzero)",
                 s.parts.n_fluid,
+                crate::physics::half::LANES,
                 a.len()
             );
             assert!(
@@ -2039,7 +2045,8 @@ mod tests {
                 "{name} {extra:?}: fewer nonzero rates than fluid particles (the wall particles' a is 0)"
             );
             assert_eq!(
-                differ, 0,
+                (differ, differ_arrays),
+                (0, 0),
                 "{name} {extra:?}: lanes and pairs one at a time differ"
             );
         }
