@@ -377,6 +377,14 @@ mod tests {
                     .map(P::to_array);
                 for l in 0..4 {
                     let want = k.grad_with(&x[l], r[l], &c);
+                    if r[l] == 0.0 {
+                        // Coincident particles: +0, not −0 (0·w′/q < 0) and not NaN (0/0).
+                        assert!(
+                            want.iter().all(|g| g.to_bits() == 0),
+                            "{}: ∇W at r = 0 is {want:?}",
+                            k.name()
+                        );
+                    }
                     for a in 0..D {
                         assert_eq!(
                             got[a][l].to_bits(),
