@@ -138,9 +138,15 @@ impl<'a, K: Kernel<D>, const D: usize> Neighbours<'a, K, D> {
 
     /// x_i − x_j through the domain's (periodic) separation.
     #[inline(always)]
-    fn x_ij(&self, i: usize, j: usize) -> [f64; D] {
+    pub fn x_ij(&self, i: usize, j: usize) -> [f64; D] {
         self.domain
             .separation(&self.positions[i], &self.positions[j])
+    }
+
+    /// The kernel support squared: the pair sources keep the pairs with r² below it.
+    #[inline(always)]
+    pub fn support2(&self) -> f64 {
+        self.r2_max
     }
 
     /// The kernel's h-only factors of ∇W ([`Pair::new_with`], [`Pair::lanes`]).
@@ -152,23 +158,30 @@ impl<'a, K: Kernel<D>, const D: usize> Neighbours<'a, K, D> {
     /// The pairs (i, j ≠ i) within the support, with their gradients.
     #[inline(always)]
     pub fn pairs(&self, i: usize) -> PairIter<'_, 'a, K, D, false> {
-        PairIter(self.within(i, self.list.of(i)))
+        PairIter {
+            src: self,
+            i,
+            js: self.list.of(i).iter(),
+        }
     }
 
     /// The pairs (i, j) within the support, j = i included, with kernel values (summation
     /// sums).
     #[inline(always)]
     pub fn value_pairs(&self, i: usize) -> PairIter<'_, 'a, K, D, true> {
-        PairIter(self.within(i, self.list.of(i)))
+        PairIter {
+            src: self,
+            i,
+            js: self.list.of(i).iter(),
+        }
     }
 
-    /// The j of `js` within the support of i, with x_ij, in the order of `js`: the rows
-    /// of the list ([`Self::pairs`]), or of another list over the same positions (the half
-    /// pass's upper rows, which hold the j > i of the list's row i in its order, and make
-    /// their pairs in lanes, [`Pair::lanes`]).
+    /// The pairs (i, j) within the support for the j of `js` (j ≠ i), with their gradients:
+    /// a row of another list over the same positions (the half pass's upper rows, which hold
+    /// the j > i of the list's row i in its order).
     #[inline(always)]
-    pub fn within<'s>(&'s self, i: usize, js: &'a [u32]) -> Within<'s, 'a, K, D> {
-        Within {
+    pub fn pairs_among<'s>(&'s self, i: usize, js: &'a [u32]) -> PairIter<'s, 'a, K, D, false> {
+        PairIter {
             src: self,
             i,
             js: js.iter(),
@@ -176,53 +189,34 @@ impl<'a, K: Kernel<D>, const D: usize> Neighbours<'a, K, D> {
     }
 }
 
-/// The partners of particle i within the support ([`Neighbours::within`]): (j, x_ij) for
-/// r² below the support's square. A hand-written iterator (not a chain of adaptors), so that
-/// the skip inlines into the loops.
-pub struct Within<'s, 'a, K, const D: usize> {
+/// The pairs of particle i from [`Neighbours`]: `VALUE` = false gives [`Pair::new`] for j ≠ i,
+/// true gives [`Pair::value`] with j = i included; pairs at or beyond the support are skipped.
+/// A hand-written iterator (not a chain of adaptors), so that the skip inlines into the loops.
+pub struct PairIter<'s, 'a, K, const D: usize, const VALUE: bool> {
     src: &'s Neighbours<'a, K, D>,
     i: usize,
     js: std::slice::Iter<'a, u32>,
 }
-
-impl<K: Kernel<D>, const D: usize> Iterator for Within<'_, '_, K, D> {
-    type Item = (usize, [f64; D]);
-
-    #[inline(always)]
-    fn next(&mut self) -> Option<(usize, [f64; D])> {
-        let src = self.src;
-        for &j in self.js.by_ref() {
-            let j = j as usize;
-            let x = src.x_ij(self.i, j);
-            if dot(&x, &x) < src.r2_max {
-                return Some((j, x));
-            }
-        }
-        None
-    }
-}
-
-/// The pairs of particle i from [`Neighbours`]: `VALUE` = false gives [`Pair::new`] for j ≠ i,
-/// true gives [`Pair::value`] with j = i included; pairs at or beyond the support are skipped
-/// ([`Within`]).
-pub struct PairIter<'s, 'a, K, const D: usize, const VALUE: bool>(Within<'s, 'a, K, D>);
 
 impl<K: Kernel<D>, const D: usize, const VALUE: bool> Iterator for PairIter<'_, '_, K, D, VALUE> {
     type Item = Pair<D>;
 
     #[inline(always)]
     fn next(&mut self) -> Option<Pair<D>> {
-        let i = self.0.i;
-        for (j, x) in self.0.by_ref() {
-            if !VALUE && j == i {
+        let src = self.src;
+        for &j in self.js.by_ref() {
+            let j = j as usize;
+            if !VALUE && j == self.i {
                 continue;
             }
-            let src = self.0.src;
-            return Some(if VALUE {
-                Pair::value(src.kernel, src.h, j, x)
-            } else {
-                Pair::new_with(src.kernel, &src.gc, j, x)
-            });
+            let x = src.x_ij(self.i, j);
+            if dot(&x, &x) < src.r2_max {
+                return Some(if VALUE {
+                    Pair::value(src.kernel, src.h, j, x)
+                } else {
+                    Pair::new_with(src.kernel, &src.gc, j, x)
+                });
+            }
         }
         None
     }

@@ -29,7 +29,7 @@ use crate::kernel::{GradConsts, Kernel};
 use crate::lanes::Pack;
 use crate::neighbours::{Domain, NeighbourList};
 use crate::pairs::terms;
-use crate::pairs::{Neighbours, Pair};
+use crate::pairs::{dot, Neighbours, Pair};
 use crate::particles::Particles;
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
@@ -171,18 +171,23 @@ impl<K: Kernel<2>, Dd: super::DensityDiffusion<2>> Row<'_, K, Dd> {
         b: usize,
         buf: &mut [Slot<2>],
     ) {
+        let r2_max = src.support2();
         for i in a..b {
             // Particle i's slot in registers over its row: its partners are j > i, so no
             // pair of the row writes it (the same sums in the same order as adding in
             // place, without a store and reload per pair).
             let mut si = buf[i - a];
             let (mut js, mut xs, mut m) = ([0usize; L], [[0.0; 2]; L], 0);
-            for (j, x) in src.within(i, upper.of(i)) {
-                (js[m], xs[m]) = (j, x);
-                m += 1;
-                if m == L {
-                    self.pack::<L, P, FS>(i, &js, &xs, L, &mut si, buf, a);
-                    m = 0;
+            for &j in upper.of(i) {
+                let j = j as usize;
+                let x = src.x_ij(i, j);
+                if dot(&x, &x) < r2_max {
+                    (js[m], xs[m]) = (j, x);
+                    m += 1;
+                    if m == L {
+                        self.pack::<L, P, FS>(i, &js, &xs, L, &mut si, buf, a);
+                        m = 0;
+                    }
                 }
             }
             if m > 0 {
