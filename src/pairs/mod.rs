@@ -175,18 +175,6 @@ impl<'a, K: Kernel<D>, const D: usize> Neighbours<'a, K, D> {
             js: self.list.of(i).iter(),
         }
     }
-
-    /// The pairs (i, j) within the support for the j of `js` (j ≠ i), with their gradients:
-    /// a row of another list over the same positions (the half pass's upper rows, which hold
-    /// the j > i of the list's row i in its order).
-    #[inline(always)]
-    pub fn pairs_among<'s>(&'s self, i: usize, js: &'a [u32]) -> PairIter<'s, 'a, K, D, false> {
-        PairIter {
-            src: self,
-            i,
-            js: js.iter(),
-        }
-    }
 }
 
 /// The pairs of particle i from [`Neighbours`]: `VALUE` = false gives [`Pair::new`] for j ≠ i,

@@ -348,11 +348,11 @@ impl PowM1 {
         let (even, odd) = self.parts(a);
         let (up, down) = (even + odd, even - odd);
         // The series' lanes: |a| < 10⁻³, false for a NaN (as in `eval_pair`).
-        let inside = a.to_array().map(|a| a.abs() < 1e-3);
+        let al = a.to_array();
+        let inside = al.map(|a| a.abs() < 1e-3);
         if inside.iter().all(|&i| i) {
             return (up, down);
         }
-        let al = a.to_array();
         let (mut u, mut d) = (up.to_array(), down.to_array());
         for l in 0..L {
             if !inside[l] {
