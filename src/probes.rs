@@ -177,6 +177,47 @@ pub struct Series {
     pub gauges: Vec<(GaugeSpec, Vec<GaugeSample>)>,
 }
 
+impl Series {
+    /// The samples of the probe `name`; a name the scene has no probe of is an error naming it.
+    pub fn probe(&self, name: &str) -> crate::error::Result<&[ProbeSample]> {
+        named(
+            &self.probes,
+            |p| p.name == name,
+            "probe",
+            name,
+            "the name of one of the scene's [[probe]]s",
+        )
+    }
+
+    /// The samples of the gauge `name`; a name the scene has no gauge of is an error naming it.
+    pub fn gauge(&self, name: &str) -> crate::error::Result<&[GaugeSample]> {
+        named(
+            &self.gauges,
+            |g| g.name == name,
+            "gauge",
+            name,
+            "the name of one of the scene's [[gauge]]s",
+        )
+    }
+}
+
+fn named<'a, S, T>(
+    list: &'a [(S, Vec<T>)],
+    is: impl Fn(&S) -> bool,
+    key: &'static str,
+    name: &str,
+    expected: &'static str,
+) -> crate::error::Result<&'a [T]> {
+    list.iter()
+        .find(|(s, _)| is(s))
+        .map(|(_, rows)| rows.as_slice())
+        .ok_or_else(|| crate::error::Error::CaseField {
+            key,
+            value: name.to_string(),
+            expected,
+        })
+}
+
 /// `probe_<name>.csv`: a `#` header with the probe's position and the interpolation, then
 /// `t,pressure,velocity_x,velocity_y,fluid_fraction`.
 pub fn probe_csv(spec: &ProbeSpec, rows: &[ProbeSample]) -> String {
@@ -356,6 +397,33 @@ mod tests {
     /// error (zero for a linear field on a full symmetric support: ≤ 1e-9 relative); a gauge
     /// finds the surface within dx/2 of H (the fluid fraction crosses ½ at the lattice's edge,
     /// H, up to the kernel's discrete sum there).
+    /// A sensor is found by its name; a name the scene has none of is an error that names it.
+    #[test]
+    fn series_finds_sensors_by_name() {
+        let gauge = |name: &str| GaugeSpec {
+            name: name.into(),
+            from: [0.0, 0.0],
+            to: [0.0, 1.0],
+            every: None,
+        };
+        let sample = |height| GaugeSample {
+            height,
+            ..Default::default()
+        };
+        let s = Series {
+            probes: Vec::new(),
+            gauges: vec![
+                (gauge("a"), vec![sample(1.0)]),
+                (gauge("b"), vec![sample(2.0)]),
+            ],
+        };
+        assert_eq!(s.gauge("b").unwrap()[0].height, 2.0);
+        let e = s.gauge("c").unwrap_err().to_string();
+        assert!(e.contains("\"c\"") && e.contains("[[gauge]]"), "{e}");
+        let e = s.probe("b").unwrap_err().to_string();
+        assert!(e.contains("probe") && e.contains("[[probe]]"), "{e}");
+    }
+
     #[test]
     fn probe_and_gauge_read_still_water() {
         let (dx, h, rho0, g, depth) = (0.01, 0.013, 1000.0, 9.81, 0.3);

@@ -157,6 +157,12 @@ const REFERENCE: &[(&str, &str)] = &[
         include_str!("../verification/reference/dambreak_front_martin_moyce_1952_n2-1_jaxsph.csv"),
     ),
     (
+        "dambreak_height_martin_moyce_1952_n2-2_table6_ocellaris.csv",
+        include_str!(
+            "../verification/reference/dambreak_height_martin_moyce_1952_n2-2_table6_ocellaris.csv"
+        ),
+    ),
+    (
         "buchner2002_pressure_digitized_pysph.csv",
         include_str!("../verification/reference/buchner2002_pressure_digitized_pysph.csv"),
     ),

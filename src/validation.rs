@@ -38,17 +38,7 @@ pub fn buchner(scene: Scene, out: &Path) -> Result<BuchnerReport> {
         ..Default::default()
     };
     let s = run(scene, &opts)?;
-    let rows = s
-        .series
-        .probes
-        .iter()
-        .find(|(p, _)| p.name == "wall")
-        .map(|(_, r)| r.clone())
-        .ok_or(Error::CaseField {
-            key: "probe",
-            value: "wall".into(),
-            expected: "a [[probe]] named \"wall\" in the scene",
-        })?;
+    let rows = s.series.probe("wall")?.to_vec();
     let sph = wall_figures(&rows, ts, ps, [3.0, 5.5], 0.2);
     let exp = crate::reference::buchner_pressure()?;
     let as_samples: Vec<crate::probes::ProbeSample> = exp[0]

@@ -658,8 +658,8 @@ fn probes_and_gauges_write_csv_and_mcap() {
         ..Default::default()
     };
     let s = verisph::sim::run(scene, &opts).unwrap();
-    let (spec, probe) = &s.series.probes[0];
-    assert_eq!(spec.name, "floor");
+    // The scene's own sensors come first (the dam break's `back-wall` gauge); these by name.
+    let probe = s.series.probe("floor").unwrap();
     // t = 0 and every 2 ms to 0.05 s: 26 samples.
     assert_eq!(probe.len(), 26, "{probe:?}");
     // Each sample at the end of the first step reaching k × 2 ms (Δt ≈ 0.16 ms here).
@@ -671,7 +671,7 @@ fn probes_and_gauges_write_csv_and_mcap() {
     let p0 = probe[0].pressure;
     println!("floor probe at t = 0: {p0:.1} Pa");
     assert!((p0 - 1765.8).abs() < 0.1 * 1765.8, "{p0}");
-    let gauge = &s.series.gauges[0].1;
+    let gauge = s.series.gauge("column").unwrap();
     assert_eq!(gauge.len(), 11);
     assert!((gauge[0].height - 0.2).abs() < 0.005, "{:?}", gauge[0]);
     let csv = std::fs::read_to_string(dir.join("probe_floor.csv")).unwrap();
@@ -680,8 +680,8 @@ fn probes_and_gauges_write_csv_and_mcap() {
     let csv = std::fs::read_to_string(dir.join("gauge_column.csv")).unwrap();
     assert_eq!(csv.lines().count(), 2 + 11);
     let rec = verisph::output::mcap::read(&dir.join("run.mcap")).unwrap();
-    assert_eq!(rec.probes["floor"], *probe);
-    assert_eq!(rec.gauges["column"], *gauge);
+    assert_eq!(rec.probes["floor"], probe);
+    assert_eq!(rec.gauges["column"], gauge);
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -17,6 +17,7 @@ pub const CHECKS: &[(&str, Check)] = &[
     ("solver-taylor-green", taylor_green),
     ("solver-elliptical-drop", elliptical_drop),
     ("solver-dam-break-front", dam_break_front),
+    ("solver-dam-break-height", dam_break_height),
     ("boundary-penetration", penetration),
     ("boundary-still-water", still_water),
     ("printed-against-correct", printed_against_correct),
@@ -295,8 +296,73 @@ fn elliptical_drop(ctx: &Ctx) -> Result<Outcome> {
 }
 
 fn dam_break_front(ctx: &Ctx) -> Result<Outcome> {
-    let (scene, s) = run_case_scene(ctx, &[])?;
+    let (scene, s) = shared_run(ctx.str("scene")?, &sets(ctx, "set"))?;
     front_outcome(ctx, &scene, &s)
+}
+
+/// The residual column height of Martin & Moyce's collapse as the scene's `[[gauge]]` reads it
+/// (the free-surface height on a vertical line near the back wall, [`crate::probes::sample_gauge`]
+/// in the run itself), against their Table 6: H = h/(n²a) against τ = t√(g/a), the SPH time
+/// shifted by `time_shift` (in τ), interpolated linearly between the gauge's samples at each
+/// tabulated τ in `window`. The figure is the largest |H_SPH − H_exp|/H_exp. The run is the
+/// front case's (the same scene and overrides share one run).
+fn dam_break_height(ctx: &Ctx) -> Result<Outcome> {
+    let (scene, s) = shared_run(ctx.str("scene")?, &sets(ctx, "set"))?;
+    let a = scene
+        .reference_number("a")
+        .ok_or(Error::NoSceneReference { key: "a" })?;
+    let n2 = scene.reference_number("n2").unwrap_or(1.0);
+    let ts = (scene.gravity_magnitude() / a).sqrt();
+    let gauge = ctx.str("gauge")?;
+    let rows = s.series.gauge(gauge)?;
+    let shift = ctx.f64("time_shift")?;
+    let sph: Vec<(f64, f64)> = rows
+        .iter()
+        .map(|r| {
+            (
+                r.t * ts + shift,
+                if r.wet { r.height / (n2 * a) } else { 0.0 },
+            )
+        })
+        .collect();
+    let data = crate::reference::reference_data(ctx.str("reference_file")?)?;
+    let window = ctx.f64_list("window")?;
+    let mut worst = 0.0_f64;
+    let mut notes = Vec::new();
+    for &(tau, h_exp) in data
+        .iter()
+        .filter(|(t, _)| (window[0]..=window[1]).contains(t))
+    {
+        let h_sph = sph
+            .windows(2)
+            .find(|w| w[0].0 <= tau && tau <= w[1].0)
+            .map(|w| w[0].1 + (tau - w[0].0) / (w[1].0 - w[0].0) * (w[1].1 - w[0].1));
+        match h_sph {
+            Some(hs) => {
+                worst = worst.max(((hs - h_exp) / h_exp).abs());
+                notes.push(format!("τ={tau}: {hs:.3}/{h_exp:.2}"));
+            }
+            None => {
+                worst = f64::INFINITY;
+                notes.push(format!("τ={tau}: not covered/{h_exp:.2}"));
+            }
+        }
+    }
+    if notes.is_empty() {
+        worst = f64::INFINITY;
+    }
+    let at = rows.first().map_or(f64::NAN, |r| r.x);
+    Ok(Outcome::at_most(
+        worst,
+        ctx.bound()?,
+        format!(
+            "gauge {gauge} at x = {at:.4} m, {} samples: max |H_SPH − H_exp| / H_exp for τ in [{}, {}], SPH time shifted by {shift} (SPH/experiment: {})",
+            rows.len(),
+            window[0],
+            window[1],
+            notes.join(", ")
+        ),
+    ))
 }
 
 /// The Martin & Moyce front check on a finished run.
@@ -687,17 +753,7 @@ fn wall_noise(ctx: &Ctx) -> Result<Outcome> {
     without.physics.density_diffusion = None;
     let figures = |scene: Scene| -> Result<crate::probes::WallFigures> {
         let s = run(scene, &RunOptions::default())?;
-        let rows = s
-            .series
-            .probes
-            .iter()
-            .find(|(p, _)| p.name == probe)
-            .map(|(_, r)| r.clone())
-            .ok_or_else(|| Error::CaseField {
-                key: "probe",
-                value: probe.to_string(),
-                expected: "the name of one of the scene's [[probe]]s",
-            })?;
+        let rows = s.series.probe(probe)?.to_vec();
         Ok(crate::probes::wall_figures(
             &rows,
             (g / h).sqrt(),
@@ -728,24 +784,50 @@ fn wall_noise(ctx: &Ctx) -> Result<Outcome> {
 }
 
 /// One run per scene and overrides, kept for the other cases that read it (the Buchner cases
-/// read the same run for four figures).
+/// read the same run for four figures). Each run has a slot of its own: a second caller of the
+/// same run waits for it, and different runs (an ensemble's members, another case's) go on side
+/// by side. A failed run is not kept: the next caller runs it again and gets its error.
 fn shared_run(name: &str, sets: &[String]) -> Result<(Scene, std::sync::Arc<RunSummary>)> {
     use std::collections::HashMap;
     use std::sync::{Arc, Mutex, OnceLock};
-    type Runs = Mutex<HashMap<String, (Scene, Arc<RunSummary>)>>;
-    static RUNS: OnceLock<Runs> = OnceLock::new();
+    type Slot = Arc<Mutex<Option<(Scene, Arc<RunSummary>)>>>;
+    static RUNS: OnceLock<Mutex<HashMap<String, Slot>>> = OnceLock::new();
     let key = format!("{name}\u{1f}{}", sets.join("\u{1f}"));
-    let mut runs = RUNS
+    let slot = RUNS
         .get_or_init(|| Mutex::new(HashMap::new()))
         .lock()
-        .unwrap_or_else(|e| e.into_inner());
-    if let Some((scene, s)) = runs.get(&key) {
+        .unwrap_or_else(|e| e.into_inner())
+        .entry(key)
+        .or_default()
+        .clone();
+    let mut kept = slot.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((scene, s)) = kept.as_ref() {
         return Ok((scene.clone(), s.clone()));
     }
     let (scene, _) = Scene::load(name, sets)?;
     let s = Arc::new(run(scene.clone(), &RunOptions::default())?);
-    runs.insert(key, (scene.clone(), s.clone()));
+    *kept = Some((scene.clone(), s.clone()));
     Ok((scene, s))
+}
+
+/// The runs of an ensemble's members, each on a thread of its own (each run then steps on a
+/// pool of its own, [`crate::sim::threads::for_particles`]), in member order: the members are
+/// independent runs, each deterministic, so running them side by side changes no bit of any.
+fn member_runs(
+    name: &str,
+    base: &[String],
+    cfl: f64,
+    members: usize,
+) -> Result<Vec<std::sync::Arc<RunSummary>>> {
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..members)
+            .map(|m| scope.spawn(move || shared_run(name, &member_sets(base, cfl, m)).map(|r| r.1)))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+            .collect()
+    })
 }
 
 /// The median of a non-empty list (the mean of the middle two for an even count).
@@ -814,19 +896,8 @@ fn buchner_p1(ctx: &Ctx) -> Result<Outcome> {
     let (ts, ps) = ((g / h).sqrt(), scene.fluid.rho0 * g * h);
     let mut values = Vec::with_capacity(members);
     let mut t_end = f64::INFINITY;
-    for m in 0..members {
-        let (_, s) = shared_run(name, &member_sets(&base, scene.time.cfl, m))?;
-        let rows = s
-            .series
-            .probes
-            .iter()
-            .find(|(p, _)| p.name == probe)
-            .map(|(_, r)| r)
-            .ok_or_else(|| Error::CaseField {
-                key: "probe",
-                value: probe.to_string(),
-                expected: "the name of one of the scene's [[probe]]s",
-            })?;
+    for s in member_runs(name, &base, scene.time.cfl, members)? {
+        let rows = s.series.probe(probe)?;
         let sph: Vec<(f64, f64)> = rows.iter().map(|r| (r.t * ts, r.pressure / ps)).collect();
         let end = sph.last().map_or(0.0, |x| x.0);
         if end < peak_window[1] {
