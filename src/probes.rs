@@ -392,11 +392,6 @@ mod tests {
     }
     use crate::particles::Kind;
 
-    /// A lattice of still water with hydrostatic pressure P = ρ0 g (H − y): a probe in the
-    /// interior reads the linear field exactly up to the Shepard interpolation's second-order
-    /// error (zero for a linear field on a full symmetric support: ≤ 1e-9 relative); a gauge
-    /// finds the surface within dx/2 of H (the fluid fraction crosses ½ at the lattice's edge,
-    /// H, up to the kernel's discrete sum there).
     /// A sensor is found by its name; a name the scene has none of is an error that names it.
     #[test]
     fn series_finds_sensors_by_name() {
@@ -424,6 +419,11 @@ mod tests {
         assert!(e.contains("probe") && e.contains("[[probe]]"), "{e}");
     }
 
+    /// A lattice of still water with hydrostatic pressure P = ρ0 g (H − y): a probe in the
+    /// interior reads the linear field exactly up to the Shepard interpolation's second-order
+    /// error (zero for a linear field on a full symmetric support: ≤ 1e-9 relative); a gauge
+    /// finds the surface within dx/2 of H (the fluid fraction crosses ½ at the lattice's edge,
+    /// H, up to the kernel's discrete sum there).
     #[test]
     fn probe_and_gauge_read_still_water() {
         let (dx, h, rho0, g, depth) = (0.01, 0.013, 1000.0, 9.81, 0.3);

@@ -112,8 +112,16 @@ pub fn front_error(
         .iter()
         .map(|r| (n2.sqrt() * r.t * (g / a).sqrt() + shift, r.front_x / a))
         .collect();
+    series_error(&sph, data, window)
+}
+
+/// A simulated series (t, y), interpolated linearly at each reference point (t, y_ref) with t in
+/// `window`, against the reference: the points (t, y_sim, y_ref), y_sim NaN where the series does
+/// not cover t, and the largest |y_sim − y_ref|/y_ref, ∞ if a point was not covered or none lies
+/// in the window.
+pub fn series_error(sim: &[(f64, f64)], data: &[(f64, f64)], window: [f64; 2]) -> FrontError {
     let interp = |t: f64| -> f64 {
-        for w in sph.windows(2) {
+        for w in sim.windows(2) {
             if t >= w[0].0 && t <= w[1].0 {
                 let f = (t - w[0].0) / (w[1].0 - w[0].0);
                 return w[0].1 + f * (w[1].1 - w[0].1);

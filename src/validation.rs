@@ -38,8 +38,8 @@ pub fn buchner(scene: Scene, out: &Path) -> Result<BuchnerReport> {
         ..Default::default()
     };
     let s = run(scene, &opts)?;
-    let rows = s.series.probe("wall")?.to_vec();
-    let sph = wall_figures(&rows, ts, ps, [3.0, 5.5], 0.2);
+    let rows = s.series.probe("wall")?;
+    let sph = wall_figures(rows, ts, ps, [3.0, 5.5], 0.2);
     let exp = crate::reference::buchner_pressure()?;
     let as_samples: Vec<crate::probes::ProbeSample> = exp[0]
         .1

@@ -327,33 +327,21 @@ fn dam_break_height(ctx: &Ctx) -> Result<Outcome> {
         .collect();
     let data = crate::reference::reference_data(ctx.str("reference_file")?)?;
     let window = ctx.f64_list("window")?;
-    let mut worst = 0.0_f64;
-    let mut notes = Vec::new();
-    for &(tau, h_exp) in data
+    let height = crate::reference::series_error(&sph, &data, [window[0], window[1]]);
+    let notes: Vec<String> = height
+        .points
         .iter()
-        .filter(|(t, _)| (window[0]..=window[1]).contains(t))
-    {
-        let h_sph = sph
-            .windows(2)
-            .find(|w| w[0].0 <= tau && tau <= w[1].0)
-            .map(|w| w[0].1 + (tau - w[0].0) / (w[1].0 - w[0].0) * (w[1].1 - w[0].1));
-        match h_sph {
-            Some(hs) => {
-                worst = worst.max(((hs - h_exp) / h_exp).abs());
-                notes.push(format!("τ={tau}: {hs:.3}/{h_exp:.2}"));
+        .map(|(tau, hs, h_exp)| {
+            if hs.is_nan() {
+                format!("τ={tau}: not covered/{h_exp:.2}")
+            } else {
+                format!("τ={tau}: {hs:.3}/{h_exp:.2}")
             }
-            None => {
-                worst = f64::INFINITY;
-                notes.push(format!("τ={tau}: not covered/{h_exp:.2}"));
-            }
-        }
-    }
-    if notes.is_empty() {
-        worst = f64::INFINITY;
-    }
+        })
+        .collect();
     let at = rows.first().map_or(f64::NAN, |r| r.x);
     Ok(Outcome::at_most(
-        worst,
+        height.worst,
         ctx.bound()?,
         format!(
             "gauge {gauge} at x = {at:.4} m, {} samples: max |H_SPH − H_exp| / H_exp for τ in [{}, {}], SPH time shifted by {shift} (SPH/experiment: {})",
@@ -753,9 +741,9 @@ fn wall_noise(ctx: &Ctx) -> Result<Outcome> {
     without.physics.density_diffusion = None;
     let figures = |scene: Scene| -> Result<crate::probes::WallFigures> {
         let s = run(scene, &RunOptions::default())?;
-        let rows = s.series.probe(probe)?.to_vec();
+        let rows = s.series.probe(probe)?;
         Ok(crate::probes::wall_figures(
-            &rows,
+            rows,
             (g / h).sqrt(),
             with.fluid.rho0 * g * h,
             [window[0], window[1]],
