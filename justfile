@@ -78,6 +78,16 @@ mutants-sample SHARD="0/10" *ARGS:
     wait
     python3 scripts/mutants_summary.py mutants-lib/mutants.out mutants-sim/mutants.out
 
+# The mutants of the sensors' sampling and the recording's point clouds (src/probes.rs: the
+# probes' Shepard interpolation and the gauges' scan; src/output/mcap.rs: the Foxglove point
+# cloud and its decoding), against the unit tests of `probes` and `output` and the sensor cases
+# (src/verify/profile.rs SENSOR_CASES). `--max-fail 1:immediate`: a mutant that a unit test
+# catches ends the sensor cases still running (nextest's default waits for them, 47-74 s a
+# mutant). Build the `mutants` profile first (`cargo test --profile
+# mutants --lib --no-run`). verification/mutants/2026-12-25-sensors.md is its record.
+mutants-sensors *ARGS:
+    cargo mutants --in-place --profile mutants --baseline skip --timeout 600 --build-timeout 900 -f src/probes.rs -f src/output/mcap.rs --re 'in (sums|sample_probe|sample_gauge|point_cloud|frame_of)$|(sums|sample_probe|fluid_fraction|sample_gauge|point_cloud|frame_of) ->' {{ARGS}} --test-tool nextest -C --lib -- --run-ignored all --max-fail 1:immediate -E 'test(probes::) or test(output::) or test(sensor_cases)'
+
 # The mutants of what changed in the production directories since BASE (cargo mutants --in-diff).
 mutants-diff BASE="origin/main":
     git diff {{BASE}} -- src/ > target/mutants.diff

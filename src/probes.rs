@@ -427,28 +427,50 @@ mod tests {
     #[test]
     fn probe_and_gauge_read_still_water() {
         let (dx, h, rho0, g, depth) = (0.01, 0.013, 1000.0, 9.81, 0.3);
-        let mut parts = Particles::<2>::default();
-        for j in 0..30 {
-            for i in 0..40 {
-                let x = [(i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx];
-                parts.push(Kind::Fluid, x, [0.2, 0.0], rho0, rho0 * dx * dx);
-            }
-        }
-        for k in 0..parts.len() {
-            parts.pressure[k] = rho0 * g * (depth - parts.position[k][1]);
-        }
+        let parts = still_water();
         let k = CubicSpline;
         let at = [0.2, 0.1];
-        let s = sample_probe(&k, h, &parts, at, 0.0);
+        let s = sample_probe(&k, h, &parts, at, 0.25);
+        assert_eq!(s.t, 0.25);
         let exact = rho0 * g * (depth - at[1]);
         eprintln!(
             "probe at {at:?}: P = {:.6} Pa (exact {exact:.6}), fraction {:.6}",
             s.pressure, s.fluid_fraction
         );
         assert!((s.pressure - exact).abs() < 1e-9 * exact);
-        assert!((s.velocity[0] - 0.2).abs() < 1e-12 && s.velocity[1].abs() < 1e-12);
-        let dry = sample_probe(&k, h, &parts, [0.2, 0.5], 0.0);
-        assert_eq!((dry.pressure, dry.fluid_fraction), (0.0, 0.0));
+        assert!((s.velocity[0] - 0.2).abs() < 1e-12 && (s.velocity[1] + 0.1).abs() < 1e-12);
+        // A dry probe reads zeros, at the time it was sampled; one just above the surface,
+        // within the support of the top row but below the DRY fraction, reads zeros too and
+        // reports the fraction it found.
+        let dry = sample_probe(&k, h, &parts, [0.2, 0.5], 0.5);
+        assert_eq!((dry.t, dry.pressure, dry.fluid_fraction), (0.5, 0.0, 0.0));
+        let damp = sample_probe(&k, h, &parts, [0.2, 0.316], 0.5);
+        eprintln!(
+            "probe 0.021 m above the top row: fraction {:.4}",
+            damp.fluid_fraction
+        );
+        assert!(
+            damp.fluid_fraction > 0.0 && damp.fluid_fraction < DRY,
+            "{damp:?}"
+        );
+        assert_eq!((damp.t, damp.pressure, damp.velocity), (0.5, 0.0, [0.0; 2]));
+        assert_eq!(
+            damp.fluid_fraction,
+            fluid_fraction(&k, h, &parts, [0.2, 0.316])
+        );
+        // The fraction Σ V W is dimensionless: the same lattice 100 times larger (dx = 1 m,
+        // h = 1.3 m, a support of 2.6 m) reads the same fraction to round-off.
+        let mut big = parts.clone();
+        for j in 0..big.len() {
+            big.position[j] = [100.0 * big.position[j][0], 100.0 * big.position[j][1]];
+            big.mass[j] *= 1e4;
+        }
+        let (small, large) = (
+            fluid_fraction(&k, h, &parts, [0.2, 0.29]),
+            fluid_fraction(&k, 100.0 * h, &big, [20.0, 29.0]),
+        );
+        eprintln!("fraction at (0.2, 0.29) m: {small:.15}; at 100 × that scale {large:.15}");
+        assert!((small - large).abs() < 1e-12, "{small} vs {large}");
         let gauge = GaugeSpec {
             name: "g".into(),
             from: [0.2, 0.0],
@@ -458,5 +480,105 @@ mod tests {
         let r = sample_gauge(&k, h, dx, &parts, &gauge, 0.0);
         eprintln!("gauge: surface at y = {:.5} (H = {depth})", r.height);
         assert!(r.wet && (r.height - depth).abs() < 0.5 * dx, "{r:?}");
+        // A slanted gauge, (0.05, 0) → (0.35, 0.5), crosses the surface y = H at x = 0.23: its
+        // reading lies on its line (to round-off: the interpolation between two of the line's
+        // points) and within dx/2 of H in height, so within 0.3 dx of 0.23 in x.
+        let slanted = GaugeSpec {
+            name: "s".into(),
+            from: [0.05, 0.0],
+            to: [0.35, 0.5],
+            every: None,
+        };
+        let r = sample_gauge(&k, h, dx, &parts, &slanted, 0.25);
+        let on_line = 0.05 + (r.height - 0.0) * (0.35 - 0.05) / 0.5;
+        eprintln!(
+            "slanted gauge: ({:.5}, {:.5}), the line's x at that height {on_line:.5}",
+            r.x, r.height
+        );
+        assert!(r.wet && r.t == 0.25, "{r:?}");
+        assert!((r.x - on_line).abs() < 1e-12, "{r:?} is off its line");
+        assert!((r.height - depth).abs() < 0.5 * dx, "{r:?}");
+        assert!((r.x - 0.23).abs() < 0.3 * dx, "{r:?}");
+    }
+
+    /// A 0.4 m × 0.3 m lattice of water (dx = 0.01 m, ρ0 = 1000) with the hydrostatic pressure
+    /// ρ0 g (0.3 m − y), translating at (0.2, −0.1) m/s (both components, so that a probe's
+    /// velocity is read in each).
+    fn still_water() -> Particles<2> {
+        let (dx, rho0, g, depth) = (0.01, 1000.0, 9.81, 0.3);
+        let mut parts = Particles::<2>::default();
+        for j in 0..30 {
+            for i in 0..40 {
+                let x = [(i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx];
+                parts.push(Kind::Fluid, x, [0.2, -0.1], rho0, rho0 * dx * dx);
+            }
+        }
+        for k in 0..parts.len() {
+            parts.pressure[k] = rho0 * g * (depth - parts.position[k][1]);
+        }
+        parts
+    }
+
+    /// The gauge's scan on points s ≤ dx/4 apart finds the highest crossing of ½ to the accuracy
+    /// of a linear interpolation on that grid: |y − y0| ≤ s²/8 · max|f″| / min|f′| over the
+    /// bracket (the interpolation error of f, divided by its slope), with y0 the crossing of the
+    /// fluid fraction f found by bisection to 1e-13 m and f′, f″ by central differences. A gauge
+    /// whose top is under water reads its `to` point, wet; one wholly above the water its `from`
+    /// point, dry.
+    #[test]
+    fn gauge_finds_the_crossing_its_scan_resolves() {
+        let (dx, h): (f64, f64) = (0.01, 0.013);
+        let parts = still_water();
+        let k = CubicSpline;
+        let x = 0.2;
+        let f = |y: f64| fluid_fraction(&k, h, &parts, [x, y]);
+        let (mut lo, mut hi) = (0.28, 0.32);
+        assert!(f(lo) > 0.5 && f(hi) < 0.5, "{} {}", f(lo), f(hi));
+        while hi - lo > 1e-13 {
+            let mid = 0.5 * (lo + hi);
+            if f(mid) >= 0.5 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let y0 = 0.5 * (lo + hi);
+        // A gauge 3 m long (so that its scan has 1 200 points, n = ⌈4 L/dx⌉).
+        let gauge = GaugeSpec {
+            name: "g".into(),
+            from: [x, 0.0],
+            to: [x, 3.0],
+            every: None,
+        };
+        let n = (4.0 * 3.0 / dx).ceil();
+        let s = 3.0 / n;
+        let e = 1e-5;
+        let (mut f2, mut f1) = (0.0f64, f64::INFINITY);
+        for i in 0..=100 {
+            let y = y0 - s + 2.0 * s * i as f64 / 100.0;
+            f2 = f2.max(((f(y + e) - 2.0 * f(y) + f(y - e)) / (e * e)).abs());
+            f1 = f1.min(((f(y + e) - f(y - e)) / (2.0 * e)).abs());
+        }
+        let bound = s * s / 8.0 * f2 / f1;
+        let r = sample_gauge(&k, h, dx, &parts, &gauge, 0.0);
+        eprintln!(
+            "gauge {:.7} m, crossing {y0:.7} m: error {:.2e} m (bound {bound:.2e} m at s = {s} m)",
+            r.height,
+            (r.height - y0).abs()
+        );
+        assert!(r.wet && (r.height - y0).abs() <= bound, "{r:?}");
+        let submerged = GaugeSpec {
+            from: [x, 0.1],
+            to: [x, 0.25],
+            ..gauge.clone()
+        };
+        let r = sample_gauge(&k, h, dx, &parts, &submerged, 0.0);
+        assert!(r.wet && (r.x, r.height) == (x, 0.25), "{r:?}");
+        let above = GaugeSpec {
+            from: [x, 0.35],
+            ..gauge.clone()
+        };
+        let r = sample_gauge(&k, h, dx, &parts, &above, 0.0);
+        assert!(!r.wet && (r.x, r.height) == (x, 0.35), "{r:?}");
     }
 }

@@ -518,6 +518,45 @@ mod tests {
         std::fs::remove_dir_all(&dir).ok();
     }
 
+    /// A point cloud of another layout is refused, not misread: another point stride, a field
+    /// renamed, or a buffer that is not a whole number of points each give an error; the
+    /// layout `point_cloud` writes decodes.
+    #[test]
+    fn a_point_cloud_of_another_layout_is_refused() {
+        use base64::Engine;
+        let frame = Frame {
+            t: 1.5,
+            step: 3,
+            x: vec![0.25, 0.5],
+            y: vec![1.0, 2.0],
+            vx: vec![0.0, 1.0],
+            vy: vec![-1.0, 0.0],
+            density: vec![1000.0, 1001.0],
+            pressure: vec![5.0, 6.0],
+            kind: vec![0, 2],
+        };
+        let good = point_cloud(&frame);
+        assert_eq!((good.timestamp.sec, good.timestamp.nsec), (1, 500_000_000));
+        let back = frame_of(&good, 1.5).unwrap();
+        assert_eq!((back.x, back.kind), (frame.x.clone(), frame.kind.clone()));
+        let mut stride = point_cloud(&frame);
+        stride.point_stride += 1;
+        let e = frame_of(&stride, 1.5).expect_err("another stride is refused");
+        assert!(e.contains("layout"), "{e}");
+        let mut renamed = point_cloud(&frame);
+        renamed.fields[5].name = "p".into();
+        let e = frame_of(&renamed, 1.5).expect_err("a renamed field is refused");
+        assert!(e.contains("layout"), "{e}");
+        let mut short = point_cloud(&frame);
+        let mut bytes = base64::engine::general_purpose::STANDARD
+            .decode(&short.data)
+            .unwrap();
+        bytes.pop();
+        short.data = base64::engine::general_purpose::STANDARD.encode(&bytes);
+        let e = frame_of(&short, 1.5).expect_err("a partial point is refused");
+        assert!(e.contains("113 bytes"), "{e}");
+    }
+
     /// A recorder dropped without `finish` leaves the file as an interrupted run does (its
     /// recorded frame readable, `complete = false`); `finish` makes it complete. So a run that
     /// forgot to close its recording (or a `finish` that does nothing) is not taken for one

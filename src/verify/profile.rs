@@ -70,6 +70,19 @@ pub const MUTATION_PROFILE: &[&str] = &[
     "validation.buchner.isph",
 ];
 
+/// The cases that read the scene's sensors (`src/probes.rs`: the probes' Shepard interpolation,
+/// the gauges' fluid-fraction scan and the figures read off a probe's series): the gauges'
+/// residual column height in both modes, the dam break's wall-pressure noise and the implicit
+/// Buchner figures at P1. With the unit tests of `probes` and `output` (the recording's point
+/// clouds decoded back) it is what a mutant of the sensors must fail
+/// (verification/mutants/2026-12-25-sensors.md).
+pub const SENSOR_CASES: &[&str] = &[
+    "solver.dam-break.residual-height",
+    "isph.dam-break.residual-height",
+    "solver.density-diffusion.wall-noise",
+    "validation.buchner.isph",
+];
+
 /// The cases of the Verlet scheme and its fused pass (`cargo mutants --in-diff` of that
 /// change, verification/mutants/2026-12-22-verlet.md).
 pub const VERLET_CASES: &[&str] = &[
@@ -181,6 +194,12 @@ mod tests {
     #[ignore = "the mutation selection of the Verlet scheme; its cases run in tests/verification.rs"]
     fn verlet_cases() {
         must_pass(VERLET_CASES);
+    }
+
+    #[test]
+    #[ignore = "the mutation selection of the sensors (just mutants-sensors); its cases run in tests/verification.rs"]
+    fn sensor_cases() {
+        must_pass(SENSOR_CASES);
     }
 
     #[test]
