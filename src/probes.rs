@@ -390,6 +390,47 @@ mod tests {
         );
         assert_eq!(peak_in(&tent, [3.0, 4.0]), None);
     }
+    /// The wall figures of a synthetic series with known answers: p = 0 until T = 2.5, then
+    /// 0.5 + 0.1 sin(2π T/0.05), sampled every ΔT = 0.01 (five samples a period). The moving
+    /// average over ±0.125 spans 25 samples, five whole periods, so it is 0.5 and the noise is the
+    /// sine's rms on five equidistant phases, 0.1/√2; the plateau over [2.995, 5.495] (the 250
+    /// samples T = 3.00 … 5.49, 50 periods) is 0.5; the impact is the first sample above 0.2,
+    /// T = 2.5; the extremes are 0 and the largest sample, 0.5 + 0.1 sin(2π/5); the fraction is
+    /// the window's mean. The series is given in seconds and pascals (t = T/2,
+    /// P = 10 p) to check the scales.
+    #[test]
+    fn wall_figures_read_a_synthetic_series() {
+        let rows: Vec<ProbeSample> = (0..=800)
+            .map(|i| {
+                let tt = i as f64 * 0.01;
+                let p = if i < 250 {
+                    0.0
+                } else {
+                    0.5 + 0.1 * (2.0 * std::f64::consts::PI * (i % 5) as f64 / 5.0).sin()
+                };
+                ProbeSample {
+                    t: tt / 2.0,
+                    pressure: 10.0 * p,
+                    velocity: [0.0; 2],
+                    fluid_fraction: if (300..550).contains(&i) { 0.8 } else { 0.3 },
+                }
+            })
+            .collect();
+        let f = wall_figures(&rows, 2.0, 10.0, [2.995, 5.495], 0.2);
+        eprintln!("{f:?}");
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        assert!(close(f.impact, 2.5), "{f:?}");
+        assert!(close(f.plateau, 0.5), "{f:?}");
+        assert!(close(f.noise, 0.1 / 2f64.sqrt()), "{f:?}");
+        assert!(close(f.p_min, 0.0), "{f:?}");
+        let top = 0.5 + 0.1 * (2.0 * std::f64::consts::PI / 5.0).sin();
+        assert!(close(f.p_max, top), "{f:?}");
+        assert!(close(f.fraction, 0.8), "{f:?}");
+        // A series that never exceeds the threshold has no impact.
+        let f = wall_figures(&rows, 2.0, 10.0, [2.995, 5.495], 0.7);
+        assert_eq!(f.impact, f64::INFINITY);
+    }
+
     use crate::particles::Kind;
 
     /// A sensor is found by its name; a name the scene has none of is an error that names it.
