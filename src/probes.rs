@@ -525,10 +525,9 @@ mod tests {
         // reading lies on its line (to round-off: the interpolation between two of the line's
         // points) and within dx/2 of H in height, so within 0.3 dx of 0.23 in x.
         let slanted = GaugeSpec {
-            name: "s".into(),
             from: [0.05, 0.0],
             to: [0.35, 0.5],
-            every: None,
+            ..gauge.clone()
         };
         let r = sample_gauge(&k, h, dx, &parts, &slanted, 0.25);
         let on_line = 0.05 + (r.height - 0.0) * (0.35 - 0.05) / 0.5;

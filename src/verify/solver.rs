@@ -328,17 +328,7 @@ fn dam_break_height(ctx: &Ctx) -> Result<Outcome> {
     let data = crate::reference::reference_data(ctx.str("reference_file")?)?;
     let window = ctx.f64_list("window")?;
     let height = crate::reference::series_error(&sph, &data, [window[0], window[1]]);
-    let notes: Vec<String> = height
-        .points
-        .iter()
-        .map(|(tau, hs, h_exp)| {
-            if hs.is_nan() {
-                format!("τ={tau}: not covered/{h_exp:.2}")
-            } else {
-                format!("τ={tau}: {hs:.3}/{h_exp:.2}")
-            }
-        })
-        .collect();
+    let notes = point_notes(&height.points, "τ", "not covered", 3);
     let at = rows.first().map_or(f64::NAN, |r| r.x);
     Ok(Outcome::at_most(
         height.worst,
@@ -348,9 +338,25 @@ fn dam_break_height(ctx: &Ctx) -> Result<Outcome> {
             rows.len(),
             window[0],
             window[1],
-            notes.join(", ")
+            notes
         ),
     ))
+}
+
+/// The compared points of a reference series, `name=t: sph/experiment` (the SPH value with
+/// `digits` decimals, `missing` where the run did not cover the time), joined by commas.
+fn point_notes(points: &[(f64, f64, f64)], name: &str, missing: &str, digits: usize) -> String {
+    points
+        .iter()
+        .map(|(t, sph, exp)| {
+            if sph.is_nan() {
+                format!("{name}={t}: {missing}/{exp:.2}")
+            } else {
+                format!("{name}={t}: {sph:.digits$}/{exp:.2}")
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// The Martin & Moyce front check on a finished run.
@@ -366,21 +372,11 @@ pub fn front_outcome(ctx: &Ctx, scene: &Scene, s: &RunSummary) -> Result<Outcome
     let front =
         crate::reference::front_error(&s.rows, a, n2, g, &data, [window[0], window[1]], shift);
     let worst = front.worst;
-    let notes: Vec<String> = front
-        .points
-        .iter()
-        .map(|(t, zs, z)| {
-            if zs.is_nan() {
-                format!("T={t}: not reached/{z:.2}")
-            } else {
-                format!("T={t}: {zs:.2}/{z:.2}")
-            }
-        })
-        .collect();
+    let notes = point_notes(&front.points, "T", "not reached", 2);
     Ok(Outcome::at_most(
         worst,
         ctx.bound()?,
-        format!("max |Z_SPH − Z_exp| / Z_exp for T in [{}, {}], SPH time shifted by {shift} (SPH/experiment: {})", window[0], window[1], notes.join(", ")),
+        format!("max |Z_SPH − Z_exp| / Z_exp for T in [{}, {}], SPH time shifted by {shift} (SPH/experiment: {})", window[0], window[1], notes),
     ))
 }
 
